@@ -1,0 +1,378 @@
+"""Deep Deterministic Policy Gradient on SB3's off-policy base."""
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update, update_learning_rate
+from torch.nn import functional as F
+
+try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
+    from stable_baselines3.common.utils import FloatSchedule as _as_schedule
+except ImportError:  # pragma: no cover - older SB3
+    from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
+
+from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
+
+SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
+
+CRITIC_LOSSES = ("mse", "huber")
+
+
+def _check_learning_rate(name: str, value: float | Schedule | None) -> None:
+    """Reject a negative (or non-numeric) learning rate, constant or at the start and end of a schedule."""
+    if value is None:
+        return
+    if callable(value):
+        checks = {"at progress_remaining=1": value(1.0), "at progress_remaining=0": value(0.0)}
+    else:
+        checks = {"": value}
+    for where, lr in checks.items():
+        if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating, np.integer)):
+            raise TypeError(f"{name} must be a float or a schedule returning floats, got {lr!r} {where}".rstrip())
+        if not np.isfinite(lr) or lr < 0:
+            raise ValueError(f"{name} must be a finite, non-negative number, got {lr} {where}".rstrip())
+
+
+class DDPG(OffPolicyAlgorithm):
+    """
+    Deep Deterministic Policy Gradient (DDPG), a drop-in for ``stable_baselines3.DDPG``.
+
+    Deterministic Policy Gradient: https://proceedings.mlr.press/v32/silver14.pdf
+    DDPG Paper: https://arxiv.org/abs/1509.02971
+
+    Unlike SB3, which runs DDPG as TD3 with one critic and the tricks switched off, this class is DDPG itself: one
+    critic, no target policy smoothing, no delayed updates. The defaults reproduce SB3's DDPG; the DDPG paper's
+    choices (separate learning rates, critic weight decay, the action entering the critic at the second layer,
+    small uniform output initialisation) are one argument away, see :mod:`sb3_ddpg_ext.presets`.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a ``DDPGPolicy`` subclass)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: learning rate for adam optimizer, the same for actor and critic unless
+        ``actor_learning_rate`` or ``critic_learning_rate`` is given; it can be a function of the current progress
+        remaining (from 1 to 0)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", in (0, 1])
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout (see ``train_freq``).
+        Set to ``-1`` means to do as many gradient steps as steps done in the environment during the rollout.
+    :param action_noise: the action noise type (None by default), this can help for hard exploration problem.
+        Cf ``sb3_ddpg_ext.noise`` and ``stable_baselines3.common.noise``.
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected.
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer at a cost of more complexity.
+    :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation, see :class:`DDPGPolicy`
+        (``net_arch``, ``critic_action_layer``, ``layer_norm``, ``output_layer_init``, ...)
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
+        debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    :param actor_learning_rate: learning rate of the actor (float or schedule); ``None`` uses ``learning_rate``
+        (DDPG paper: 1e-4)
+    :param critic_learning_rate: learning rate of the critic (float or schedule); ``None`` uses ``learning_rate``
+        (DDPG paper: 1e-3)
+    :param critic_weight_decay: L2 weight decay of the critic's optimiser (DDPG paper: 1e-2)
+    :param max_grad_norm: clip the gradient norm of actor and critic to this value (None: no clipping)
+    :param critic_loss: ``"mse"`` (SB3, the paper) or ``"huber"`` (smooth L1) for the critic's regression
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: DDPGPolicy
+    actor: Actor
+    actor_target: Actor
+    critic: Critic
+    critic_target: Critic
+
+    def __init__(
+        self,
+        policy: str | type[DDPGPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,  # 1e6
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+        *,
+        actor_learning_rate: float | Schedule | None = None,
+        critic_learning_rate: float | Schedule | None = None,
+        critic_weight_decay: float = 0.0,
+        max_grad_norm: float | None = None,
+        critic_loss: str = "mse",
+        stats_window_size: int = 100,
+    ):
+        self._check_arguments(
+            learning_rate=learning_rate,
+            actor_learning_rate=actor_learning_rate,
+            critic_learning_rate=critic_learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            gradient_steps=gradient_steps,
+            n_steps=n_steps,
+            critic_weight_decay=critic_weight_decay,
+            max_grad_norm=max_grad_norm,
+            critic_loss=critic_loss,
+        )
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            # The action space is checked below with a clearer error than SB3's assertion.
+            supported_action_spaces=None,
+            support_multi_env=True,
+        )
+        if self.env is not None:  # ``DDPG.load`` builds the model without an env first
+            self._check_action_space(self.action_space)
+        self.actor_learning_rate = actor_learning_rate
+        self.critic_learning_rate = critic_learning_rate
+        self.critic_weight_decay = critic_weight_decay
+        self.max_grad_norm = max_grad_norm
+        self.critic_loss = critic_loss
+
+        if _init_setup_model:
+            self._setup_model()
+
+    @staticmethod
+    def _check_arguments(**kwargs: Any) -> None:
+        """Raise a clear error for each argument out of its range, before anything is built."""
+        for name in ("learning_rate", "actor_learning_rate", "critic_learning_rate"):
+            _check_learning_rate(name, kwargs[name])
+        for name in ("buffer_size", "batch_size", "learning_starts", "gradient_steps", "n_steps"):
+            value = kwargs[name]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise TypeError(f"{name} must be an integer, got {value!r}")
+        if kwargs["buffer_size"] < 1:
+            raise ValueError(f"buffer_size must be at least 1, got {kwargs['buffer_size']}")
+        if kwargs["batch_size"] < 1:
+            raise ValueError(f"batch_size must be at least 1, got {kwargs['batch_size']}")
+        if kwargs["batch_size"] > kwargs["buffer_size"]:
+            raise ValueError(
+                f"batch_size={kwargs['batch_size']} is larger than buffer_size={kwargs['buffer_size']}: "
+                "a batch cannot hold more transitions than the replay buffer"
+            )
+        if kwargs["learning_starts"] < 0:
+            raise ValueError(f"learning_starts must be non-negative, got {kwargs['learning_starts']}")
+        if kwargs["gradient_steps"] < -1:
+            raise ValueError(f"gradient_steps must be -1 (as many as env steps) or >= 0, got {kwargs['gradient_steps']}")
+        if kwargs["n_steps"] < 1:
+            raise ValueError(f"n_steps must be at least 1, got {kwargs['n_steps']}")
+        tau, gamma = kwargs["tau"], kwargs["gamma"]
+        if not isinstance(tau, (int, float)) or not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau!r}")
+        if not isinstance(gamma, (int, float)) or not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        if not isinstance(kwargs["critic_weight_decay"], (int, float)) or kwargs["critic_weight_decay"] < 0:
+            raise ValueError(f"critic_weight_decay must be a non-negative number, got {kwargs['critic_weight_decay']!r}")
+        max_grad_norm = kwargs["max_grad_norm"]
+        if max_grad_norm is not None and (not isinstance(max_grad_norm, (int, float)) or max_grad_norm <= 0):
+            raise ValueError(f"max_grad_norm must be a positive number or None, got {max_grad_norm!r}")
+        if kwargs["critic_loss"] not in CRITIC_LOSSES:
+            raise ValueError(f"critic_loss must be one of {CRITIC_LOSSES}, got {kwargs['critic_loss']!r}")
+
+    @staticmethod
+    def _check_action_space(action_space: spaces.Space) -> None:
+        if not isinstance(action_space, spaces.Box):
+            raise ValueError(
+                f"DDPG needs a continuous (gymnasium.spaces.Box) action space, got {action_space}; "
+                "for discrete actions use DQN or PPO"
+            )
+        if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+            raise ValueError(
+                f"DDPG needs a bounded action space (its actor ends in tanh), got low={action_space.low}, "
+                f"high={action_space.high}; wrap the env in gymnasium.wrappers.ClipAction or give finite bounds"
+            )
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._create_aliases()
+        self.actor_lr_schedule = _as_schedule(
+            self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
+        )
+        self.critic_lr_schedule = _as_schedule(
+            self.learning_rate if self.critic_learning_rate is None else self.critic_learning_rate
+        )
+        # The policy built its optimisers with ``learning_rate``; give each its own rate, and the critic its decay.
+        update_learning_rate(self.actor.optimizer, self.actor_lr_schedule(1.0))
+        update_learning_rate(self.critic.optimizer, self.critic_lr_schedule(1.0))
+        for group in self.critic.optimizer.param_groups:
+            group["weight_decay"] = self.critic_weight_decay
+        # The parameters the critic's optimiser trains: frozen during the actor's step so that the actor's loss
+        # puts no gradient into them (a shared features extractor is the actor's to train).
+        self._critic_params = [p for group in self.critic.optimizer.param_groups for p in group["params"]]
+        # Running mean and var of batch norm layers, copied to the targets (SB3 GH issue #996)
+        self.actor_batch_norm_stats = get_parameters_by_name(self.actor, ["running_"])
+        self.critic_batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
+        self.actor_batch_norm_stats_target = get_parameters_by_name(self.actor_target, ["running_"])
+        self.critic_batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.actor_target = self.policy.actor_target
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer | None = None) -> None:
+        """
+        Set the actor's and the critic's learning rates from their schedules at the current progress.
+
+        :param optimizers: ignored (kept for SB3's signature): the actor and critic optimisers are always updated
+        """
+        progress = self._current_progress_remaining
+        actor_lr, critic_lr = self.actor_lr_schedule(progress), self.critic_lr_schedule(progress)
+        self.logger.record("train/learning_rate", self.lr_schedule(progress))
+        self.logger.record("train/actor_learning_rate", actor_lr)
+        self.logger.record("train/critic_learning_rate", critic_lr)
+        update_learning_rate(self.actor.optimizer, actor_lr)
+        update_learning_rate(self.critic.optimizer, critic_lr)
+
+    def _critic_loss_fn(self, current_q: th.Tensor, target_q: th.Tensor) -> th.Tensor:
+        if self.critic_loss == "huber":
+            return F.smooth_l1_loss(current_q, target_q)
+        return F.mse_loss(current_q, target_q)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        # Switch to train mode (this affects batch norm / dropout)
+        self.policy.set_training_mode(True)
+        self._update_learning_rate()
+        assert self.replay_buffer is not None
+
+        actor_losses, critic_losses, q_means = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            # For n-step replay the discount is gamma**n (unless the episode ended earlier)
+            discounts = data.discounts if data.discounts is not None else self.gamma
+
+            # Bellman target: the buffer's ``dones`` are true terminations only (time-limit truncations are
+            # recorded as not done), so we bootstrap past truncations and never past a terminal state.
+            with th.no_grad():
+                next_q = self.critic_target.q1_forward(data.next_observations, self.actor_target(data.next_observations))
+                target_q = data.rewards + (1 - data.dones) * discounts * next_q
+
+            # Critic step
+            current_q = self.critic.q1_forward(data.observations, data.actions)
+            critic_loss = self._critic_loss_fn(current_q, target_q)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self._critic_params, self.max_grad_norm)
+            self.critic.optimizer.step()
+
+            # Actor step: maximise Q(s, mu(s)) with the critic frozen, so no gradient reaches the critic's weights
+            for param in self._critic_params:
+                param.requires_grad_(False)
+            actor_loss = -self.critic.q1_forward(data.observations, self.actor(data.observations)).mean()
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+            self.actor.optimizer.step()
+            for param in self._critic_params:
+                param.requires_grad_(True)
+
+            # Soft update of the targets; batch norm statistics are copied
+            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+            polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
+            polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+
+            critic_losses.append(critic_loss.item())
+            actor_losses.append(actor_loss.item())
+            q_means.append(current_q.mean().item())
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/q_mean", np.mean(q_means))
+
+    def learn(
+        self: SelfDDPG,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "DDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfDDPG:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "actor",
+            "critic",
+            "actor_target",
+            "critic_target",
+            "_critic_params",
+            "actor_batch_norm_stats",
+            "critic_batch_norm_stats",
+            "actor_batch_norm_stats_target",
+            "critic_batch_norm_stats_target",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
+        return state_dicts, []
