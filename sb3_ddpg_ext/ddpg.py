@@ -6,10 +6,17 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import (
+    DictReplayBufferSamples,
+    GymEnv,
+    MaybeCallback,
+    ReplayBufferSamples,
+    Schedule,
+)
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update, update_learning_rate
 from torch.nn import functional as F
 
@@ -18,6 +25,7 @@ try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
+from sb3_ddpg_ext.noise import AdaptiveParamNoise, ExplorationController
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
@@ -91,6 +99,12 @@ class DDPG(OffPolicyAlgorithm):
     :param critic_loss: ``"mse"`` (SB3, the paper) or ``"huber"`` (smooth L1) for the critic's regression
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
+    :param noise_schedule: multiplier of the exploration noise (``action_noise``'s scale, ``param_noise``'s target)
+        as a function of ``progress_remaining``: a number, a string such as ``"lin_1_0.1"``, a schedule from
+        :mod:`sb3_ddpg_ext.schedules` or a callable. Needs an :class:`sb3_ddpg_ext.noise.OUNoise` or
+        :class:`sb3_ddpg_ext.noise.GaussianNoise` (SB3's noise classes work, unscheduled). See ``docs/noise.rst``.
+    :param param_noise: adaptive parameter-space noise (Plappert et al. 2018): an
+        :class:`sb3_ddpg_ext.noise.AdaptiveParamNoise`, or a number, its target action std; None for none
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -134,6 +148,8 @@ class DDPG(OffPolicyAlgorithm):
         max_grad_norm: float | None = None,
         critic_loss: str = "mse",
         stats_window_size: int = 100,
+        noise_schedule: float | str | Schedule | None = None,
+        param_noise: AdaptiveParamNoise | float | None = None,
     ):
         self._check_arguments(
             learning_rate=learning_rate,
@@ -150,6 +166,8 @@ class DDPG(OffPolicyAlgorithm):
             max_grad_norm=max_grad_norm,
             critic_loss=critic_loss,
         )
+        if env is not None and not isinstance(env, str):  # before SB3's own assertions on the space
+            self._check_action_space(env.action_space)
         super().__init__(
             policy,
             env,
@@ -184,6 +202,8 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_weight_decay = critic_weight_decay
         self.max_grad_norm = max_grad_norm
         self.critic_loss = critic_loss
+        # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise)
+        self.exploration = ExplorationController(noise_schedule, param_noise)
 
         if _init_setup_model:
             self._setup_model()
@@ -260,6 +280,8 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.actor_batch_norm_stats_target = get_parameters_by_name(self.actor_target, ["running_"])
         self.critic_batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
+        # Check and size the action noise, seed it from ``seed`` (a loaded noise keeps its generator's state)
+        self.exploration.setup(self)
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -286,6 +308,22 @@ class DDPG(OffPolicyAlgorithm):
             return F.smooth_l1_loss(current_q, target_q)
         return F.mse_loss(current_q, target_q)
 
+    @th.no_grad()
+    def compute_target_q(self, data: ReplayBufferSamples | DictReplayBufferSamples) -> th.Tensor:
+        """
+        Bellman target ``r + gamma^n * (1 - done) * Q'(s', mu'(s'))``, computed without gradients.
+
+        The buffer's ``dones`` are true terminations only: SB3's buffers record a time-limit truncation as not done
+        (``handle_timeout_termination``), so we bootstrap past truncations and never past a terminal state.
+
+        :param data: a batch sampled from the replay buffer
+        :return: the targets, shape (batch, 1)
+        """
+        # For n-step replay the discount is gamma**n (unless the episode ended earlier)
+        discounts = data.discounts if data.discounts is not None else self.gamma
+        next_q = self.critic_target.q1_forward(data.next_observations, self.actor_target(data.next_observations))
+        return data.rewards + (1 - data.dones) * discounts * next_q
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
@@ -296,14 +334,7 @@ class DDPG(OffPolicyAlgorithm):
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-            # For n-step replay the discount is gamma**n (unless the episode ended earlier)
-            discounts = data.discounts if data.discounts is not None else self.gamma
-
-            # Bellman target: the buffer's ``dones`` are true terminations only (time-limit truncations are
-            # recorded as not done), so we bootstrap past truncations and never past a terminal state.
-            with th.no_grad():
-                next_q = self.critic_target.q1_forward(data.next_observations, self.actor_target(data.next_observations))
-                target_q = data.rewards + (1 - data.dones) * discounts * next_q
+            target_q = self.compute_target_q(data)
 
             # Critic step
             current_q = self.critic.q1_forward(data.observations, data.actions)
@@ -358,6 +389,30 @@ class DDPG(OffPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        self.exploration.setup_learn(self)
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # The schedule sets the noise scale; with parameter noise the perturbed actor acts (sb3_ddpg_ext.noise)
+        self.exploration.before_action(self, learning_starts)
+        if self.exploration.uses_perturbed_actor(self, learning_starts):
+            return self.exploration.perturbed_action(self, action_noise, n_envs)
+        return super()._sample_action(learning_starts, action_noise, n_envs)
+
+    def dump_logs(self) -> None:
+        self.exploration.record(self)  # rollout/noise_std, rollout/noise_scale, rollout/param_noise_*
+        super().dump_logs()
 
     def _excluded_save_params(self) -> list[str]:
         return [

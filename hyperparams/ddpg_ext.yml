@@ -1,0 +1,1 @@
+../sb3_ddpg_ext/hyperparams/ddpg_ext.yml

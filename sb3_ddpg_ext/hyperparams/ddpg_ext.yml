@@ -1,0 +1,198 @@
+# Hyperparameters of sb3_ddpg_ext.DDPG, in the RL Baselines3 Zoo's format (algorithm key: ddpg_ext).
+#
+# Read by `sb3-ddpg-ext train` (safely: sb3_ddpg_ext.config never calls eval) and by the Zoo through
+# `python -m sb3_ddpg_ext.zoo train --algo ddpg_ext --env ENV`, which finds this file by itself.
+# This file is package data (sb3_ddpg_ext/hyperparams/ddpg_ext.yml); hyperparams/ddpg_ext.yml at the top of the
+# repository is a symbolic link to it: edit either, there is one file.
+#
+# Besides the Zoo's keys, entries use the DDPG keys of this package:
+#   actor_learning_rate, critic_learning_rate   separate Adam step sizes (number or schedule string, "lin_1e-3")
+#   critic_weight_decay                          L2 weight decay of the critic's optimiser (DDPG paper: 1e-2)
+#   noise_schedule                               multiplies noise_std over training ("lin_1_0.1": full to a tenth)
+#   policy_kwargs: critic_action_layer, layer_norm, output_layer_init
+#
+# Each entry is marked "status: tuned" (the result it was tuned to and the command that reproduces it are in
+# docs/hyperparams.rst) or "status: untuned" (a starting point, with where its values come from).
+
+# status: untuned. Fallback for envs without an entry: the Zoo's DDPG default with separate learning rates.
+default:
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  train_freq: 1
+  gradient_steps: 1
+  noise_type: 'normal'
+  noise_std: 0.1
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+
+# status: tuned. 20k steps, [64, 64]: see docs/hyperparams.rst for the measured return and the command.
+# The Zoo's tuned values (gamma 0.98, buffer 200k, Gaussian noise 0.1, lr 1e-3) with learning starting after 1k
+# steps instead of 10k and a [64, 64] network instead of [400, 300]: about 2.5x faster on CPU.
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 1000
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  batch_size: 256
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+# status: untuned. The Zoo's tuned DDPG entry (OU noise 0.5, 300k steps), the noise decaying to a fifth.
+MountainCarContinuous-v0:
+  n_timesteps: 300000
+  policy: 'MlpPolicy'
+  noise_type: 'ornstein-uhlenbeck'
+  noise_std: 0.5
+  noise_schedule: 'lin_1_0.2'
+  gradient_steps: 1
+  train_freq: 1
+  batch_size: 256
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[400, 300])"
+
+# status: untuned. The Zoo's tuned DDPG entry for LunarLanderContinuous (Zoo benchmark: 230 +/- 92 on v2, 300k).
+LunarLanderContinuous-v3:
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[400, 300])"
+
+# status: untuned. The Zoo's tuned DDPG entry (Zoo benchmark: 197 +/- 142 at 1M), a slower actor as in the paper.
+BipedalWalker-v3:
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  actor_learning_rate: !!float 5e-4
+  critic_learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[400, 300])"
+
+# === MuJoCo (v5) ===
+# status: untuned. The Zoo's DDPG MuJoCo defaults (tuned on v4 for TD3/DDPG): 10k random steps, Gaussian 0.1,
+# lr 1e-3, batch 256, [400, 300]; TD3 paper "Our DDPG" got 8577 on HalfCheetah-v1 at 1M.
+HalfCheetah-v5: &mujoco-defaults
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  train_freq: 1
+  gradient_steps: 1
+  batch_size: 256
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  critic_weight_decay: 0.0
+  policy_kwargs: "dict(net_arch=[400, 300])"
+
+# status: untuned. MuJoCo defaults.
+Ant-v5:
+  <<: *mujoco-defaults
+
+# status: untuned. MuJoCo defaults, the noise halving over training (Hopper falls easily late in training).
+Hopper-v5:
+  <<: *mujoco-defaults
+  noise_schedule: 'lin_1_0.5'
+
+# status: untuned. MuJoCo defaults, the noise halving over training.
+Walker2d-v5:
+  <<: *mujoco-defaults
+  noise_schedule: 'lin_1_0.5'
+
+# status: untuned. MuJoCo defaults with 2M steps, as the Zoo's Humanoid entries.
+Humanoid-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 2e6
+
+# status: untuned. MuJoCo defaults with the Zoo's gamma for Swimmer.
+Swimmer-v5:
+  <<: *mujoco-defaults
+  gamma: 0.9999
+
+# status: untuned. MuJoCo defaults with a shorter budget (an easy task) and the DDPG paper's learning rates.
+InvertedPendulum-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 1e5
+  learning_starts: 1000
+  actor_learning_rate: !!float 1e-4
+  critic_learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+# status: untuned. MuJoCo defaults with a shorter budget.
+InvertedDoublePendulum-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 3e5
+
+# status: untuned. MuJoCo defaults with a shorter budget and a small critic weight decay.
+Reacher-v5:
+  <<: *mujoco-defaults
+  n_timesteps: !!float 3e5
+  critic_weight_decay: !!float 1e-4
+
+# === Fetch robotics tasks (gymnasium-robotics) with HER ===
+# status: untuned. HER with the 'future' strategy, 4 sampled goals; the Zoo's TQC FetchReach setup (gamma 0.95,
+# lr 1e-3, batch 256, normalised observations) for DDPG.
+FetchReach-v4:
+  n_timesteps: 20000
+  policy: 'MultiInputPolicy'
+  buffer_size: 1000000
+  batch_size: 256
+  gamma: 0.95
+  learning_starts: 1000
+  normalize: true
+  noise_type: 'normal'
+  noise_std: 0.1
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  replay_buffer_class: 'HerReplayBuffer'
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+# status: untuned. DDPG + HER as in Andrychowicz et al. 2017 / Plappert et al. 2018 (gamma 0.98, tau 0.05,
+# Gaussian noise 0.2, [256, 256, 256], lr 1e-3, batch 256), on one env instead of their 38 workers.
+FetchPush-v4: &fetch-defaults
+  n_timesteps: !!float 1e6
+  policy: 'MultiInputPolicy'
+  buffer_size: 1000000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.05
+  learning_starts: 1000
+  normalize: true
+  noise_type: 'normal'
+  noise_std: 0.2
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  replay_buffer_class: 'HerReplayBuffer'
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy_kwargs: "dict(net_arch=[256, 256, 256])"
+
+# status: untuned. As FetchPush, 3M steps as the Zoo's FetchSlide entries.
+FetchSlide-v4:
+  <<: *fetch-defaults
+  n_timesteps: !!float 3e6
+
+# status: untuned. As FetchPush.
+FetchPickAndPlace-v4:
+  <<: *fetch-defaults

@@ -1,0 +1,340 @@
+"""Unit tests of the DDPG algorithm and its options (foundation issue)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+from torch import nn
+
+from sb3_ddpg_ext import DDPG, CnnPolicy, DDPGPolicy, MlpPolicy, MultiInputPolicy
+
+SMALL = dict(net_arch=[16, 16])
+
+
+def small_model(env="Pendulum-v1", **kwargs) -> DDPG:
+    kwargs.setdefault("policy_kwargs", SMALL)
+    kwargs.setdefault("learning_starts", 10)
+    kwargs.setdefault("seed", 0)
+    return DDPG("MlpPolicy", env, **kwargs)
+
+
+def linear_layers(module: nn.Module) -> list[nn.Linear]:
+    return [m for m in module.modules() if isinstance(m, nn.Linear)]
+
+
+# --- construction errors ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(tau=0.0), "tau"),
+        (dict(tau=1.5), "tau"),
+        (dict(learning_rate=-1e-3), "learning_rate"),
+        (dict(actor_learning_rate=-1.0), "actor_learning_rate"),
+        (dict(critic_learning_rate=lambda p: -p), "critic_learning_rate"),
+        (dict(batch_size=512, buffer_size=100), "batch_size=512 is larger than buffer_size=100"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(buffer_size=0), "buffer_size"),
+        (dict(gamma=1.5), "gamma"),
+        (dict(learning_starts=-1), "learning_starts"),
+        (dict(gradient_steps=-2), "gradient_steps"),
+        (dict(critic_weight_decay=-0.1), "critic_weight_decay"),
+        (dict(max_grad_norm=0.0), "max_grad_norm"),
+        (dict(critic_loss="l1"), "critic_loss"),
+    ],
+)
+def test_bad_arguments_raise_clear_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        small_model(**kwargs)
+
+
+def test_bad_argument_types():
+    with pytest.raises(TypeError, match="batch_size"):
+        small_model(batch_size=32.5)
+    with pytest.raises(TypeError, match="learning_rate"):
+        small_model(learning_rate="fast")
+
+
+def test_discrete_action_space_rejected():
+    with pytest.raises(ValueError, match="continuous.*Box.*Discrete"):
+        DDPG("MlpPolicy", IdentityEnv(3))
+
+
+def test_unbounded_action_space_rejected():
+    class Unbounded(IdentityEnvBox):
+        def __init__(self):
+            super().__init__()
+            self.action_space = spaces.Box(-np.inf, np.inf, shape=(1,))
+
+    with pytest.raises(ValueError, match="bounded action space"):
+        DDPG("MlpPolicy", Unbounded())
+
+
+def test_policy_argument_errors():
+    with pytest.raises(ValueError, match="exactly one critic"):
+        small_model(policy_kwargs=dict(net_arch=[8], n_critics=2))
+    with pytest.raises(ValueError, match="action_layer=3 is out of range"):
+        small_model(policy_kwargs=dict(net_arch=[8, 8], critic_action_layer=3))
+    with pytest.raises(ValueError, match="output_layer_init"):
+        small_model(policy_kwargs=dict(net_arch=[8], output_layer_init=-1.0))
+
+
+# --- networks -----------------------------------------------------------------------------------------------------
+
+
+def test_policy_aliases_and_shapes():
+    assert DDPG.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
+    model = small_model()
+    assert isinstance(model.policy, DDPGPolicy)
+    obs = th.zeros(5, 3)
+    actions = model.actor(obs)
+    assert actions.shape == (5, 1)
+    assert th.all(actions.abs() <= 1)
+    (q,) = model.critic(obs, actions)
+    assert q.shape == (5, 1)
+    assert model.critic.q1_forward(obs, actions).shape == (5, 1)
+    # SB3's default architecture when nothing is given
+    default = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=10)
+    assert [layer.out_features for layer in linear_layers(default.actor)] == [400, 300, 1]
+
+
+@pytest.mark.parametrize("action_layer, first_in, second_in", [(0, 3 + 1, 32), (1, 3, 32 + 1), (2, 3, 32)])
+def test_critic_action_layer(action_layer, first_in, second_in):
+    model = small_model(policy_kwargs=dict(net_arch=[32, 24], critic_action_layer=action_layer))
+    layers = linear_layers(model.critic)
+    assert layers[0].in_features == first_in
+    assert layers[1].in_features == second_in
+    if action_layer == 2:
+        assert layers[2].in_features == 24 + 1  # action joins at the output layer
+    # the action really changes Q in every case
+    obs = th.randn(4, 3)
+    a1, a2 = th.full((4, 1), -1.0), th.full((4, 1), 1.0)
+    assert not th.allclose(model.critic.q1_forward(obs, a1), model.critic.q1_forward(obs, a2))
+
+
+def test_output_layer_init_and_layer_norm():
+    model = small_model(policy_kwargs=dict(net_arch=[32, 32], output_layer_init=3e-3, layer_norm=True))
+    for net in (model.actor, model.critic):
+        out = linear_layers(net)[-1]
+        assert out.weight.abs().max() <= 3e-3 and out.bias.abs().max() <= 3e-3
+        assert sum(isinstance(m, nn.LayerNorm) for m in net.modules()) == 2
+    # default: PyTorch's init, which is far wider than 3e-3 for a 32-wide layer
+    default = small_model(policy_kwargs=dict(net_arch=[32, 32]))
+    assert linear_layers(default.actor)[-1].weight.abs().max() > 3e-3
+    assert not any(isinstance(m, nn.LayerNorm) for m in default.policy.modules())
+
+
+def test_targets_start_equal_and_are_frozen():
+    model = small_model()
+    for net, target in ((model.actor, model.actor_target), (model.critic, model.critic_target)):
+        for p, tp in zip(net.parameters(), target.parameters()):
+            assert th.equal(p, tp)
+            assert not tp.requires_grad
+        assert not target.training
+
+
+# --- optimisers ---------------------------------------------------------------------------------------------------
+
+
+def test_separate_learning_rates_and_weight_decay():
+    model = small_model(actor_learning_rate=1e-4, critic_learning_rate=2e-3, critic_weight_decay=1e-2)
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(2e-3)
+    assert all(g["weight_decay"] == 1e-2 for g in model.critic.optimizer.param_groups)
+    assert all(g["weight_decay"] == 0 for g in model.actor.optimizer.param_groups)
+    model.learn(30)
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(2e-3)
+
+
+def test_learning_rate_schedules_follow_progress():
+    model = small_model(actor_learning_rate=lambda p: 1e-3 * p, critic_learning_rate=lambda p: 5e-4 + 0 * p)
+    model.learn(100)
+    # progress_remaining is close to 0 at the end of learn
+    assert model.actor.optimizer.param_groups[0]["lr"] < 5e-5
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(5e-4)
+
+
+def test_default_learning_rate_used_for_both():
+    model = small_model(learning_rate=7e-4)
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(7e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(7e-4)
+
+
+def fill_buffer(model: DDPG, n: int = 64) -> None:
+    model.learn(n)  # learning_starts > n: only collects
+
+
+def test_actor_step_puts_no_gradient_into_critic():
+    model = small_model(learning_starts=1000)
+    fill_buffer(model)
+    snapshots = {}
+    critic_step = model.critic.optimizer.step
+
+    def recording_step(*args, **kwargs):
+        snapshots["grads"] = [p.grad.clone() for p in model.critic.parameters()]
+        return critic_step(*args, **kwargs)
+
+    model.critic.optimizer.step = recording_step
+    model._logger = configure(None, [""])
+    model.train(gradient_steps=1, batch_size=32)
+    # The critic's gradients are exactly what its own loss produced: the actor step added nothing
+    for p, g in zip(model.critic.parameters(), snapshots["grads"]):
+        assert th.equal(p.grad, g)
+    assert all(p.requires_grad for p in model.critic.parameters())  # unfrozen again after the actor step
+    assert all(p.grad is not None for p in model.actor.parameters())
+
+
+def test_gradient_clipping():
+    model = small_model(learning_starts=1000, max_grad_norm=1e-3)
+    fill_buffer(model)
+    norms = {}
+    step = model.critic.optimizer.step
+
+    def recording_step(*args, **kwargs):
+        norms["critic"] = th.nn.utils.get_total_norm([p.grad for p in model.critic.parameters()])
+        return step(*args, **kwargs)
+
+    model.critic.optimizer.step = recording_step
+    model._logger = configure(None, [""])
+    model.train(gradient_steps=1, batch_size=32)
+    assert norms["critic"] <= 1e-3 * (1 + 1e-4)
+
+
+@pytest.mark.parametrize("loss", ["mse", "huber"])
+def test_critic_loss_kinds(loss):
+    model = small_model(critic_loss=loss)
+    big = th.tensor([[0.0], [10.0]])
+    zero = th.zeros(2, 1)
+    expected = 50.0 if loss == "mse" else (10.0 - 0.5) / 2
+    assert model._critic_loss_fn(big, zero).item() == pytest.approx(expected)
+
+
+def test_soft_update_uses_tau():
+    model = small_model(learning_starts=1000, tau=0.25)
+    fill_buffer(model)
+    before_target = [p.clone() for p in model.actor_target.parameters()]
+    model._logger = configure(None, [""])
+    model.train(gradient_steps=1, batch_size=32)
+    for p, tp, tp0 in zip(model.actor.parameters(), model.actor_target.parameters(), before_target):
+        assert th.allclose(tp, 0.75 * tp0 + 0.25 * p, atol=1e-6)
+
+
+# --- Bellman targets ----------------------------------------------------------------------------------------------
+
+
+def test_replay_buffer_done_flags_terminal_vs_truncated():
+    """SB3's buffer records a time-limit truncation as not done, so DDPG bootstraps past it."""
+    obs_space, act_space = spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (1,))
+    buffer = ReplayBuffer(10, obs_space, act_space, n_envs=1)
+    obs = np.zeros((1, 2), dtype=np.float32)
+    act = np.zeros((1, 1), dtype=np.float32)
+    buffer.add(obs, obs, act, np.array([1.0]), np.array([True]), [{"TimeLimit.truncated": False}])
+    buffer.add(obs, obs, act, np.array([1.0]), np.array([True]), [{"TimeLimit.truncated": True}])
+    data = buffer._get_samples(np.array([0, 1]))
+    assert data.dones.flatten().tolist() == [1.0, 0.0]
+
+
+def test_bellman_target_terminal_vs_truncated():
+    model = small_model(gamma=0.9, learning_starts=1000)
+    # A target critic that returns 5 everywhere
+    for layer in linear_layers(model.critic_target):
+        nn.init.zeros_(layer.weight)
+        nn.init.zeros_(layer.bias)
+    linear_layers(model.critic_target)[-1].bias.data.fill_(5.0)
+    obs_space, act_space = model.observation_space, model.action_space
+    buffer = ReplayBuffer(10, obs_space, act_space, n_envs=1)
+    o = np.zeros((1, 3), dtype=np.float32)
+    a = np.zeros((1, 1), dtype=np.float32)
+    buffer.add(o, o, a, np.array([1.0]), np.array([True]), [{"TimeLimit.truncated": False}])  # terminal
+    buffer.add(o, o, a, np.array([1.0]), np.array([True]), [{"TimeLimit.truncated": True}])  # truncated
+    buffer.add(o, o, a, np.array([1.0]), np.array([False]), [{}])  # ordinary step
+    data = buffer._get_samples(np.array([0, 1, 2]))
+    target = model.compute_target_q(data)
+    assert not target.requires_grad
+    assert target.flatten().tolist() == pytest.approx([1.0, 1.0 + 0.9 * 5.0, 1.0 + 0.9 * 5.0])
+
+
+# --- training and logging -----------------------------------------------------------------------------------------
+
+
+def test_logged_keys(tmp_path):
+    model = small_model()
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in ("train/actor_loss", "train/critic_loss", "train/n_updates", "train/q_mean", "train/learning_rate"):
+        assert key in header
+
+
+def test_n_updates_counts_gradient_steps():
+    model = small_model(learning_starts=50, train_freq=4, gradient_steps=3)
+    model.learn(250)
+    assert model._n_updates == pytest.approx(3 * (250 - 50) / 4, abs=6)
+
+
+def test_n_steps_returns():
+    model = small_model(n_steps=3)
+    model.learn(100)
+    assert model._n_updates > 0
+
+
+def test_batch_norm_running_stats_copied():
+    class BNExtractor(nn.Module):
+        def __init__(self, observation_space, features_dim=8):
+            super().__init__()
+            self.features_dim = features_dim
+            self.net = nn.Sequential(nn.Linear(observation_space.shape[0], features_dim), nn.BatchNorm1d(features_dim))
+
+        def forward(self, obs):
+            return self.net(obs)
+
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    class Extractor(BaseFeaturesExtractor):
+        def __init__(self, observation_space):
+            super().__init__(observation_space, 8)
+            self.net = BNExtractor(observation_space).net
+
+        def forward(self, obs):
+            return self.net(obs)
+
+    model = small_model(learning_starts=1000, policy_kwargs=dict(net_arch=[8], features_extractor_class=Extractor))
+    fill_buffer(model)
+    model._logger = configure(None, [""])
+    model.train(gradient_steps=2, batch_size=32)
+    bn, bn_target = model.critic.features_extractor.net[1], model.critic_target.features_extractor.net[1]
+    assert bn.num_batches_tracked.item() > 0
+    assert th.equal(bn.running_mean, bn_target.running_mean)
+
+
+def test_share_features_extractor():
+    model = small_model(policy_kwargs=dict(net_arch=[16], share_features_extractor=True))
+    assert model.critic.features_extractor is model.actor.features_extractor
+    critic_opt_params = {id(p) for g in model.critic.optimizer.param_groups for p in g["params"]}
+    assert not any(id(p) in critic_opt_params for p in model.actor.features_extractor.parameters())
+    model.learn(60)
+
+
+def test_reproducible_with_seed():
+    def run():
+        model = small_model(seed=3, action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)))
+        model.learn(80)
+        return th.cat([p.flatten() for p in model.actor.parameters()])
+
+    assert th.equal(run(), run())
+
+
+def test_predict_rescales_to_action_space():
+    env = gym.make("MountainCarContinuous-v0")
+    model = DDPG("MlpPolicy", env, policy_kwargs=SMALL, seed=0)
+    action, _ = model.predict(env.observation_space.sample())
+    assert action.shape == (1,)
+    assert env.action_space.contains(action.astype(np.float32))
+

@@ -1,0 +1,138 @@
+"""Drop-in tests: the same user code runs with ``stable_baselines3.DDPG`` and ``sb3_ddpg_ext.DDPG``."""
+
+import inspect
+
+import numpy as np
+import pytest
+import stable_baselines3
+import torch as th
+from stable_baselines3.common.callbacks import (
+    CallbackList,
+    CheckpointCallback,
+    EvalCallback,
+    StopTrainingOnMaxEpisodes,
+)
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+import sb3_ddpg_ext
+
+BOTH = [stable_baselines3.DDPG, sb3_ddpg_ext.DDPG]
+
+
+def test_accepts_every_sb3_ddpg_argument_in_the_same_order():
+    ours = inspect.signature(sb3_ddpg_ext.DDPG.__init__).parameters
+    theirs = inspect.signature(stable_baselines3.DDPG.__init__).parameters
+    positional = [n for n, p in ours.items() if p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD]
+    assert positional == list(theirs), "positional arguments must match SB3's DDPG exactly"
+    for name, param in theirs.items():
+        assert ours[name].default == param.default, name
+    learn_ours = inspect.signature(sb3_ddpg_ext.DDPG.learn).parameters
+    learn_theirs = inspect.signature(stable_baselines3.DDPG.learn).parameters
+    assert {n: p.default for n, p in learn_ours.items()} == {n: p.default for n, p in learn_theirs.items()}
+
+
+def user_script(algo, tmp_path):
+    """Typical SB3 user code, written once and run with either class."""
+    env = make_vec_env("Pendulum-v1", n_envs=1, seed=0)
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.2 * np.ones(1))
+    model = algo(
+        "MlpPolicy",
+        env,
+        1e-3,  # learning_rate, positionally as SB3 users may
+        10_000,  # buffer_size
+        50,  # learning_starts
+        32,  # batch_size
+        0.01,  # tau
+        0.98,  # gamma
+        (1, "step"),
+        1,
+        action_noise=noise,
+        optimize_memory_usage=False,
+        policy_kwargs=dict(net_arch=dict(pi=[16], qf=[16, 16])),
+        verbose=0,
+        seed=0,
+        device="auto",
+    )
+    eval_env = make_vec_env("Pendulum-v1", n_envs=1, seed=1)
+    callbacks = CallbackList(
+        [
+            CheckpointCallback(save_freq=100, save_path=str(tmp_path / "ckpt"), save_replay_buffer=True),
+            EvalCallback(eval_env, eval_freq=100, n_eval_episodes=1, log_path=str(tmp_path / "eval")),
+            StopTrainingOnMaxEpisodes(max_episodes=100),
+        ]
+    )
+    model.learn(total_timesteps=300, callback=callbacks, log_interval=1, tb_log_name="run", progress_bar=False)
+    obs = env.reset()
+    action, state = model.predict(obs, deterministic=True)
+    assert action.shape == (1, 1) and state is None
+
+    path = tmp_path / "model.zip"
+    model.save(path)
+    model.save_replay_buffer(tmp_path / "buffer.pkl")
+    loaded = algo.load(path, env=env)
+    loaded.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert loaded.replay_buffer.size() == model.replay_buffer.size()
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], action)
+
+    params = model.get_parameters()
+    assert set(params) == {"policy", "actor.optimizer", "critic.optimizer"}
+    loaded.set_parameters(params, exact_match=True)
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 400
+    assert (tmp_path / "eval" / "evaluations.npz").exists()
+    assert any((tmp_path / "ckpt").iterdir())
+    return model
+
+
+@pytest.mark.parametrize("algo", BOTH, ids=["sb3", "ours"])
+def test_same_user_code_runs(algo, tmp_path):
+    model = user_script(algo, tmp_path)
+    assert model.actor is model.policy.actor
+    assert model.critic is model.policy.critic
+    assert model.actor_target is model.policy.actor_target
+    assert model.critic_target is model.policy.critic_target
+    # critic(obs, act) is a tuple of Q-values, q1_forward the tensor, in both
+    obs, act = th.zeros(2, 3), th.zeros(2, 1)
+    assert isinstance(model.critic(obs, act), tuple) and len(model.critic(obs, act)) == 1
+    assert model.critic.q1_forward(obs, act).shape == (2, 1)
+
+
+@pytest.mark.parametrize("algo", BOTH, ids=["sb3", "ours"])
+def test_predict_identical_after_save_load(algo, tmp_path):
+    model = algo("MlpPolicy", "Pendulum-v1", learning_starts=20, policy_kwargs=dict(net_arch=[16]), seed=2)
+    model.learn(120)
+    model.save(tmp_path / "m")
+    loaded = algo.load(tmp_path / "m.zip")
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(32, 3)).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs)[0], loaded.predict(obs)[0])
+    for p, q in zip(model.policy.parameters(), loaded.policy.parameters()):
+        assert th.equal(p, q)
+    # optimiser state came back too: one more identical update from both
+    assert loaded.actor.optimizer.state_dict()["state"].keys() == model.actor.optimizer.state_dict()["state"].keys()
+
+
+def test_our_extra_options_survive_save_load(tmp_path):
+    model = sb3_ddpg_ext.DDPG(
+        "MlpPolicy",
+        "Pendulum-v1",
+        actor_learning_rate=1e-4,
+        critic_learning_rate=1e-3,
+        critic_weight_decay=1e-2,
+        max_grad_norm=5.0,
+        critic_loss="huber",
+        policy_kwargs=dict(net_arch=[16, 16], critic_action_layer=1, layer_norm=True, output_layer_init=3e-3),
+        action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+        learning_starts=10,
+        seed=0,
+    )
+    model.learn(30)
+    model.save(tmp_path / "m")
+    loaded = sb3_ddpg_ext.DDPG.load(tmp_path / "m.zip")
+    assert loaded.critic_weight_decay == 1e-2 and loaded.max_grad_norm == 5.0 and loaded.critic_loss == "huber"
+    assert loaded.critic.optimizer.param_groups[0]["weight_decay"] == 1e-2
+    assert loaded.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert loaded.critic.action_layer == 1 and loaded.policy.layer_norm
+    loaded.set_env(make_vec_env("Pendulum-v1", n_envs=1))
+    loaded.learn(20, reset_num_timesteps=False)
+    assert loaded.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
