@@ -849,6 +849,110 @@ class ZooConfig:
         return parse_entry(hyperparams, self.env_id, algo=self.algo_class, file=self.file, entry=self.entry)
 
     def make_action_noise(
+        self, action_space: spaces.Space, n_envs: int = 1, seed: int | None = None
+    ) -> ActionNoise | None:
+        """
+        The action noise of ``noise_type`` and ``noise_std``, sized to the action space.
+
+        Uses :mod:`sb3_ddpg_ext.noise` (seeded, one state per env, scaled by ``noise_schedule``).
+
+        :param action_space: the env's (Box) action space
+        :param n_envs: number of envs (each gets its own noise state)
+        :param seed: seed of the noise's generator (None: :class:`sb3_ddpg_ext.DDPG` seeds it from the model's seed)
+        :return: the noise, or None without ``noise_type``
+        """
+        if self.noise_type is None:
+            return None
+        if not isinstance(action_space, spaces.Box):
+            raise HyperparamsError(
+                f"action noise needs a Box action space, got {action_space}", self.file, self.entry, "noise_type"
+            )
+        return make_action_noise(self.noise_type, self.noise_std, action_space, n_envs=n_envs, seed=seed)
+
+    def make_env(
+        self, n_envs: int | None = None, seed: int | None = None, monitor_dir: str | None = None, eval_env: bool = False
+    ) -> VecEnv:
+        """
+        The vectorised env of the entry: ``env_kwargs``, Monitor, wrappers, ``VecNormalize`` and frame stacking.
+
+        :param n_envs: number of envs (default: the entry's ``n_envs``)
+        :param seed: seed of the first env (the others get ``seed + i``)
+        :param monitor_dir: where Monitor writes its csv files (None: not written)
+        :param eval_env: an env for evaluation: ``VecNormalize`` neither updates its statistics nor normalises rewards
+        :return: the env
+        """
+        from stable_baselines3.common.env_util import make_vec_env
+
+        ensure_env_registered(self.env_id)
+        wrappers = self.env_wrappers
+
+        def wrap(env: gym.Env) -> gym.Env:
+            for wrapper_class, kwargs in wrappers:
+                env = wrapper_class(env, **kwargs)
+            return env
+
+        env = make_vec_env(
+            self.env_id,
+            n_envs=self.n_envs if n_envs is None else n_envs,
+            seed=seed,
+            env_kwargs=self.env_kwargs,
+            monitor_dir=monitor_dir,
+            wrapper_class=wrap if wrappers else None,
+            monitor_kwargs=self.monitor_kwargs or None,
+        )
+        for wrapper_class, kwargs in self.vec_env_wrappers:
+            env = wrapper_class(env, **kwargs)
+        if self.normalize is not None:
+            kwargs = dict(self.normalize)
+            if eval_env:
+                kwargs.update(training=False, norm_reward=False)
+            env = VecNormalize(env, **kwargs)
+        if self.frame_stack is not None:
+            env = VecFrameStack(env, self.frame_stack)
+        return env
+
+    def make_model(self, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
+        """
+        The algorithm, built from the entry for ``env``.
+
+        :param env: the training env (see :meth:`make_env`)
+        :param seed: seed of the algorithm and of its action noise
+        :param kwargs: further constructor arguments (``verbose``, ``tensorboard_log``, ``device``), which override
+            the entry's
+        :return: the model
+        """
+        from sb3_ddpg_ext.ddpg import DDPG
+
+        n_envs = env.num_envs if isinstance(env, VecEnv) else 1
+        # DDPG seeds its noise from the model's seed (a stream of its own); other algorithms get a seed here.
+        noise_seed = None if issubclass(self.algo_class, DDPG) or seed is None else seed + 1
+        noise = self.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed)
+        arguments = {**self.model_kwargs, **kwargs}
+        if noise is not None:
+            arguments["action_noise"] = noise
+        return self.algo_class(env=env, seed=seed, **arguments)
+
+    def make_callbacks(self) -> list[BaseCallback]:
+        """:return: the entry's callbacks, built"""
+        return [callback_class(**kwargs) for callback_class, kwargs in self.callbacks]
+
+    def to_yaml(self) -> str:
+        """:return: the entry in the Zoo's format, ``{env_id: hyperparams}``, readable by :func:`read_hyperparams`"""
+        return yaml.safe_dump({self.env_id: _plain(self.hyperparams)}, sort_keys=False, default_flow_style=False)
+
+
+def _plain(value: Any) -> Any:
+    """Values as YAML can write them safely (tuples as lists)."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    return value
+
+
+def make_action_noise(
     noise_type: str, noise_std: float, action_space: spaces.Box, n_envs: int = 1, seed: int | None = None
 ) -> ActionNoise:
     """

@@ -25,12 +25,14 @@ try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
+from sb3_ddpg_ext.fast_update import FastMLPUpdate, get_fast_update
 from sb3_ddpg_ext.noise import AdaptiveParamNoise, ExplorationController
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
 
 CRITIC_LOSSES = ("mse", "huber")
+TRAIN_IMPLS = ("fast", "reference")
 
 
 def _check_learning_rate(name: str, value: float | Schedule | None) -> None:
@@ -105,6 +107,9 @@ class DDPG(OffPolicyAlgorithm):
         :class:`sb3_ddpg_ext.noise.GaussianNoise` (SB3's noise classes work, unscheduled). See ``docs/noise.rst``.
     :param param_noise: adaptive parameter-space noise (Plappert et al. 2018): an
         :class:`sb3_ddpg_ext.noise.AdaptiveParamNoise`, or a number, its target action std; None for none
+    :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast_update` (same
+        algorithm and numbers, several times faster) whenever the model fits it, else the reference path;
+        ``"reference"``: always the plain, autograd-based ``_train_reference``. See ``docs/performance.rst``.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -150,6 +155,7 @@ class DDPG(OffPolicyAlgorithm):
         stats_window_size: int = 100,
         noise_schedule: float | str | Schedule | None = None,
         param_noise: AdaptiveParamNoise | float | None = None,
+        train_impl: str = "fast",
     ):
         self._check_arguments(
             learning_rate=learning_rate,
@@ -202,6 +208,9 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_weight_decay = critic_weight_decay
         self.max_grad_norm = max_grad_norm
         self.critic_loss = critic_loss
+        if train_impl not in TRAIN_IMPLS:
+            raise ValueError(f"train_impl must be one of {TRAIN_IMPLS}, got {train_impl!r}")
+        self.train_impl = train_impl
         # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise)
         self.exploration = ExplorationController(noise_schedule, param_noise)
 
@@ -280,6 +289,9 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.actor_batch_norm_stats_target = get_parameters_by_name(self.actor_target, ["running_"])
         self.critic_batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
+        # Built by the first fast train() call for these modules (sb3_ddpg_ext.fast_update), never saved
+        self._fast_update: FastMLPUpdate | None = None
+        self.fast_path_fallback: str | None = None
         # Check and size the action noise, seed it from ``seed`` (a loaded noise keeps its generator's state)
         self.exploration.setup(self)
 
@@ -325,6 +337,40 @@ class DDPG(OffPolicyAlgorithm):
         return data.rewards + (1 - data.dones) * discounts * next_q
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """
+        Run ``gradient_steps`` DDPG updates on minibatches from the replay buffer.
+
+        With ``train_impl="fast"`` the updates run in :class:`sb3_ddpg_ext.fast_update.FastMLPUpdate` when the model
+        fits it (MLP networks, Adam; see :func:`sb3_ddpg_ext.fast_update.unsupported_reason`), otherwise, and with
+        ``train_impl="reference"``, in :meth:`_train_reference`. Both compute the same update and log the same keys;
+        ``fast_path_fallback`` holds why the last call could not use the fast path (None if it could or was not asked).
+
+        :param gradient_steps: number of gradient steps
+        :param batch_size: minibatch size
+        """
+        fast = None
+        if self.train_impl == "fast" and gradient_steps > 0:
+            self._fast_update, self.fast_path_fallback = get_fast_update(self, self._fast_update)
+            fast = self._fast_update
+        if fast is None:
+            self._train_reference(gradient_steps, batch_size)
+            return
+        self.policy.set_training_mode(True)
+        self._update_learning_rate()
+        critic_loss, actor_loss, q_mean = fast.train(gradient_steps, batch_size)
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", actor_loss)
+        self.logger.record("train/critic_loss", critic_loss)
+        self.logger.record("train/q_mean", q_mean)
+
+    def _train_reference(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """
+        The plain update, with autograd and ``optimizer.step()``: the reference the fast path is tested against.
+
+        :param gradient_steps: number of gradient steps
+        :param batch_size: minibatch size
+        """
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
         self._update_learning_rate()
@@ -426,6 +472,8 @@ class DDPG(OffPolicyAlgorithm):
             "critic_batch_norm_stats",
             "actor_batch_norm_stats_target",
             "critic_batch_norm_stats_target",
+            "_fast_update",
+            "fast_path_fallback",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

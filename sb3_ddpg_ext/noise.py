@@ -229,7 +229,7 @@ class BaseNoise(ActionNoise):
 
 # SB3 wraps any noise that is not a VectorizedActionNoise when there are several envs, deep-copying it once per env.
 # Ours already keeps one state per env, and a deep copy would copy its generator too (every env the same noise).
-VectorizedActionNoise.register(BaseNoise)
+VectorizedActionNoise.register(BaseNoise)  # type: ignore[type-abstract]
 
 
 class GaussianNoise(BaseNoise):

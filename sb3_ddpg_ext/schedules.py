@@ -252,13 +252,17 @@ class PiecewiseLinearSchedule(Schedule):
             raise ValueError(f"progress_remaining values must not repeat, got {progresses}")
         self.points = pairs
         self.floor = _as_number("floor", floor)
-        if self.floor > self.value(1.0):
-            raise ValueError(f"floor={self.floor} is above the start value {self.value(1.0)}")
-        self.start = self.value(1.0)
+        start = self._interpolate(1.0)
+        if self.floor > start:
+            raise ValueError(f"floor={self.floor} is above the start value {start}")
+        self.start = start
+
+    def _interpolate(self, progress_remaining: float) -> float:
+        progresses, values = zip(*self.points)
+        return float(np.interp(progress_remaining, progresses, values))
 
     def value(self, progress_remaining: float) -> float:
-        progresses, values = zip(*self.points)
-        return max(self.floor, float(np.interp(progress_remaining, progresses, values)))
+        return max(self.floor, self._interpolate(progress_remaining))
 
     def __str__(self) -> str:
         # Written from progress 1 down to 0, the order in which training goes through them

@@ -1,0 +1,617 @@
+"""
+The fast DDPG update behind :meth:`sb3_ddpg_ext.DDPG.train` (``train_impl="fast"``, the default).
+
+It is the same gradient step as ``DDPG._train_reference`` (Bellman target from the target networks, critic
+regression, actor ascent on ``Q(s, mu(s))`` with the critic held fixed, soft target updates), written for the common
+case where actor and critic are plain MLPs (``nn.Linear`` followed by ``ReLU`` or ``Tanh``) on vector observations.
+On that case PyTorch's eager autograd and ``torch.optim`` spend far more time on bookkeeping than on arithmetic, so
+this module does without them:
+
+* the forward and backward passes are written out by hand: one ``addmm`` per layer forward, one ``mm`` for each
+  weight gradient and each input gradient, no autograd graph; the actor's step back-propagates through the critic to
+  the action only, so no gradient of the critic's weights is ever formed;
+* each network's parameters live in one flat buffer (every ``nn.Parameter`` becomes a view of it, ``p.grad`` a view
+  of a flat gradient buffer, the optimiser's ``exp_avg``/``exp_avg_sq``/``step`` views of flat state buffers), so
+  gradient clipping is one norm, Adam one fused kernel call and each soft update one ``lerp_``;
+* a batch is gathered straight from a plain ``ReplayBuffer``'s arrays into preallocated arrays that torch tensors
+  view, drawing the indices with the same ``np.random`` calls as ``ReplayBuffer.sample``;
+* losses are kept as tensors and read once per ``train()`` call, not once per gradient step.
+
+The optimisers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``th.optim.Adam`` or ``AdamW``): their
+``param_groups`` give the learning rates, betas, eps and weight decay at each call, their ``state`` holds the moments
+(as views), so ``state_dict()``, saving and loading, and switching to the reference path at any time keep working.
+
+:func:`unsupported_reason` tells when this path cannot be used; ``DDPG.train`` then runs the reference update.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.preprocessing import is_image_space
+from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
+from torch import nn
+from torch.nn import functional as F
+from torch.optim import optimizer as _optim_module
+
+if TYPE_CHECKING:  # pragma: no cover
+    from sb3_ddpg_ext.ddpg import DDPG
+
+_ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
+# The backward formulas autograd itself uses for relu and tanh, taking the layer's output
+_threshold_backward = th.ops.aten.threshold_backward.default
+_tanh_backward = th.ops.aten.tanh_backward.default
+
+
+class Batch(NamedTuple):
+    """A minibatch as the update consumes it: features, not raw observations."""
+
+    features: th.Tensor  # (batch, features_dim), float
+    actions: th.Tensor  # (batch, action_dim), scaled to [-1, 1]
+    next_features: th.Tensor  # (batch, features_dim)
+    rewards: th.Tensor  # (batch, 1)
+    bootstrap: th.Tensor  # (batch, 1): (1 - done) * discount, the factor of Q'(s', mu'(s')) in the target
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# When the fast path applies
+# --------------------------------------------------------------------------------------------------------------------
+
+
+def _mlp_layers(modules: list[nn.Module]) -> list[tuple[nn.Linear, str | None]] | None:
+    """``[(linear, activation name or None), ...]`` for ``Linear [act] Linear [act] ...``; None for anything else."""
+    layers: list[tuple[nn.Linear, str | None]] = []
+    for module in modules:
+        if module._forward_hooks or module._forward_pre_hooks:
+            return None
+        if type(module) is nn.Linear and module.bias is not None:
+            layers.append((module, None))
+        elif type(module) in _ACTIVATIONS and layers and layers[-1][1] is None:
+            layers[-1] = (layers[-1][0], _ACTIVATIONS[type(module)])
+        else:
+            return None
+    return layers
+
+
+def _features_reason(policy_part: nn.Module) -> str | None:
+    """Why the features extractor of an actor or critic is not a parameter-free flatten (None if it is)."""
+    extractor = policy_part.features_extractor
+    space = policy_part.observation_space
+    if type(extractor) is FlattenExtractor:
+        subspaces = {"": space}
+    elif type(extractor) is CombinedExtractor and isinstance(space, spaces.Dict):
+        if any(type(sub) is not nn.Flatten for sub in extractor.extractors.values()):
+            return "a CombinedExtractor with a CNN part"
+        subspaces = dict(space.spaces)
+    else:
+        return f"features extractor {type(extractor).__name__} (only FlattenExtractor and flat CombinedExtractor)"
+    for sub in subspaces.values():
+        if not isinstance(sub, spaces.Box):
+            return f"observation space {sub} (only Box and Dict of Box)"
+        if is_image_space(sub, check_channels=False) and policy_part.normalize_images:
+            return "image observations"
+    return None
+
+
+def _optimizer_reason(optimizer: th.optim.Optimizer) -> str | None:
+    """Why ``optimizer`` cannot be run as one fused Adam step on a flat buffer (None if it can)."""
+    if type(optimizer) not in (th.optim.Adam, th.optim.AdamW):
+        return f"optimizer {type(optimizer).__name__} (only torch.optim.Adam and AdamW)"
+    if "step" in vars(optimizer) or optimizer._optimizer_step_pre_hooks or optimizer._optimizer_step_post_hooks:
+        return "the optimizer's step is wrapped or hooked"
+    if getattr(_optim_module, "_global_optimizer_pre_hooks", None) or getattr(
+        _optim_module, "_global_optimizer_post_hooks", None
+    ):
+        return "global optimizer hooks are registered"
+    if len(optimizer.param_groups) != 1:
+        return "the optimizer has several parameter groups"
+    group = optimizer.param_groups[0]
+    if group["amsgrad"] or group["maximize"] or group["differentiable"] or group.get("capturable", False):
+        return "amsgrad, maximize, differentiable or capturable Adam"
+    if isinstance(group["lr"], th.Tensor) or isinstance(group["betas"][0], th.Tensor):
+        return "tensor learning rate or betas"
+    return None
+
+
+def unsupported_reason(model: DDPG) -> str | None:
+    """
+    Why the fast update cannot train ``model``, or None when it can.
+
+    The fast path needs: actor and critic made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
+    batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
+    ``CombinedExtractor`` over Box spaces that are not images), ``th.optim.Adam``/``AdamW`` optimisers with one
+    parameter group, no amsgrad/maximize/differentiable/capturable, a float learning rate and an unwrapped ``step``,
+    and float32 parameters. Everything else is trained by the reference path.
+
+    :param model: the DDPG model
+    :return: a short reason, or None
+    """
+    policy = model.policy
+    for name in ("actor", "actor_target", "critic", "critic_target"):
+        part = getattr(policy, name)
+        reason = _features_reason(part)
+        if reason is not None:
+            return reason
+        if any(True for _ in part.features_extractor.parameters()):
+            return "a features extractor with parameters"
+        if any(p.dtype != th.float32 for p in part.parameters()):
+            return "parameters that are not float32"
+    for actor in (policy.actor, policy.actor_target):
+        layers = _mlp_layers(list(actor.mu))
+        if not layers or layers[-1][1] != "tanh" or any(act is None for _, act in layers[:-1]):
+            return "an actor that is not Linear/activation layers ending in tanh"
+    for critic in (policy.critic, policy.critic_target):
+        obs_layers = _mlp_layers(list(critic.obs_net))
+        q_layers = _mlp_layers(list(critic.q_net))
+        if obs_layers is None or not q_layers or q_layers[-1][1] is not None:
+            return "a critic that is not Linear/activation layers"
+        if any(act is None for _, act in obs_layers + q_layers[:-1]):
+            return "a critic with consecutive Linear layers"
+    for optimizer, part in ((policy.actor.optimizer, policy.actor), (policy.critic.optimizer, policy.critic)):
+        reason = _optimizer_reason(optimizer)
+        if reason is not None:
+            return reason
+        if {id(p) for p in optimizer.param_groups[0]["params"]} != {id(p) for p in part.parameters()}:
+            return "an optimizer that does not train exactly its network's parameters"
+        steps = {
+            float(optimizer.state[p]["step"]) if "step" in optimizer.state.get(p, {}) else 0.0
+            for p in part.parameters()
+        }
+        if len(steps) > 1:
+            return "parameters with different Adam step counts"
+    if not hasattr(th, "_fused_adam_") or policy.device.type not in ("cpu", "cuda"):
+        return f"no fused Adam kernel for device {policy.device}"
+    return None
+
+
+def get_fast_update(model: DDPG, cached: FastMLPUpdate | None) -> tuple[FastMLPUpdate | None, str | None]:
+    """
+    The fast update to train ``model`` with: ``cached`` if it still matches the model, else a new one.
+
+    :param model: the DDPG model
+    :param cached: the update built by an earlier call, or None
+    :return: the update and None, or None and the reason why the model needs the reference path
+    """
+    if cached is not None and cached.in_sync():
+        return cached, None
+    reason = unsupported_reason(model)
+    if reason is None:
+        return FastMLPUpdate(model), None
+    if model.verbose >= 1 and reason != model.fast_path_fallback:
+        print(f"DDPG trains with the reference update (train_impl='fast' does not apply: {reason})")
+    return None, reason
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Flat parameters, gradients and Adam state
+# --------------------------------------------------------------------------------------------------------------------
+
+
+class _Dense:
+    """
+    One ``nn.Linear`` (and its activation) seen through views of the flat buffers.
+
+    ``hidden_in`` input columns come from the layer below; the rest (the critic's layer where the action joins) are
+    the action's.
+    """
+
+    __slots__ = ("activation", "bias", "grad_bias", "grad_weight", "hidden_in", "weight")
+
+    def __init__(self, linear: nn.Linear, activation: str | None, action_dim: int = 0) -> None:
+        self.weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
+        self.bias = linear.bias.detach()
+        self.grad_weight = linear.weight.grad  # views of the flat gradient (None for a target network)
+        self.grad_bias = linear.bias.grad
+        self.activation = activation
+        self.hidden_in = self.weight.shape[1] - action_dim
+
+
+def _views(flat: th.Tensor, like: list[th.Tensor]) -> list[th.Tensor]:
+    """Consecutive views of ``flat`` shaped as the tensors ``like``."""
+    views, offset = [], 0
+    for t in like:
+        views.append(flat[offset : offset + t.numel()].view_as(t))
+        offset += t.numel()
+    return views
+
+
+class _FlatNet:
+    """
+    A network whose parameters (and, if it has an optimizer, gradients and Adam state) live in flat buffers.
+
+    :param module: the actor, critic or a target network
+    :param optimizer: its optimizer (None for a target network)
+    """
+
+    def __init__(self, module: nn.Module, optimizer: th.optim.Optimizer | None) -> None:
+        self.module = module
+        self.optimizer = optimizer
+        self.params = list(module.parameters())
+        self.flat = th.cat([p.detach().reshape(-1) for p in self.params])
+        for p, view in zip(self.params, _views(self.flat, self.params)):
+            p.data = view
+        self.ptrs = [p.data_ptr() for p in self.params]
+        if optimizer is None:
+            return
+        self.grad = th.zeros_like(self.flat)
+        self.grads = _views(self.grad, self.params)
+        for p, view in zip(self.params, self.grads):
+            p.grad = view
+        # Adam's moments and step counts as views of flat buffers, starting from any state the optimizer holds
+        self.exp_avg, self.exp_avg_sq = th.zeros_like(self.flat), th.zeros_like(self.flat)
+        on_device = self.flat.is_cuda  # the fused CUDA kernel wants its step on the GPU; Adam keeps it on the CPU
+        self.steps = th.zeros(len(self.params), dtype=th.float32, device=self.flat.device if on_device else "cpu")
+        exp_avgs, exp_avg_sqs = _views(self.exp_avg, self.params), _views(self.exp_avg_sq, self.params)
+        for i, p in enumerate(self.params):
+            old = optimizer.state.get(p, {})
+            if "exp_avg" in old:
+                exp_avgs[i].copy_(old["exp_avg"])
+                exp_avg_sqs[i].copy_(old["exp_avg_sq"])
+                self.steps[i] = float(old["step"])
+            optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
+        self.state, self.exp_avgs = optimizer.state, exp_avgs
+
+    def in_sync(self) -> bool:
+        """Whether module and optimizer still use the flat buffers (``load``, ``.to()`` or ``zero_grad`` break it)."""
+        params = list(self.module.parameters())
+        if len(params) != len(self.params) or any(a is not b for a, b in zip(params, self.params)):
+            return False
+        if [p.data_ptr() for p in self.params] != self.ptrs:
+            return False
+        if self.optimizer is None:
+            return True
+        if self.optimizer.state is not self.state or any(p.grad is not g for p, g in zip(self.params, self.grads)):
+            return False
+        return all(self.state.get(p, {}).get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
+
+    def adam_step(self) -> None:
+        """One step of the network's Adam/AdamW optimizer with its current hyperparameters, as one fused kernel."""
+        group = self.optimizer.param_groups[0]
+        beta1, beta2 = group["betas"]
+        self.steps.add_(1)
+        fused = th._fused_adamw_ if group.get("decoupled_weight_decay", False) else th._fused_adam_
+        fused(
+            [self.flat],
+            [self.grad],
+            [self.exp_avg],
+            [self.exp_avg_sq],
+            [],
+            [self.steps[0]],
+            amsgrad=False,
+            lr=group["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=group["weight_decay"],
+            eps=group["eps"],
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+
+    def clip_grad_norm(self, max_norm: float) -> None:
+        """``th.nn.utils.clip_grad_norm_`` on the flat gradient: scale it to norm ``max_norm`` if larger."""
+        total_norm = th.linalg.vector_norm(self.grad)
+        self.grad.mul_(th.clamp(max_norm / (total_norm + 1e-6), max=1.0))
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Sampling
+# --------------------------------------------------------------------------------------------------------------------
+
+
+class _DirectSampler:
+    """
+    Batches gathered straight from a plain ``ReplayBuffer``'s NumPy arrays into preallocated arrays viewed by tensors.
+
+    It draws exactly what ``ReplayBuffer.sample`` draws (the same ``np.random`` calls in the same order) and returns
+    the same values, without the five ``th.tensor`` copies. CPU only, no ``VecNormalize``.
+
+    :param buffer: the replay buffer
+    :param batch_size: minibatch size
+    :param gamma: discount factor
+    """
+
+    def __init__(self, buffer: ReplayBuffer, batch_size: int, gamma: float) -> None:
+        self.buffer = buffer
+        self.batch_size = batch_size
+        self.gamma = gamma
+        rows = buffer.buffer_size * buffer.n_envs
+        # (buffer_size, n_envs, ...) -> (buffer_size * n_envs, ...): views, since SB3 allocates them contiguous
+        self.arrays = (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards, buffer.dones)
+        self.obs = buffer.observations.reshape(rows, -1)
+        self.next_obs = None if buffer.optimize_memory_usage else buffer.next_observations.reshape(rows, -1)
+        self.actions = buffer.actions.reshape(rows, -1)
+        self.rewards = buffer.rewards.reshape(rows)
+        self.dones = buffer.dones.reshape(rows)
+        self.timeouts = buffer.timeouts.reshape(rows)
+        self.out_obs = np.empty((batch_size, self.obs.shape[1]), dtype=self.obs.dtype)
+        self.out_next_obs = np.empty_like(self.out_obs)
+        self.out_actions = np.empty((batch_size, self.actions.shape[1]), dtype=self.actions.dtype)
+        self.out_rewards = np.empty((batch_size, 1), dtype=np.float32)
+        self.out_bootstrap = np.empty((batch_size, 1), dtype=np.float32)
+        self.tmp_dones = np.empty(batch_size, dtype=np.float32)
+        self.tmp_timeouts = np.empty(batch_size, dtype=np.float32)
+        self.batch = Batch(
+            th.from_numpy(self.out_obs).float(),
+            th.from_numpy(self.out_actions),
+            th.from_numpy(self.out_next_obs).float(),
+            th.from_numpy(self.out_rewards),
+            th.from_numpy(self.out_bootstrap),
+        )
+        self.needs_cast = self.out_obs.dtype != np.float32
+
+    @staticmethod
+    def usable(buffer: ReplayBuffer, env: object, device: th.device) -> bool:
+        """Whether ``buffer`` is a plain ``ReplayBuffer`` whose sampling this class reproduces."""
+        cls = type(buffer)
+        return (
+            device.type == "cpu"
+            and env is None
+            and isinstance(buffer, ReplayBuffer)
+            and cls.sample is ReplayBuffer.sample
+            and cls._get_samples is ReplayBuffer._get_samples
+            and all(
+                a is None or a.flags.c_contiguous
+                for a in (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards)
+            )
+            and buffer.dones.flags.c_contiguous
+            and buffer.timeouts.flags.c_contiguous
+        )
+
+    def still_valid(self, buffer: ReplayBuffer, batch_size: int) -> bool:
+        """Whether this sampler still reads ``buffer``'s current arrays with this batch size."""
+        b = buffer
+        arrays = (b.observations, b.next_observations, b.actions, b.rewards, b.dones)
+        return b is self.buffer and batch_size == self.batch_size and all(x is y for x, y in zip(arrays, self.arrays))
+
+    def sample(self) -> Batch:
+        buffer, n = self.buffer, self.batch_size
+        # The index draws of ReplayBuffer.sample and ReplayBuffer._get_samples, in the same order
+        if not buffer.optimize_memory_usage:
+            batch_inds = np.random.randint(0, buffer.buffer_size if buffer.full else buffer.pos, size=n)
+        elif buffer.full:
+            batch_inds = (np.random.randint(1, buffer.buffer_size, size=n) + buffer.pos) % buffer.buffer_size
+        else:
+            batch_inds = np.random.randint(0, buffer.pos, size=n)
+        env_inds = np.random.randint(0, high=buffer.n_envs, size=(n,))
+        rows = batch_inds * buffer.n_envs + env_inds
+        np.take(self.obs, rows, axis=0, out=self.out_obs)
+        if self.next_obs is None:
+            next_rows = ((batch_inds + 1) % buffer.buffer_size) * buffer.n_envs + env_inds
+            np.take(self.obs, next_rows, axis=0, out=self.out_next_obs)
+        else:
+            np.take(self.next_obs, rows, axis=0, out=self.out_next_obs)
+        np.take(self.actions, rows, axis=0, out=self.out_actions)
+        np.take(self.rewards, rows, out=self.out_rewards[:, 0])
+        # done = done and not a time-limit truncation; the target bootstraps with (1 - done) * gamma
+        np.take(self.dones, rows, out=self.tmp_dones)
+        np.take(self.timeouts, rows, out=self.tmp_timeouts)
+        np.subtract(1.0, self.tmp_timeouts, out=self.tmp_timeouts)
+        np.multiply(self.tmp_dones, self.tmp_timeouts, out=self.tmp_dones)
+        np.subtract(1.0, self.tmp_dones, out=self.tmp_dones)
+        np.multiply(self.tmp_dones, np.float32(self.gamma), out=self.out_bootstrap[:, 0])
+        if self.needs_cast:  # e.g. float64 observations: .float() as SB3's preprocessing does
+            return self.batch._replace(
+                features=th.from_numpy(self.out_obs).float(), next_features=th.from_numpy(self.out_next_obs).float()
+            )
+        return self.batch
+
+
+def _flat_features(obs: th.Tensor | dict[str, th.Tensor], keys: list[str] | None) -> th.Tensor:
+    """What FlattenExtractor / a flat CombinedExtractor compute from a sampled batch of observations."""
+    if keys is None:
+        return obs.reshape(obs.shape[0], -1).float()  # type: ignore[union-attr]
+    return th.cat([obs[key].reshape(obs[key].shape[0], -1).float() for key in keys], dim=1)  # type: ignore[index]
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# The update
+# --------------------------------------------------------------------------------------------------------------------
+
+
+def _forward(
+    layers: list[_Dense],
+    x: th.Tensor,
+    action: th.Tensor | None = None,
+    join: int = -1,
+    inputs: list[th.Tensor] | None = None,
+    outputs: list[th.Tensor] | None = None,
+) -> th.Tensor:
+    """
+    Forward pass of an MLP; ``action`` is concatenated to the input of layer ``join`` (the critic).
+
+    :param inputs: if given, receives each layer's input (for the weight gradients)
+    :param outputs: if given, receives each layer's output after its activation (for the backward pass)
+    :return: the network's output
+    """
+    h = x
+    for i, layer in enumerate(layers):
+        if i == join:
+            h = th.cat([h, action], dim=1)
+        if inputs is not None:
+            inputs.append(h)
+        h = th.addmm(layer.bias, h, layer.weight.t())
+        if layer.activation == "relu":
+            h = h.relu_()
+        elif layer.activation == "tanh":
+            h = h.tanh_()
+        if outputs is not None:
+            outputs.append(h)
+    return h
+
+
+def _backward(
+    layers: list[_Dense],
+    outputs: list[th.Tensor],
+    grad: th.Tensor,
+    inputs: list[th.Tensor] | None = None,
+    to_action_of: int = -1,
+) -> th.Tensor | None:
+    """
+    Backward pass of an MLP from ``grad``, the gradient of the loss with respect to its output.
+
+    :param outputs: each layer's output after its activation, from :func:`_forward`
+    :param inputs: if given, each layer's input: then every layer's weight and bias gradients are written into its
+        ``grad_weight`` and ``grad_bias``
+    :param to_action_of: if ``j >= 0``, stop at layer ``j`` (where the critic takes the action) and return the
+        gradient with respect to the action: this is how the actor's loss goes through the critic
+    :return: the gradient with respect to the action, if asked for
+    """
+    stop = max(to_action_of, 0)
+    for i in range(len(layers) - 1, stop - 1, -1):
+        layer = layers[i]
+        if layer.activation == "relu":
+            grad = _threshold_backward(grad, outputs[i], 0)
+        elif layer.activation == "tanh":
+            grad = _tanh_backward(grad, outputs[i])
+        if inputs is not None:
+            th.mm(grad.t(), inputs[i], out=layer.grad_weight)
+            th.sum(grad, dim=0, out=layer.grad_bias)
+        if i > stop:
+            grad = grad.mm(layer.weight[:, : layer.hidden_in])
+    if to_action_of < 0:
+        return None
+    layer = layers[to_action_of]
+    return grad.mm(layer.weight[:, layer.hidden_in :])
+
+
+def _actor_layers(actor: nn.Module) -> list[_Dense]:
+    return [_Dense(linear, act) for linear, act in _mlp_layers(list(actor.mu))]  # type: ignore[union-attr]
+
+
+def _critic_layers(critic: nn.Module) -> tuple[list[_Dense], int]:
+    """The critic's layers and the index of the one whose input includes the action."""
+    before = _mlp_layers(list(critic.obs_net)) or []
+    after = _mlp_layers(list(critic.q_net)) or []
+    action_dim = critic.action_space.shape[0]
+    layers = [_Dense(linear, act) for linear, act in before]
+    layers += [_Dense(linear, act, action_dim if i == 0 else 0) for i, (linear, act) in enumerate(after)]
+    return layers, len(before)
+
+
+class FastMLPUpdate:
+    """
+    DDPG's gradient steps for MLP actor and critic, without autograd or ``optimizer.step()``.
+
+    Built by ``DDPG.train`` on first use (and again whenever the model's modules, optimisers or replay buffer were
+    replaced, e.g. by ``load``): it moves the networks' parameters, gradients and Adam state into flat buffers.
+
+    :param model: the DDPG model, for which :func:`unsupported_reason` returned None
+    """
+
+    def __init__(self, model: DDPG) -> None:
+        self.model = model
+        policy = model.policy
+        self.actor = _FlatNet(policy.actor, policy.actor.optimizer)
+        self.critic = _FlatNet(policy.critic, policy.critic.optimizer)
+        self.actor_target = _FlatNet(policy.actor_target, None)
+        self.critic_target = _FlatNet(policy.critic_target, None)
+        self.nets = (self.actor, self.critic, self.actor_target, self.critic_target)
+        self.actor_layers = _actor_layers(policy.actor)
+        self.actor_target_layers = _actor_layers(policy.actor_target)
+        self.critic_layers, self.join = _critic_layers(policy.critic)
+        self.critic_target_layers, _ = _critic_layers(policy.critic_target)
+        space = policy.actor.observation_space
+        self.dict_keys = list(policy.actor.features_extractor.extractors) if isinstance(space, spaces.Dict) else None
+        self.sampler: _DirectSampler | None = None
+        self._grad_of_mean: dict[int, th.Tensor] = {}
+
+    def in_sync(self) -> bool:
+        """Whether the flat buffers still back the model's networks and optimisers (else rebuild this object)."""
+        policy = self.model.policy
+        modules = (policy.actor, policy.critic, policy.actor_target, policy.critic_target)
+        optimizers = (policy.actor.optimizer, policy.critic.optimizer)
+        if any(net.module is not m for net, m in zip(self.nets, modules)):
+            return False
+        if any(net.optimizer is not opt for net, opt in zip(self.nets, optimizers)):
+            return False
+        if any(_optimizer_reason(opt) is not None for opt in optimizers):
+            return False
+        return all(net.in_sync() for net in self.nets)
+
+    def _sample(self, batch_size: int) -> Batch:
+        model = self.model
+        buffer, env = model.replay_buffer, model._vec_normalize_env
+        if self.sampler is not None and self.sampler.still_valid(buffer, batch_size):
+            return self.sampler.sample()
+        if _DirectSampler.usable(buffer, env, model.device):
+            self.sampler = _DirectSampler(buffer, batch_size, model.gamma)
+            return self.sampler.sample()
+        # HER, n-step, Dict, VecNormalize, GPU...: the buffer's own sample(), then flatten the observations
+        data = buffer.sample(batch_size, env=env)
+        discounts = data.discounts if getattr(data, "discounts", None) is not None else model.gamma
+        return Batch(
+            _flat_features(data.observations, self.dict_keys),
+            data.actions,
+            _flat_features(data.next_observations, self.dict_keys),
+            data.rewards,
+            (1 - data.dones) * discounts,
+        )
+
+    def _neg_mean_grad(self, q: th.Tensor) -> th.Tensor:
+        """d(-mean(q))/dq, a constant tensor kept per batch size."""
+        grad = self._grad_of_mean.get(q.shape[0])
+        if grad is None or grad.device != q.device:
+            grad = th.full_like(q, -1.0 / q.shape[0])
+            self._grad_of_mean[q.shape[0]] = grad
+        return grad
+
+    def train(self, gradient_steps: int, batch_size: int) -> tuple[float, float, float]:
+        """
+        Run ``gradient_steps`` updates on minibatches of ``batch_size``.
+
+        :return: the mean critic loss, actor loss and Q-value over the steps (what the reference path logs)
+        """
+        model = self.model
+        tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
+        actor, critic, join = self.actor_layers, self.critic_layers, self.join
+        td_errors, q_values, q_pi_values = [], [], []
+        with th.no_grad():
+            for _ in range(gradient_steps):
+                x, actions, next_x, rewards, bootstrap = self._sample(batch_size)
+
+                # Bellman target r + (1 - done) * gamma * Q'(s', mu'(s')), from the target networks
+                next_actions = _forward(self.actor_target_layers, next_x)
+                next_q = _forward(self.critic_target_layers, next_x, next_actions, join)
+                target_q = th.addcmul(rewards, bootstrap, next_q)
+
+                # Critic step: gradient of the MSE (or Huber) loss, back-propagated by hand, then Adam
+                inputs, outputs = [], []
+                current_q = _forward(critic, x, actions, join, inputs, outputs)
+                td_error = current_q - target_q
+                if huber:
+                    grad_q = td_error.clamp(-1.0, 1.0).mul_(1.0 / batch_size)
+                else:
+                    grad_q = td_error * (2.0 / batch_size)
+                _backward(critic, outputs, grad_q, inputs)
+                if max_grad_norm is not None:
+                    self.critic.clip_grad_norm(max_grad_norm)
+                self.critic.adam_step()
+
+                # Actor step: ascend Q(s, mu(s)); the gradient goes through the (updated) critic to the action only
+                actor_inputs, actor_outputs, critic_outputs = [], [], []
+                pi = _forward(actor, x, inputs=actor_inputs, outputs=actor_outputs)
+                q_pi = _forward(critic, x, pi, join, outputs=critic_outputs)
+                grad_pi = _backward(critic, critic_outputs, self._neg_mean_grad(q_pi), to_action_of=join)
+                _backward(actor, actor_outputs, grad_pi, actor_inputs)
+                if max_grad_norm is not None:
+                    self.actor.clip_grad_norm(max_grad_norm)
+                self.actor.adam_step()
+
+                # Soft update of the targets (no batch norm here, so no running statistics to copy)
+                self.critic_target.flat.lerp_(self.critic.flat, tau)
+                self.actor_target.flat.lerp_(self.actor.flat, tau)
+
+                td_errors.append(td_error)
+                q_values.append(current_q)
+                q_pi_values.append(q_pi)
+
+            # One host sync for the logs of all the steps
+            td = th.stack(td_errors)
+            critic_loss = F.smooth_l1_loss(td, th.zeros_like(td)) if huber else td.square().mean()
+            stats = th.stack([critic_loss, -th.stack(q_pi_values).mean(), th.stack(q_values).mean()]).tolist()
+        return stats[0], stats[1], stats[2]

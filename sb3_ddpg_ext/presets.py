@@ -1,0 +1,232 @@
+"""
+Named, documented configurations: ``get_preset(name, action_space)`` returns ``(algorithm class, kwargs)``.
+
+==============  ==================  ==========================================================================
+name            algorithm           settings
+==============  ==================  ==========================================================================
+``ddpg``        ``sb3_ddpg_ext``    SB3's DDPG defaults: lr 1e-3, buffer 1e6, batch 256, tau 0.005, gamma 0.99,
+                DDPG                learning starts at 100 steps, [400, 300], no action noise
+``ddpg-paper``  ``sb3_ddpg_ext``    Lillicrap et al. 2015: actor lr 1e-4, critic lr 1e-3, critic weight decay
+                DDPG                1e-2, gamma 0.99, tau 1e-3, batch 64, buffer 1e6, [400, 300] with the action
+                                    entering the critic at its second layer, output layers initialised in
+                                    [-3e-3, 3e-3], Ornstein-Uhlenbeck noise theta 0.15 sigma 0.2
+``td3``         SB3 ``TD3``         SB3's TD3 defaults with the TD3 paper's Gaussian exploration noise, std 0.1
+``sac``         SB3 ``SAC``         SB3's SAC defaults (lr 3e-4, [256, 256], automatic entropy coefficient)
+==============  ==================  ==========================================================================
+
+Each preset is written in the form of a YAML entry (the keys of ``hyperparams/ddpg_ext.yml``, without the env's
+setup) and built by the same reader, :func:`sb3_ddpg_ext.config.parse_entry`: a preset, a YAML entry and a
+preset applied to a YAML entry (:func:`apply_preset`, what ``sb3-ddpg-ext train --preset`` does) all reach the
+algorithm by one path.
+
+Not reproduced from the DDPG paper: batch normalisation (the paper normalises the state input and the layers before
+the action input); ``policy_kwargs=dict(layer_norm=True)`` is the package's alternative, off in the preset.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_ddpg_ext.config import ZooConfig, parse_entry
+
+__all__ = ["PRESETS", "Preset", "apply_preset", "get_preset", "list_presets"]
+
+#: Keys of a YAML entry that describe the env and the run rather than the algorithm: :func:`apply_preset` keeps them
+#: from the entry (``policy`` and the replay buffer too, which depend on the observation space: Dict, HER).
+ENV_SETUP_KEYS = (
+    "n_timesteps",
+    "n_envs",
+    "normalize",
+    "env_wrapper",
+    "vec_env_wrapper",
+    "frame_stack",
+    "env_kwargs",
+    "monitor_kwargs",
+    "callback",
+    "policy",
+    "replay_buffer_class",
+    "replay_buffer_kwargs",
+)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """
+    A named configuration.
+
+    :param name: the preset's name
+    :param algo: the algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``)
+    :param summary: one line on what it is
+    :param reference: where the settings come from
+    :param hyperparams: the settings, as keys of a YAML entry (``noise_type``/``noise_std``, strings for
+        ``policy_kwargs`` allowed)
+    """
+
+    name: str
+    algo: str
+    summary: str
+    reference: str
+    hyperparams: Mapping[str, Any]
+
+
+def _preset(name: str, algo: str, summary: str, reference: str, **hyperparams: Any) -> Preset:
+    return Preset(name, algo, summary, reference, MappingProxyType(hyperparams))
+
+
+#: The presets by name.
+PRESETS: Mapping[str, Preset] = MappingProxyType(
+    {
+        preset.name: preset
+        for preset in (
+            _preset(
+                "ddpg",
+                "ddpg_ext",
+                "SB3's DDPG defaults (no action noise)",
+                "stable_baselines3.DDPG's constructor defaults, SB3 2.x",
+                learning_rate=1e-3,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                tau=0.005,
+                gamma=0.99,
+                train_freq=1,
+                gradient_steps=1,
+                policy_kwargs={"net_arch": [400, 300]},
+            ),
+            _preset(
+                "ddpg-paper",
+                "ddpg_ext",
+                "the DDPG paper's settings (without batch normalisation)",
+                "Lillicrap et al. 2015, Continuous control with deep reinforcement learning, section 7",
+                learning_rate=1e-3,
+                actor_learning_rate=1e-4,
+                critic_learning_rate=1e-3,
+                critic_weight_decay=1e-2,
+                gamma=0.99,
+                tau=1e-3,
+                batch_size=64,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                train_freq=1,
+                gradient_steps=1,
+                noise_type="ornstein-uhlenbeck",  # theta 0.15 is the default of sb3_ddpg_ext.noise.OUNoise
+                noise_std=0.2,
+                policy_kwargs={"net_arch": [400, 300], "critic_action_layer": 1, "output_layer_init": 3e-3},
+            ),
+            _preset(
+                "td3",
+                "td3",
+                "SB3's TD3 defaults with Gaussian exploration noise of std 0.1",
+                "stable_baselines3.TD3's defaults; noise from Fujimoto et al. 2018, Addressing function "
+                "approximation error in actor-critic methods",
+                learning_rate=1e-3,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                tau=0.005,
+                gamma=0.99,
+                policy_delay=2,
+                target_policy_noise=0.2,
+                target_noise_clip=0.5,
+                noise_type="normal",
+                noise_std=0.1,
+                policy_kwargs={"net_arch": [400, 300]},
+            ),
+            _preset(
+                "sac",
+                "sac",
+                "SB3's SAC defaults",
+                "stable_baselines3.SAC's defaults (Haarnoja et al. 2018)",
+                learning_rate=3e-4,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                tau=0.005,
+                gamma=0.99,
+                ent_coef="auto",
+                policy_kwargs={"net_arch": [256, 256]},
+            ),
+        )
+    }
+)
+
+
+def list_presets() -> list[str]:
+    """:return: the presets' names"""
+    return list(PRESETS)
+
+
+def _lookup(name: str) -> Preset:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}: expected one of {list_presets()}")
+    return PRESETS[name]
+
+
+def preset_config(name: str, env_id: str = "Pendulum-v1", policy: str = "MlpPolicy", n_timesteps: int = 1) -> ZooConfig:
+    """
+    A preset as a checked :class:`~sb3_ddpg_ext.config.ZooConfig` (the form every entry point builds from).
+
+    :param name: the preset
+    :param env_id: the env it is for (named in the config; not created)
+    :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
+    :param n_timesteps: the training budget recorded in the config
+    :return: the config
+    """
+    preset = _lookup(name)
+    entry = {"n_timesteps": n_timesteps, "policy": policy, **preset.hyperparams}
+    return parse_entry(entry, env_id, algo=preset.algo, file=f"preset '{name}'", entry=env_id)
+
+
+def get_preset(
+    name: str,
+    action_space: spaces.Space | None = None,
+    policy: str = "MlpPolicy",
+    n_envs: int = 1,
+    seed: int | None = None,
+) -> tuple[type[BaseAlgorithm], dict[str, Any]]:
+    """
+    The algorithm class and constructor arguments of a preset: ``algo_class(env=env, **kwargs)`` builds it.
+
+    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``)
+    :param action_space: the env's action space, needed by the presets with action noise (the noise is sized to it)
+    :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
+    :param n_envs: number of envs the noise is for
+    :param seed: seed of the action noise of the SB3 algorithms (``td3``); :class:`sb3_ddpg_ext.DDPG` seeds its
+        noise from the model's seed
+    :return: ``(algorithm class, kwargs)``
+    :raises ValueError: for an unknown name, or a preset with noise and no action space
+    """
+    config = preset_config(name, policy=policy)
+    kwargs = dict(config.model_kwargs)
+    if config.noise_type is not None:
+        if action_space is None:
+            raise ValueError(
+                f"preset {name!r} uses {config.noise_type} action noise, sized to the action space: "
+                "pass action_space=env.action_space"
+            )
+        from sb3_ddpg_ext.ddpg import DDPG
+
+        noise_seed = None if issubclass(config.algo_class, DDPG) else seed
+        kwargs["action_noise"] = config.make_action_noise(action_space, n_envs=n_envs, seed=noise_seed)
+    return config.algo_class, kwargs
+
+
+def apply_preset(config: ZooConfig, name: str) -> ZooConfig:
+    """
+    Replace the algorithm settings of a YAML entry by a preset's, keeping the env's setup (:data:`ENV_SETUP_KEYS`:
+    budget, env kwargs and wrappers, normalisation, policy, HER buffer).
+
+    :param config: the entry
+    :param name: the preset
+    :return: the new config, for the preset's algorithm
+    """
+    preset = _lookup(name)
+    entry = {key: value for key, value in config.hyperparams.items() if key in ENV_SETUP_KEYS}
+    entry.update(preset.hyperparams)
+    return parse_entry(
+        entry, config.env_id, algo=preset.algo, file=f"{config.file} with preset '{name}'", entry=config.entry
+    )

@@ -1,0 +1,423 @@
+"""
+RL Baselines3 Zoo integration: ``ddpg_ext`` as an algorithm of ``rl_zoo3``, without forking the Zoo.
+
+The Zoo has no plugin mechanism; it looks algorithms up in three module-level tables (``rl_zoo3.utils.ALGOS``,
+``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``). :func:`register` adds
+``ddpg_ext`` to them, and this module, run instead of the Zoo's, registers and then hands over to the Zoo's own
+scripts unchanged::
+
+    python -m sb3_ddpg_ext.zoo train --algo ddpg_ext --env Pendulum-v1
+    python -m sb3_ddpg_ext.zoo train --algo ddpg_ext --env Pendulum-v1 -optimize --n-trials 20 -n 20000
+    python -m sb3_ddpg_ext.zoo enjoy --algo ddpg_ext --env Pendulum-v1 -f logs/
+    python -m sb3_ddpg_ext.zoo plot_train --algo ddpg_ext --env Pendulum-v1 -f logs/
+
+For ``--algo ddpg_ext`` (the default here) the module passes ``--conf-file`` with the package's
+``hyperparams/ddpg_ext.yml``, unless the command names another file. Before handing over, it reads that file's
+entry and the ``--hyperparams``/``--env-kwargs`` values with :mod:`sb3_ddpg_ext.config`, the package's safe reader:
+the Zoo ``eval``-s some strings of these, so a file or value the safe reader rejects stops here with an error that
+names the file, the entry and the key, before the Zoo runs anything.
+
+What the Zoo hands to the algorithm class goes through :class:`ZooDDPG`, which reads our keys the Zoo does not know
+(schedule strings for ``actor_learning_rate``, ``critic_learning_rate`` and ``noise_schedule``) and swaps the SB3
+noise objects the Zoo builds from ``noise_type``/``noise_std`` for the package's (seeded, per-env, schedulable).
+"""
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+    VectorizedActionNoise,
+)
+
+from sb3_ddpg_ext.config import (
+    DEFAULT_HYPERPARAMS,
+    HyperparamsError,
+    ensure_env_registered,
+    read_hyperparams,
+    safe_eval,
+)
+from sb3_ddpg_ext.ddpg import DDPG
+
+__all__ = [
+    "ALGO_KEY",
+    "ZooDDPG",
+    "convert_ddpg_ext_params",
+    "main",
+    "register",
+    "sample_ddpg_ext_params",
+]
+
+#: The key of the algorithm in the Zoo's tables, its log folders (``logs/ddpg_ext/``) and its hyperparameter file.
+ALGO_KEY = "ddpg_ext"
+
+_SCHEDULE_KEYS = ("actor_learning_rate", "critic_learning_rate", "noise_schedule")
+_MISSING = object()
+
+
+def _to_package_noise(noise: ActionNoise | None) -> ActionNoise | None:
+    """SB3's Gaussian and OU noise (as the Zoo builds them) as the package's equivalents; others as given."""
+    from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
+
+    if isinstance(noise, VectorizedActionNoise):
+        noise = noise.base_noise
+    if type(noise) is NormalActionNoise:
+        return GaussianNoise(noise._mu, noise._sigma)
+    if type(noise) is OrnsteinUhlenbeckActionNoise:
+        return OUNoise(noise._mu, noise._sigma, theta=noise._theta, dt=noise._dt, initial_noise=noise.initial_noise)
+    return noise
+
+
+def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Read the keys of ours that the Zoo passes on as written: schedule strings, and its SB3 noise objects."""
+    from sb3_ddpg_ext.schedules import parse_schedule
+
+    kwargs = dict(kwargs)
+    if "noise_type" in kwargs and kwargs["noise_type"] is None:
+        # A trial reloaded from a study without noise: the Zoo passes noise_type=None (and noise_std) on
+        kwargs.pop("noise_type")
+        kwargs.pop("noise_std", None)
+    for key in _SCHEDULE_KEYS:
+        if isinstance(kwargs.get(key), str):
+            try:
+                kwargs[key] = parse_schedule(kwargs[key])
+            except ValueError as error:
+                raise HyperparamsError(str(error), key=key) from None
+    if "action_noise" in kwargs:
+        kwargs["action_noise"] = _to_package_noise(kwargs["action_noise"])
+    return kwargs
+
+
+class ZooDDPG(DDPG):
+    """
+    :class:`sb3_ddpg_ext.DDPG` as the Zoo builds and loads it (registered as ``ddpg_ext``).
+
+    Identical to ``DDPG`` (a model it saves is read by ``DDPG.load``), except that its constructor and ``load`` take
+    what the Zoo passes on from a YAML file: schedule strings such as ``"lin_1e-3"`` for ``actor_learning_rate``,
+    ``critic_learning_rate`` and ``noise_schedule``, and SB3's ``NormalActionNoise``/``OrnsteinUhlenbeckActionNoise``
+    (built by the Zoo from ``noise_type``/``noise_std``), which become the package's ``GaussianNoise``/``OUNoise``
+    with the same parameters, so that ``noise_schedule`` applies and the noise is seeded from the model's seed.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **_zoo_kwargs(kwargs))
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: Any,
+        env: Any = None,
+        device: Any = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> "ZooDDPG":
+        """
+        ``DDPG.load``, reading the Zoo's keyword arguments as the constructor does.
+
+        SB3's ``load`` sets keyword arguments as attributes; ``noise_schedule`` and ``param_noise`` are constructor
+        arguments of the exploration (saved with the model), so a value that differs from the saved one rebuilds
+        the exploration with it (the Zoo's ``--trained-agent`` passes the YAML's values).
+        """
+        kwargs = _zoo_kwargs(kwargs)
+        schedule = kwargs.pop("noise_schedule", _MISSING)
+        param_noise = kwargs.pop("param_noise", _MISSING)
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
+        _update_exploration(model, schedule, param_noise)
+        return model  # type: ignore[return-value]
+
+
+def _update_exploration(model: DDPG, schedule: Any, param_noise: Any) -> None:
+    from sb3_ddpg_ext.noise import ExplorationController
+    from sb3_ddpg_ext.schedules import parse_schedule
+
+    exploration = getattr(model, "exploration", None)
+    if exploration is None or (schedule is _MISSING and param_noise is _MISSING):
+        return
+    saved_param = exploration.param_noise
+    new_schedule = (
+        exploration.schedule if schedule is _MISSING else (None if schedule is None else parse_schedule(schedule))
+    )
+    if param_noise is _MISSING or (
+        param_noise is not None and saved_param is not None and param_noise == saved_param.target_action_std
+    ):
+        new_param = saved_param
+    else:
+        new_param = param_noise
+    if new_schedule == exploration.schedule and new_param is saved_param:
+        return
+    model.exploration = ExplorationController(new_schedule, new_param)
+    model.exploration.setup(model)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Hyperparameter search (the Zoo's -optimize)
+# ---------------------------------------------------------------------------------------------------------------------
+
+_NET_ARCHS = {"small": [64, 64], "medium": [256, 256], "big": [400, 300]}
+
+
+def convert_ddpg_ext_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn the parameters an Optuna trial sampled (``trial.params``) into ``ddpg_ext`` hyperparameters, in the form
+    of a YAML entry (``noise_type``/``noise_std``, schedule strings), as the Zoo needs when it reloads a trial
+    (``--storage ... --study-name ... --trial-id N``).
+
+    :param sampled_params: the trial's parameters, as :func:`sample_ddpg_ext_params` names them
+    :return: the hyperparameters
+    """
+    params = dict(sampled_params)
+    hyperparams: dict[str, Any] = {}
+    if "one_minus_gamma" in params:
+        hyperparams["gamma"] = 1 - params.pop("one_minus_gamma")
+    if "batch_size_pow" in params:
+        hyperparams["batch_size"] = 2 ** params.pop("batch_size_pow")
+    if "train_freq" in params:
+        hyperparams["train_freq"] = params.pop("train_freq")
+        hyperparams["gradient_steps"] = hyperparams["train_freq"]  # one gradient step per env step
+    for key in ("actor_learning_rate", "critic_learning_rate", "critic_weight_decay", "tau"):
+        if key in params:
+            hyperparams[key] = params.pop(key)
+    noise_type = params.pop("noise_type", None)
+    noise_std = params.pop("noise_std", None)
+    noise_decay = params.pop("noise_decay", None)
+    # Written even without noise, so that a trial without noise replaces the YAML entry's noise
+    hyperparams["noise_type"] = noise_type
+    hyperparams["noise_std"] = noise_std if noise_type is not None else None
+    hyperparams["noise_schedule"] = (
+        {"linear": "lin_1_0.1", "cosine": "cos_1_0.1"}.get(noise_decay) if noise_type else None
+    )
+    policy_kwargs: dict[str, Any] = {}
+    if "net_arch" in params:
+        policy_kwargs["net_arch"] = _NET_ARCHS[params.pop("net_arch")]
+    if "critic_action_layer" in params:
+        policy_kwargs["critic_action_layer"] = params.pop("critic_action_layer")
+    if policy_kwargs:
+        hyperparams["policy_kwargs"] = policy_kwargs
+    her = {key: params.pop(key) for key in ("n_sampled_goal", "goal_selection_strategy") if key in params}
+    if her:
+        hyperparams["replay_buffer_kwargs"] = her
+    hyperparams.update(params)  # anything else, as sampled
+    return hyperparams
+
+
+def sample_ddpg_ext_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
+    """
+    Optuna search space of ``ddpg_ext`` for the Zoo's ``-optimize`` (the Zoo's TD3 space, with our keys).
+
+    Samples gamma, separate actor and critic learning rates, the critic's weight decay, batch size, tau, the
+    train frequency (with as many gradient steps), the noise (type, std, and whether it decays over training),
+    the network and where the action joins the critic; HER's goal strategy when the entry uses HER.
+
+    :param trial: the Optuna trial
+    :param n_actions: the action dimension (for the noise)
+    :param n_envs: number of envs
+    :param additional_args: the Zoo's extras (``using_her_replay_buffer``, ``her_kwargs``)
+    :return: constructor arguments for :class:`ZooDDPG` (noise as an object, as the Zoo's samplers return it)
+    """
+    trial.suggest_float("one_minus_gamma", 1e-4, 0.03, log=True)
+    trial.suggest_int("batch_size_pow", 5, 10)
+    trial.suggest_float("actor_learning_rate", 1e-5, 2e-3, log=True)
+    trial.suggest_float("critic_learning_rate", 1e-5, 2e-3, log=True)
+    trial.suggest_categorical("critic_weight_decay", [0.0, 1e-4, 1e-3, 1e-2])
+    trial.suggest_int("train_freq", 1, 10)
+    trial.suggest_float("tau", 1e-3, 0.08, log=True)
+    noise_type = trial.suggest_categorical("noise_type", ["ornstein-uhlenbeck", "normal", None])
+    if noise_type is not None:
+        trial.suggest_float("noise_std", 0.0, 0.5)
+        trial.suggest_categorical("noise_decay", ["none", "linear", "cosine"])
+    trial.suggest_categorical("net_arch", list(_NET_ARCHS))
+    trial.suggest_categorical("critic_action_layer", [0, 1])
+    if additional_args.get("using_her_replay_buffer"):
+        trial.suggest_int("n_sampled_goal", 1, 5)
+        trial.suggest_categorical("goal_selection_strategy", ["final", "episode", "future"])
+
+    hyperparams = convert_ddpg_ext_params(trial.params)
+    trial.set_user_attr("gamma", hyperparams["gamma"])
+    trial.set_user_attr("batch_size", hyperparams["batch_size"])
+    if "replay_buffer_kwargs" in hyperparams:
+        hyperparams["replay_buffer_kwargs"] = {
+            **additional_args.get("her_kwargs", {}),
+            **hyperparams["replay_buffer_kwargs"],
+        }
+    noise_type = hyperparams.pop("noise_type")
+    noise_std = hyperparams.pop("noise_std")
+    # Always set: a trial without noise must not inherit the YAML entry's
+    hyperparams["action_noise"] = None
+    if noise_type is not None:
+        from sb3_ddpg_ext.noise import make_action_noise
+
+        hyperparams["action_noise"] = make_action_noise(noise_type, noise_std, n_actions)
+    return hyperparams
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Registration and hand-over
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def register() -> None:
+    """
+    Add ``ddpg_ext`` to rl_zoo3's algorithm, sampler and converter tables (idempotent).
+
+    The Zoo reads these tables when its scripts run, so call this before ``rl_zoo3.train.train()`` and friends.
+    Importing rl_zoo3 needs the ``zoo`` extra (``pip install sb3-ddpg-ext[zoo]``).
+    """
+    try:
+        from rl_zoo3 import hyperparams_opt, utils
+    except ImportError as error:  # pragma: no cover - depends on the install
+        raise ImportError("the RL Zoo integration needs rl_zoo3: pip install 'sb3-ddpg-ext[zoo]'") from error
+    utils.ALGOS[ALGO_KEY] = ZooDDPG
+    hyperparams_opt.HYPERPARAMS_SAMPLER[ALGO_KEY] = sample_ddpg_ext_params
+    hyperparams_opt.HYPERPARAMS_CONVERTER[ALGO_KEY] = convert_ddpg_ext_params
+
+
+#: The Zoo's scripts, as ``rl_zoo3.cli`` names them: (module, function). Imported when run (the plots need the
+#: Zoo's ``plots`` extra, seaborn).
+ZOO_SCRIPTS = {
+    "train": ("rl_zoo3.train", "train"),
+    "enjoy": ("rl_zoo3.enjoy", "enjoy"),
+    "plot_train": ("rl_zoo3.plots.plot_train", "plot_train"),
+    "plot_from_file": ("rl_zoo3.plots.plot_from_file", "plot_from_file"),
+    "all_plots": ("rl_zoo3.plots.all_plots", "all_plots"),
+}
+
+
+def _script(command: str) -> Callable[[], None]:
+    module_name, function = ZOO_SCRIPTS[command]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        extra = " (the Zoo's plots need: pip install 'rl_zoo3[plots]')" if "plots" in module_name else ""
+        raise ImportError(f"cannot run the Zoo's {command}: {error}{extra}") from error
+    return getattr(module, function)
+
+
+_USAGE = f"""usage: python -m sb3_ddpg_ext.zoo {{train,enjoy,plot_train,plot_from_file,all_plots}} [Zoo arguments]
+
+Registers the '{ALGO_KEY}' algorithm in the RL Baselines3 Zoo, then runs the Zoo's own script with the arguments
+given (see each script's --help). With --algo {ALGO_KEY} (the default here), train reads
+{DEFAULT_HYPERPARAMS} unless --conf-file names another file, and checks the file's entry and the --hyperparams
+values with the package's safe reader first.
+"""
+
+
+def _peek_arguments(arguments: list[str]) -> argparse.Namespace:
+    """The few Zoo arguments this module looks at, parsed the way the Zoo parses them."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo")
+    parser.add_argument("--env")
+    parser.add_argument("-conf", "--conf-file")
+    parser.add_argument("-params", "--hyperparams", nargs="+")
+    parser.add_argument("--env-kwargs", nargs="+")
+    parser.add_argument("--eval-env-kwargs", nargs="+")
+    parser.add_argument("--gym-packages", nargs="+", default=[])
+    return parser.parse_known_args(arguments)[0]
+
+
+def _parse_store_dict(option: str, values: list[str] | None) -> dict[str, Any]:
+    """``key:value`` pairs as the Zoo's ``StoreDict`` reads them, values parsed safely instead of ``eval``-ed."""
+    result: dict[str, Any] = {}
+    for item in values or []:
+        key, _, text = item.partition(":")
+        try:
+            result[key] = safe_eval(text)
+        except ValueError as error:
+            raise HyperparamsError(f"{error}", file=f"command line {option}", key=key) from None
+    return result
+
+
+def check_train_arguments(arguments: list[str]) -> None:
+    """
+    Check what the Zoo's train would ``eval`` (the YAML entry, ``--hyperparams``, ``--env-kwargs``) with the safe
+    reader, for ``--algo ddpg_ext`` and a YAML ``--conf-file``.
+
+    :param arguments: the train script's arguments (after our defaults)
+    :raises HyperparamsError: naming the file (or the option), the entry and the key
+    """
+    peek = _peek_arguments(arguments)
+    if peek.algo != ALGO_KEY:
+        return
+    for module in peek.gym_packages:
+        importlib.import_module(module)
+    overrides = _parse_store_dict("--hyperparams", peek.hyperparams)
+    _parse_store_dict("--env-kwargs", peek.env_kwargs)
+    _parse_store_dict("--eval-env-kwargs", peek.eval_env_kwargs)
+    conf = peek.conf_file
+    if conf is None or not conf.endswith((".yml", ".yaml")):
+        return  # a Python file or package is code the user runs on purpose
+    env_id = peek.env or "CartPole-v1"  # the Zoo's default
+    ensure_env_registered(env_id)
+    read_hyperparams(env_id, conf, overrides=overrides)
+
+
+def zoo_arguments(command: str, arguments: list[str]) -> list[str]:
+    """
+    The arguments handed to the Zoo's script: ``--algo ddpg_ext`` and our ``--conf-file`` put first, so that the
+    user's own, later on the command line, win.
+
+    :param command: the Zoo script (``train``, ``enjoy``...)
+    :param arguments: the user's arguments
+    :return: the arguments for the Zoo
+    """
+    peek = _peek_arguments(arguments)
+    prefix: list[str] = []
+    if command in ("train", "enjoy") and peek.algo is None:
+        prefix += ["--algo", ALGO_KEY]
+    if command == "train" and (peek.algo or ALGO_KEY) == ALGO_KEY and peek.conf_file is None:
+        prefix += ["--conf-file", str(DEFAULT_HYPERPARAMS)]
+    return prefix + list(arguments)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """
+    ``python -m sb3_ddpg_ext.zoo SCRIPT [ARGS]``: register ``ddpg_ext``, then run the Zoo's ``SCRIPT`` with ``ARGS``.
+
+    :param argv: the arguments (default: ``sys.argv[1:]``)
+    :return: the exit status
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_USAGE)
+        return 0 if argv else 2
+    command, arguments = argv[0], argv[1:]
+    if command not in ZOO_SCRIPTS:
+        print(f"error: unknown script {command!r}; expected one of {list(ZOO_SCRIPTS)}\n\n{_USAGE}", file=sys.stderr)
+        return 2
+    register()
+    script = _script(command)
+    arguments = zoo_arguments(command, arguments)
+    if command == "train" and not {"-h", "--help"} & set(arguments):
+        try:
+            check_train_arguments(arguments)
+        except HyperparamsError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+    saved_argv = sys.argv
+    sys.argv = [f"{Path(sys.argv[0]).name} {command}", *arguments]
+    try:
+        script()
+    except SystemExit as exit_:  # argparse's --help and errors
+        return int(exit_.code or 0) if not isinstance(exit_.code, str) else 1
+    finally:
+        sys.argv = saved_argv
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

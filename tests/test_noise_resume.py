@@ -1,0 +1,178 @@
+"""Saving and loading the exploration noise: resumed runs continue the noise exactly (issue 3).
+
+The env, the replay buffer (not saved by ``model.save``) and the policy also shape the actions, so these tests
+compare what the noise itself produces: the scale and the value of every draw, recorded by the noise.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_ddpg_ext import DDPG, AdaptiveParamNoise, GaussianNoise, OUNoise
+
+EPISODE = 20  # steps per episode
+
+
+class RecordingOUNoise(OUNoise):
+    """OU noise that records (scale, value) of each draw; the record is saved with the model."""
+
+    def __call__(self) -> np.ndarray:
+        value = super().__call__()
+        self.__dict__.setdefault("record", []).append((self.scale, value.copy()))
+        return value
+
+
+class RecordingGaussianNoise(GaussianNoise):
+    def __call__(self) -> np.ndarray:
+        value = super().__call__()
+        self.__dict__.setdefault("record", []).append((self.scale, value.copy()))
+        return value
+
+
+class SaveAndStop(BaseCallback):
+    """Save the model when it reaches ``at`` steps (as SB3's CheckpointCallback would), then stop the run."""
+
+    def __init__(self, at: int, path: str):
+        super().__init__()
+        self.at, self.path = at, path
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            self.model.save(self.path)
+            return False
+        return True
+
+
+def make_env(n_envs: int = 1):
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(lambda: gym.make("Pendulum-v1", max_episode_steps=EPISODE), n_envs=n_envs)
+
+
+def make_model(noise_cls, n_envs: int = 1, seed: int = 0, **kwargs) -> DDPG:
+    noise = noise_cls(np.zeros(1), 0.3, n_envs=n_envs)
+    return DDPG(
+        "MlpPolicy",
+        make_env(n_envs),
+        action_noise=noise,
+        noise_schedule=kwargs.pop("noise_schedule", "lin_1_0.1"),
+        learning_starts=15,
+        batch_size=16,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=seed,
+        **kwargs,
+    )
+
+
+def assert_same_record(a, b):
+    assert len(a) == len(b)
+    for (scale_a, value_a), (scale_b, value_b) in zip(a, b):
+        assert scale_a == scale_b
+        np.testing.assert_array_equal(value_a, value_b)
+
+
+@pytest.mark.parametrize(
+    "noise_cls, n_envs",
+    [(RecordingOUNoise, 1), (RecordingOUNoise, 2), (RecordingGaussianNoise, 1)],
+    ids=["ou", "ou-2envs", "gaussian"],
+)
+def test_checkpoint_at_n_then_m_more_equals_n_plus_m(tmp_path, noise_cls, n_envs):
+    """Run of N + M steps interrupted at N (saved as a checkpoint), loaded, continued for M: same noise."""
+    n, m = 3 * EPISODE * n_envs, 2 * EPISODE * n_envs  # N at an episode end of every env
+    path = str(tmp_path / "checkpoint.zip")
+
+    uninterrupted = make_model(noise_cls, n_envs)
+    uninterrupted.learn(n + m)
+
+    interrupted = make_model(noise_cls, n_envs)
+    interrupted.learn(n + m, callback=SaveAndStop(n, path))
+    resumed = DDPG.load(path, env=make_env(n_envs))
+    assert resumed.action_noise.scale == pytest.approx(1 - 0.9 * (n - n_envs) / (n + m))  # the scale it was saved at
+    resumed.learn(m, reset_num_timesteps=False)
+
+    steps = (n + m) // n_envs
+    assert len(uninterrupted.action_noise.record) == steps
+    assert_same_record(resumed.action_noise.record, uninterrupted.action_noise.record)
+    # and the schedule really moved: from 1 to 0.1 over N + M steps
+    scales = [scale for scale, _ in uninterrupted.action_noise.record]
+    assert scales[0] == 1.0 and scales[-1] == pytest.approx(1 - 0.9 * (n + m - n_envs) / (n + m))
+    generators = resumed.action_noise.generator, uninterrupted.action_noise.generator
+    assert generators[0].bit_generator.state == generators[1].bit_generator.state
+
+
+def test_learn_save_load_learn_equals_learn_learn(tmp_path):
+    """learn(N); save; load; learn(M, reset_num_timesteps=False) gives the noise of learn(N); learn(M, False)."""
+    # N at an episode end: loading resets the env, so only then do both runs start an episode at step N
+    n, m = 3 * EPISODE, 30
+    straight = make_model(RecordingOUNoise, noise_schedule="cos_1_0.2")
+    straight.learn(n)
+    straight.learn(m, reset_num_timesteps=False)
+
+    first = make_model(RecordingOUNoise, noise_schedule="cos_1_0.2")
+    first.learn(n)
+    first.save(tmp_path / "model.zip")
+    second = DDPG.load(tmp_path / "model.zip", env=make_env())
+    assert str(second.exploration.schedule) == "cos_1_0.2"
+    second.learn(m, reset_num_timesteps=False)
+
+    assert_same_record(second.action_noise.record, straight.action_noise.record)
+    # In the second call progress_remaining runs from 1 - N / (N + M), not from 1
+    scale_at_second_call = straight.action_noise.record[n][0]
+    assert scale_at_second_call == pytest.approx(straight.exploration.schedule(1 - n / (n + m)))
+
+
+def test_saved_noise_parameters_state_and_generator(tmp_path):
+    model = make_model(RecordingOUNoise)
+    model.learn(37)
+    model.save(tmp_path / "model.zip")
+    loaded = DDPG.load(tmp_path / "model.zip")
+    saved, restored = model.action_noise, loaded.action_noise
+    assert type(restored) is RecordingOUNoise
+    assert (restored.theta, restored.dt, restored.scale, restored.n_envs) == (
+        saved.theta,
+        saved.dt,
+        saved.scale,
+        saved.n_envs,
+    )
+    np.testing.assert_array_equal(restored.sigma, saved.sigma)
+    np.testing.assert_array_equal(restored.state, saved.state)
+    assert restored.generator.bit_generator.state == saved.generator.bit_generator.state
+    assert loaded.exploration.schedule == model.exploration.schedule
+    # The next draws are the same (loading did not reseed the noise from the model's seed)
+    np.testing.assert_array_equal(np.array([restored() for _ in range(5)]), np.array([saved() for _ in range(5)]))
+
+
+def test_same_seed_same_noise_in_training_different_seed_different():
+    def record(seed):
+        model = make_model(RecordingGaussianNoise, seed=seed)
+        model.learn(40)
+        return model.action_noise.record
+
+    assert_same_record(record(3), record(3))
+    values_3 = np.array([value for _, value in record(3)])
+    values_4 = np.array([value for _, value in record(4)])
+    assert not np.allclose(values_3, values_4)
+
+
+def test_param_noise_state_is_saved(tmp_path):
+    model = DDPG(
+        "MlpPolicy",
+        make_env(),
+        param_noise=AdaptiveParamNoise(initial_std=0.05, adaptation_interval=5),
+        learning_starts=10,
+        batch_size=16,
+        policy_kwargs=dict(net_arch=[16, 16], layer_norm=True),
+        seed=0,
+    )
+    model.learn(45)
+    model.save(tmp_path / "model.zip")
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env())
+    saved, restored = model.exploration.param_noise, loaded.exploration.param_noise
+    assert restored.std == saved.std and restored.last_distance == saved.last_distance
+    assert restored.generator.bit_generator.state == saved.generator.bit_generator.state
+    saved_weights = saved.perturbed_actor.state_dict()
+    for name, value in restored.perturbed_actor.state_dict().items():
+        np.testing.assert_array_equal(value.numpy(), saved_weights[name].numpy())
+    loaded.learn(20, reset_num_timesteps=False)  # and it keeps working
+    assert loaded.exploration.param_noise.std != saved.std
