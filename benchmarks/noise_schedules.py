@@ -6,7 +6,8 @@ deterministic policy on a separate env. The table gives, per env and configurati
 the final evaluation return, and the per-seed values. The results in ``docs/noise.rst`` come from::
 
     python benchmarks/noise_schedules.py --budget Pendulum-v1=10000 --budget MountainCarContinuous-v0=20000 \\
-        --seeds 0 1 2 --output benchmarks/results/noise_schedules.json
+        --seeds 0 1 2 --configs ou-constant ou-linear gaussian-constant \\
+        --output benchmarks/results/noise_schedules.json
 
 Configurations (``--configs``), with ``sigma`` the RL Zoo's ``noise_std`` for the env (Pendulum 0.1, MountainCar
 0.5; like the Zoo, ``sigma`` is the OU increment scale, so OU's stationary std is about 1.83 sigma):

@@ -214,7 +214,13 @@ def _dotted_name(node: ast.expr) -> str | None:
 
 
 def _suggest(name: str, choices: "list[str] | Mapping[str, Any]") -> str:
-    close = difflib.get_close_matches(name, list(choices), n=1)
+    choices = list(choices)
+    by_lower = {choice.lower(): choice for choice in choices}
+    for choice in choices:  # "Relu" -> "nn.ReLU"
+        by_lower.setdefault(choice.rsplit(".", 1)[-1].lower(), choice)
+    if name.lower() in by_lower:
+        return f" (did you mean {by_lower[name.lower()]!r}?)"
+    close = difflib.get_close_matches(name, choices, n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
@@ -615,14 +621,20 @@ def _check_keywords(
             raise where.error(key, f"unknown argument {name!r} for {shown}{_suggest(name, allowed)}")
 
 
-def _class_value(where: _Where, key: str, value: Any, base: type, what: str) -> type:
-    if isinstance(value, str):
+def _class_value(where: _Where, key: str, value: Any, base: type, what: str, allow_string: bool = True) -> type:
+    if isinstance(value, str) and allow_string:
         try:
             value = safe_eval(value)
         except ValueError as error:
             raise where.error(key, str(error)) from None
     if not (isinstance(value, type) and issubclass(value, base)):
-        raise where.error(key, f"expected {what}, got {value!r}")
+        hint = ""
+        if isinstance(value, str):
+            hint = (
+                " (strings inside a YAML mapping are not evaluated, by this reader nor by the Zoo: write the whole "
+                'value as a string, such as "dict(activation_fn=nn.ReLU)")'
+            )
+        raise where.error(key, f"expected {what}, got {value!r}{hint}")
     return value
 
 
@@ -713,9 +725,11 @@ def _check_policy_kwargs(where: _Where, policy_class: type, value: Any) -> dict[
     exclude = ("observation_space", "action_space", "lr_schedule")
     _check_keywords(where, "policy_kwargs", kwargs, policy_class, exclude=exclude)
     if "activation_fn" in kwargs:
-        _class_value(where, "policy_kwargs", kwargs["activation_fn"], nn.Module, "an activation class such as nn.ReLU")
+        _class_value(
+            where, "policy_kwargs", kwargs["activation_fn"], nn.Module, "an activation class such as nn.ReLU", False
+        )
     if "optimizer_class" in kwargs:
-        _class_value(where, "policy_kwargs", kwargs["optimizer_class"], th.optim.Optimizer, "an optimiser class")
+        _class_value(where, "policy_kwargs", kwargs["optimizer_class"], th.optim.Optimizer, "an optimiser class", False)
     if "net_arch" in kwargs:
         arch = kwargs["net_arch"]
         layers = list(arch.values()) if isinstance(arch, dict) else [arch]
@@ -1034,7 +1048,7 @@ def parse_entry(
         if "noise_std" not in raw:
             raise where.error("noise_std", f"missing: noise_type {noise_type!r} needs noise_std")
         noise_std = _float(where, "noise_std", raw["noise_std"], low=0.0)
-    elif "noise_std" in raw:
+    elif raw.get("noise_std") is not None:
         raise where.error("noise_std", "given without noise_type ('normal' or 'ornstein-uhlenbeck')")
 
     normalize: dict[str, Any] | None = None

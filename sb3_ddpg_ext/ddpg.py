@@ -355,7 +355,7 @@ class DDPG(OffPolicyAlgorithm):
         if fast is None:
             self._train_reference(gradient_steps, batch_size)
             return
-        self.policy.set_training_mode(True)
+        fast.set_training_mode(True)  # = self.policy.set_training_mode(True), cheaper
         self._update_learning_rate()
         critic_loss, actor_loss, q_mean = fast.train(gradient_steps, batch_size)
         self._n_updates += gradient_steps
@@ -454,7 +454,10 @@ class DDPG(OffPolicyAlgorithm):
         self.exploration.before_action(self, learning_starts)
         if self.exploration.uses_perturbed_actor(self, learning_starts):
             return self.exploration.perturbed_action(self, action_noise, n_envs)
-        return super()._sample_action(learning_starts, action_noise, n_envs)
+        # The fast path's actor forward (same actions, without predict()'s overhead) where it applies
+        fast = self._fast_update if self.train_impl == "fast" else None
+        sampled = fast.sample_action(learning_starts, action_noise, n_envs) if fast is not None else None
+        return sampled if sampled is not None else super()._sample_action(learning_starts, action_noise, n_envs)
 
     def dump_logs(self) -> None:
         self.exploration.record(self)  # rollout/noise_std, rollout/noise_scale, rollout/param_noise_*

@@ -32,11 +32,15 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BaseModel, BasePolicy
 from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from torch import nn
 from torch.nn import functional as F
 from torch.optim import optimizer as _optim_module
+
+from sb3_ddpg_ext.policies import Actor, DDPGPolicy
 
 if TYPE_CHECKING:  # pragma: no cover
     from sb3_ddpg_ext.ddpg import DDPG
@@ -90,8 +94,8 @@ def _features_reason(policy_part: nn.Module) -> str | None:
     else:
         return f"features extractor {type(extractor).__name__} (only FlattenExtractor and flat CombinedExtractor)"
     for sub in subspaces.values():
-        if not isinstance(sub, spaces.Box):
-            return f"observation space {sub} (only Box and Dict of Box)"
+        if not isinstance(sub, (spaces.Box, spaces.MultiBinary)):  # both are only cast to float and flattened
+            return f"observation space {sub} (only Box, MultiBinary and Dicts of them)"
         if is_image_space(sub, check_channels=False) and policy_part.normalize_images:
             return "image observations"
     return None
@@ -123,7 +127,7 @@ def unsupported_reason(model: DDPG) -> str | None:
 
     The fast path needs: actor and critic made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
     batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
-    ``CombinedExtractor`` over Box spaces that are not images), ``th.optim.Adam``/``AdamW`` optimisers with one
+    ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW`` optimisers with one
     parameter group, no amsgrad/maximize/differentiable/capturable, a float learning rate and an unwrapped ``step``,
     and float32 parameters. Everything else is trained by the reference path.
 
@@ -191,23 +195,56 @@ def get_fast_update(model: DDPG, cached: FastMLPUpdate | None) -> tuple[FastMLPU
 # --------------------------------------------------------------------------------------------------------------------
 
 
+def _narrow(columns: int) -> bool:
+    """
+    Whether a matmul result with this many columns is better computed transposed.
+
+    MKL's float32 GEMM is several times slower for a product with 2 to 31 columns (a first layer's weight
+    gradient, the gradient with respect to a few actions) than for the same product transposed.
+    """
+    return 1 < columns < 32
+
+
+def _mm(a: th.Tensor, b: th.Tensor) -> th.Tensor:
+    """``a @ b``, as ``(b.T @ a.T).T`` when the result is narrow (see :func:`_narrow`)."""
+    if _narrow(b.shape[1]):
+        return th.mm(b.t(), a.t()).t()
+    return th.mm(a, b)
+
+
 class _Dense:
     """
     One ``nn.Linear`` (and its activation) seen through views of the flat buffers.
 
-    ``hidden_in`` input columns come from the layer below; the rest (the critic's layer where the action joins) are
-    the action's.
+    The first ``hidden_in`` input columns come from the layer below; the others (in the critic's layer where the
+    action joins) are the action's.
     """
 
-    __slots__ = ("activation", "bias", "grad_bias", "grad_weight", "hidden_in", "weight")
+    __slots__ = (
+        "activation",
+        "bias",
+        "bias_column",
+        "grad_bias",
+        "grad_weight",
+        "narrow_in",
+        "narrow_out",
+        "weight",
+        "weight_action",
+        "weight_hidden",
+        "weight_t",
+    )
 
     def __init__(self, linear: nn.Linear, activation: str | None, action_dim: int = 0) -> None:
-        self.weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
+        weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
+        hidden_in = weight.shape[1] - action_dim
+        self.weight, self.weight_t = weight, weight.t()
+        self.weight_hidden, self.weight_action = weight[:, :hidden_in], weight[:, hidden_in:]
         self.bias = linear.bias.detach()
+        self.bias_column = self.bias[:, None]
         self.grad_weight = linear.weight.grad  # views of the flat gradient (None for a target network)
         self.grad_bias = linear.bias.grad
         self.activation = activation
-        self.hidden_in = self.weight.shape[1] - action_dim
+        self.narrow_in, self.narrow_out = _narrow(weight.shape[1]), _narrow(weight.shape[0])
 
 
 def _views(flat: th.Tensor, like: list[th.Tensor]) -> list[th.Tensor]:
@@ -230,7 +267,8 @@ class _FlatNet:
     def __init__(self, module: nn.Module, optimizer: th.optim.Optimizer | None) -> None:
         self.module = module
         self.optimizer = optimizer
-        self.params = list(module.parameters())
+        # In the optimizer's order (the same set as the module's, see unsupported_reason)
+        self.params = list(module.parameters()) if optimizer is None else list(optimizer.param_groups[0]["params"])
         self.flat = th.cat([p.detach().reshape(-1) for p in self.params])
         for p, view in zip(self.params, _views(self.flat, self.params)):
             p.data = view
@@ -256,17 +294,17 @@ class _FlatNet:
         self.state, self.exp_avgs = optimizer.state, exp_avgs
 
     def in_sync(self) -> bool:
-        """Whether module and optimizer still use the flat buffers (``load``, ``.to()`` or ``zero_grad`` break it)."""
-        params = list(self.module.parameters())
-        if len(params) != len(self.params) or any(a is not b for a, b in zip(params, self.params)):
-            return False
+        """Whether parameters and optimizer still use the flat buffers (``load``, ``.to()``, ``zero_grad`` break it)."""
         if [p.data_ptr() for p in self.params] != self.ptrs:
             return False
         if self.optimizer is None:
             return True
+        trained = self.optimizer.param_groups[0]["params"]
+        if len(trained) != len(self.params) or any(a is not b for a, b in zip(trained, self.params)):
+            return False
         if self.optimizer.state is not self.state or any(p.grad is not g for p, g in zip(self.params, self.grads)):
             return False
-        return all(self.state.get(p, {}).get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
+        return all(self.state[p].get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
 
     def adam_step(self) -> None:
         """One step of the network's Adam/AdamW optimizer with its current hyperparameters, as one fused kernel."""
@@ -377,8 +415,11 @@ class _DirectSampler:
             batch_inds = (np.random.randint(1, buffer.buffer_size, size=n) + buffer.pos) % buffer.buffer_size
         else:
             batch_inds = np.random.randint(0, buffer.pos, size=n)
-        env_inds = np.random.randint(0, high=buffer.n_envs, size=(n,))
-        rows = batch_inds * buffer.n_envs + env_inds
+        if buffer.n_envs == 1:  # randint(0, 1) returns zeros without drawing from the generator: skip it
+            env_inds, rows = 0, batch_inds
+        else:
+            env_inds = np.random.randint(0, high=buffer.n_envs, size=(n,))
+            rows = batch_inds * buffer.n_envs + env_inds
         np.take(self.obs, rows, axis=0, out=self.out_obs)
         if self.next_obs is None:
             next_rows = ((batch_inds + 1) % buffer.buffer_size) * buffer.n_envs + env_inds
@@ -434,7 +475,10 @@ def _forward(
             h = th.cat([h, action], dim=1)
         if inputs is not None:
             inputs.append(h)
-        h = th.addmm(layer.bias, h, layer.weight.t())
+        if layer.narrow_out:  # e.g. an actor with a few actions
+            h = th.addmm(layer.bias_column, layer.weight, h.t()).t()
+        else:
+            h = th.addmm(layer.bias, h, layer.weight_t)
         if layer.activation == "relu":
             h = h.relu_()
         elif layer.activation == "tanh":
@@ -469,14 +513,16 @@ def _backward(
         elif layer.activation == "tanh":
             grad = _tanh_backward(grad, outputs[i])
         if inputs is not None:
-            th.mm(grad.t(), inputs[i], out=layer.grad_weight)
+            if layer.narrow_in:  # e.g. a first layer on a few observation features
+                layer.grad_weight.copy_(th.mm(inputs[i].t(), grad).t())
+            else:
+                th.mm(grad.t(), inputs[i], out=layer.grad_weight)
             th.sum(grad, dim=0, out=layer.grad_bias)
         if i > stop:
-            grad = grad.mm(layer.weight[:, : layer.hidden_in])
+            grad = _mm(grad, layer.weight_hidden)
     if to_action_of < 0:
         return None
-    layer = layers[to_action_of]
-    return grad.mm(layer.weight[:, layer.hidden_in :])
+    return _mm(grad, layers[to_action_of].weight_action)
 
 
 def _actor_layers(actor: nn.Module) -> list[_Dense]:
@@ -505,7 +551,7 @@ class FastMLPUpdate:
 
     def __init__(self, model: DDPG) -> None:
         self.model = model
-        policy = model.policy
+        self.policy = policy = model.policy
         self.actor = _FlatNet(policy.actor, policy.actor.optimizer)
         self.critic = _FlatNet(policy.critic, policy.critic.optimizer)
         self.actor_target = _FlatNet(policy.actor_target, None)
@@ -518,20 +564,95 @@ class FastMLPUpdate:
         space = policy.actor.observation_space
         self.dict_keys = list(policy.actor.features_extractor.extractors) if isinstance(space, spaces.Dict) else None
         self.sampler: _DirectSampler | None = None
+        # What policy.set_training_mode(True) sets (the policy, actor and critic and their submodules, not targets)
+        modules = [policy, *policy.actor.modules(), *policy.critic.modules()]
+        plain = type(policy).set_training_mode is DDPGPolicy.set_training_mode and all(
+            type(m).train is nn.Module.train for m in modules
+        )
+        plain = plain and all(
+            type(m).set_training_mode is BaseModel.set_training_mode for m in modules[1:] if isinstance(m, BaseModel)
+        )
+        self.train_flags = modules if plain else None
+        # sample_action reproduces BasePolicy.predict -> DDPGPolicy._predict -> Actor.forward: only if none is changed
+        actor = policy.actor
+        self.predict_ok = (
+            policy.device.type == "cpu"
+            and isinstance(policy.observation_space, spaces.Box)
+            and type(policy).predict is BasePolicy.predict
+            and type(policy)._predict is DDPGPolicy._predict
+            and type(policy).obs_to_tensor is BasePolicy.obs_to_tensor
+            and type(actor).forward is Actor.forward
+            and type(actor).extract_features is BaseModel.extract_features
+            and not any(
+                "predict" in vars(obj) or "_predict" in vars(obj) or "forward" in vars(obj) for obj in (policy, actor)
+            )
+            and not any(m._forward_hooks or m._forward_pre_hooks for m in (policy, *actor.modules()))
+            and policy.squash_output
+            and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
+        )
         self._grad_of_mean: dict[int, th.Tensor] = {}
 
     def in_sync(self) -> bool:
         """Whether the flat buffers still back the model's networks and optimisers (else rebuild this object)."""
         policy = self.model.policy
+        if policy is not self.policy:
+            return False
         modules = (policy.actor, policy.critic, policy.actor_target, policy.critic_target)
-        optimizers = (policy.actor.optimizer, policy.critic.optimizer)
-        if any(net.module is not m for net, m in zip(self.nets, modules)):
+        if any(net.module is not module for net, module in zip(self.nets, modules)):
             return False
-        if any(net.optimizer is not opt for net, opt in zip(self.nets, optimizers)):
-            return False
-        if any(_optimizer_reason(opt) is not None for opt in optimizers):
-            return False
+        for net in (self.actor, self.critic):
+            if net.module.optimizer is not net.optimizer or _optimizer_reason(net.optimizer) is not None:
+                return False
         return all(net.in_sync() for net in self.nets)
+
+    def set_training_mode(self, mode: bool) -> None:
+        """
+        ``policy.set_training_mode(mode)``, without the module recursion when no module overrides ``train``.
+
+        :param mode: training (True) or evaluation mode
+        """
+        if self.train_flags is None:
+            self.policy.set_training_mode(mode)
+            return
+        for module in self.train_flags:
+            module.__dict__["training"] = mode  # what Module.train() sets, minus __setattr__'s checks
+
+    def sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None, n_envs: int
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        What SB3's ``OffPolicyAlgorithm._sample_action`` returns once learning has started, without ``predict``.
+
+        The actor's forward pass runs directly on its parameters, with the very ops ``nn.Linear``, ``nn.ReLU`` and
+        ``nn.Tanh`` run (so the actions are the same, bit for bit), and the rest is SB3's code: the policy's
+        ``unscale_action``/``scale_action`` round trip, the noise, the clipping.
+
+        :param learning_starts: steps of uniform random actions before the policy acts
+        :param action_noise: the action noise, or None
+        :param n_envs: number of envs
+        :return: the action for the env and the scaled action for the replay buffer, or None where this does not
+            apply (warm-up, Dict observations, a policy or actor that overrides prediction, a GPU, parameters no
+            longer in the flat buffers): then SB3's ``_sample_action`` is the one to call
+        """
+        model, policy = self.model, self.policy
+        if not self.predict_ok or model.num_timesteps < learning_starts or model.policy is not policy:
+            return None
+        if policy.actor is not self.actor.module or [p.data_ptr() for p in self.actor.params] != self.actor.ptrs:
+            return None
+        # BasePolicy.predict: eval mode, obs_to_tensor, the actor, numpy, unscale
+        self.set_training_mode(False)
+        observation = np.array(model._last_obs).reshape((-1, *policy.observation_space.shape))
+        with th.no_grad():
+            h = th.as_tensor(observation).float().flatten(1)
+            for layer in self.actor_layers:
+                h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
+                h = th.relu(h) if layer.activation == "relu" else th.tanh(h)
+        actions = policy.unscale_action(h.numpy().reshape((-1, *model.action_space.shape)))
+        # OffPolicyAlgorithm._sample_action for a Box action space
+        scaled_action = policy.scale_action(actions)
+        if action_noise is not None:
+            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+        return policy.unscale_action(scaled_action), scaled_action
 
     def _sample(self, batch_size: int) -> Batch:
         model = self.model

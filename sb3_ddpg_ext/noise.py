@@ -12,21 +12,20 @@ The action noises (:class:`OUNoise`, :class:`GaussianNoise`) differ from SB3's i
 * they have a ``scale``, a multiplier of the noise around its mean, which a schedule sets during training
   (``DDPG(noise_schedule=...)``).
 
-Ornstein-Uhlenbeck noise and ``dt``
------------------------------------
-:class:`OUNoise` runs the discretised process ``x <- x + theta * (mean - x) * dt + sigma * sqrt(dt) * N(0, 1)``.
-With ``a = 1 - theta * dt`` this is an AR(1) process ``x - mean <- a * (x - mean) + sigma * sqrt(dt) * N(0, 1)``,
-so once stationary its variance ``V`` solves ``V = a**2 * V + sigma**2 * dt``:
+**Ornstein-Uhlenbeck noise and dt.** :class:`OUNoise` runs the discretised process
+``x <- x + theta * (mean - x) * dt + sigma * sqrt(dt) * N(0, 1)``. With ``a = 1 - theta * dt`` this is an AR(1)
+process ``x - mean <- a * (x - mean) + sigma * sqrt(dt) * N(0, 1)``, so once stationary its variance ``V`` solves
+``V = a**2 * V + sigma**2 * dt``::
 
     stationary std = sigma * sqrt(dt / (1 - (1 - theta * dt)**2)) = sigma / sqrt(theta * (2 - theta * dt))
 
-and its lag-1 autocorrelation is ``a = 1 - theta * dt``. SB3 uses ``dt = 0.01``, rllab (and the DDPG paper's code)
-effectively ``dt = 1``. With ``theta = 0.15`` the stationary std is about ``1.83 * sigma`` for ``dt = 0.01`` and
-``1.90 * sigma`` for ``dt = 1``: nearly the same. What ``dt`` changes is the *time scale*: successive values are
-correlated over about ``1 / (theta * dt)`` steps, 667 steps for ``dt = 0.01`` and 7 for ``dt = 1``, and started
-from ``mean`` the process takes that long to grow to its stationary std. With ``dt = 0.01`` and episodes of 200
-steps (Pendulum) the noise is reset before it gets there: :meth:`OUNoise.std_after` gives the std after ``t``
-steps. :meth:`OUNoise.from_stationary_std` builds the process from the stationary std you want.
+and its lag-1 autocorrelation is ``a = 1 - theta * dt``. SB3 (and OpenAI Baselines) use ``dt = 0.01``; rllab's
+``OUStrategy`` has no ``dt``, which is ``dt = 1``. With ``theta = 0.15`` the stationary std is about ``1.83 *
+sigma`` for ``dt = 0.01`` and ``1.90 * sigma`` for ``dt = 1``: nearly the same. What ``dt`` changes is the *time
+scale*: successive values are correlated over about ``1 / (theta * dt)`` steps, 667 steps for ``dt = 0.01`` and 7
+for ``dt = 1``, and started from ``mean`` the process takes that long to grow to its stationary std. With ``dt =
+0.01`` and episodes of 200 steps (Pendulum) the noise is reset before it gets there: :meth:`OUNoise.std_after` gives
+the std after ``t`` steps. :meth:`OUNoise.from_stationary_std` builds the process from the stationary std you want.
 """
 
 import copy
@@ -285,8 +284,8 @@ class OUNoise(BaseNoise):
     :param sigma: scale of the random increments (a number or an array of the action's shape), >= 0
     :param theta: rate of mean reversion, >= 0 (0: a random walk, which has no stationary std)
     :param dt: time step of the discretisation, > 0, with ``theta * dt < 2``. SB3 uses 0.01 (the default here too),
-        rllab and the DDPG paper's code effectively 1: same stationary std to within 4%, correlation time
-        ``1 / (theta * dt)`` steps of 667 and 7 steps respectively
+        rllab effectively 1: same stationary std to within 4%, but a correlation time ``1 / (theta * dt)`` of 667
+        and 7 steps respectively
     :param initial_noise: state of the process after a reset (a number or an array of the action's shape;
         ``None``: the mean)
     :param n_envs: number of parallel envs; with more than 1 the noise has shape ``(n_envs, *action_shape)``

@@ -388,21 +388,40 @@ MlpPolicy = DDPGPolicy
 class CnnPolicy(DDPGPolicy):
     """
     :class:`DDPGPolicy` with a ``NatureCNN`` features extractor by default, for image observations.
-    Parameters as for :class:`DDPGPolicy`.
+    The first six parameters keep SB3's order; the others, as for :class:`DDPGPolicy`, are passed by keyword.
     """
 
-    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any):
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs
+        )
 
 
 class MultiInputPolicy(DDPGPolicy):
     """
     :class:`DDPGPolicy` with a ``CombinedExtractor`` by default, for Dict observation spaces (goal envs, HER).
-    Parameters as for :class:`DDPGPolicy`.
+    The first six parameters keep SB3's order; the others, as for :class:`DDPGPolicy`, are passed by keyword.
     """
 
     def __init__(
-        self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        **kwargs: Any,
     ):
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
-
+        super().__init__(
+            observation_space, action_space, lr_schedule, net_arch, activation_fn, features_extractor_class, **kwargs
+        )

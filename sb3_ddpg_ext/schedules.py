@@ -5,17 +5,17 @@ Each schedule is a callable ``schedule(progress_remaining) -> float`` (so it wor
 ``Schedule``, learning rates included) with a string form that :func:`parse_schedule` reads back, in the style of
 the RL Zoo's ``"lin_0.001"``:
 
-============================  =======================================  =========================================
-string                        object                                   value
-============================  =======================================  =========================================
-``"0.3"``, ``"const_0.3"``    ``ConstantSchedule(0.3)``                0.3 throughout
-``"lin_0.3"``                 ``LinearSchedule(0.3)``                  0.3 to 0, linearly (the Zoo's meaning)
-``"lin_0.3_0.05"``            ``LinearSchedule(0.3, floor=0.05)``      0.3 to 0.05
-``"lin_0.3_0.05_0.5"``        ``LinearSchedule(0.3, 0.05, 0.5)``       0.3 to 0.05 over the first half, then 0.05
-``"exp_0.3_0.01"``            ``ExponentialSchedule(0.3, 0.01)``       0.3 to 0.01 geometrically
-``"cos_0.3"``                 ``CosineSchedule(0.3)``                  0.3 to 0 along a half cosine
-``"pw_1:0.3_0.5:0.1_0:0.05"`` ``PiecewiseLinearSchedule(...)``         through (1, 0.3), (0.5, 0.1), (0, 0.05)
-============================  =======================================  =========================================
+=============================  ===================================  ==========================================
+string                         object                               value
+=============================  ===================================  ==========================================
+``"0.3"``, ``"const_0.3"``     ``ConstantSchedule(0.3)``            0.3 throughout
+``"lin_0.3"``                  ``LinearSchedule(0.3)``              0.3 to 0, linearly (the Zoo's meaning)
+``"lin_0.3_0.05"``             ``LinearSchedule(0.3, floor=0.05)``  0.3 to 0.05
+``"lin_0.3_0.05_0.5"``         ``LinearSchedule(0.3, 0.05, 0.5)``   0.3 to 0.05 over the first half, then 0.05
+``"exp_0.3_0.01"``             ``ExponentialSchedule(0.3, 0.01)``   0.3 to 0.01 geometrically
+``"cos_0.3"``                  ``CosineSchedule(0.3)``              0.3 to 0 along a half cosine
+``"pw_1:0.3_0.5:0.1_0:0.05"``  ``PiecewiseLinearSchedule(...)``     through (1, 0.3), (0.5, 0.1), (0, 0.05)
+=============================  ===================================  ==========================================
 
 The *floor* of each schedule is the value it decays to and never goes below; ``end_fraction`` is the fraction of
 training (counted from the start) over which the decay happens, after which the value stays at the floor (as in
@@ -90,7 +90,8 @@ class Schedule(ABC):
     def __str__(self) -> str: ...
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}({str(self)!r})"
+        # Valid Python that rebuilds the schedule, and shows its string form
+        return f"parse_schedule({str(self)!r})"
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Schedule) and type(self) is type(other) and str(self) == str(other)

@@ -65,7 +65,7 @@ def _to_package_noise(noise: ActionNoise | None) -> ActionNoise | None:
     """SB3's Gaussian and OU noise (as the Zoo builds them) as the package's equivalents; others as given."""
     from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
 
-    if isinstance(noise, VectorizedActionNoise):
+    if type(noise) is VectorizedActionNoise:  # (the package's noises are virtual subclasses of it)
         noise = noise.base_noise
     if type(noise) is NormalActionNoise:
         return GaussianNoise(noise._mu, noise._sigma)

@@ -62,7 +62,7 @@ def test_bad_argument_types():
 
 
 def test_discrete_action_space_rejected():
-    with pytest.raises(ValueError, match="continuous.*Box.*Discrete"):
+    with pytest.raises(ValueError, match=r"continuous.*Box.*Discrete"):
         DDPG("MlpPolicy", IdentityEnv(3))
 
 
@@ -337,4 +337,3 @@ def test_predict_rescales_to_action_space():
     action, _ = model.predict(env.observation_space.sample())
     assert action.shape == (1,)
     assert env.action_space.contains(action.astype(np.float32))
-

@@ -46,16 +46,30 @@ def test_her_with_dict_observations(tmp_path):
 
 
 def test_multi_input_policy_without_her():
-    model = DDPG("MultiInputPolicy", SimpleMultiObsEnv(random_start=False, discrete_actions=False), policy_kwargs=SMALL,
-                 buffer_size=1_000, batch_size=16, learning_starts=40, seed=0)
+    model = DDPG(
+        "MultiInputPolicy",
+        SimpleMultiObsEnv(random_start=False, discrete_actions=False),
+        policy_kwargs=SMALL,
+        buffer_size=1_000,
+        batch_size=16,
+        learning_starts=40,
+        seed=0,
+    )
     model.learn(60)
     assert model._n_updates > 0
 
 
 def test_cnn_policy():
     env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False)
-    model = DDPG("CnnPolicy", env, buffer_size=200, batch_size=8, learning_starts=10,
-                 policy_kwargs=dict(net_arch=[16], features_extractor_kwargs=dict(features_dim=16)), seed=0)
+    model = DDPG(
+        "CnnPolicy",
+        env,
+        buffer_size=200,
+        batch_size=8,
+        learning_starts=10,
+        policy_kwargs=dict(net_arch=[16], features_extractor_kwargs=dict(features_dim=16)),
+        seed=0,
+    )
     model.learn(20)
     assert model._n_updates > 0
 
@@ -63,8 +77,14 @@ def test_cnn_policy():
 @pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
 def test_several_envs(vec_env_cls):
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=0, vec_env_cls=vec_env_cls)
-    model = DDPG("MlpPolicy", env, learning_starts=20, policy_kwargs=SMALL, seed=0,
-                 action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)))
+    model = DDPG(
+        "MlpPolicy",
+        env,
+        learning_starts=20,
+        policy_kwargs=SMALL,
+        seed=0,
+        action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+    )
     model.learn(100)
     assert model.num_timesteps == 100
     assert model.replay_buffer.size() == 50  # 50 steps x 2 envs
@@ -125,8 +145,15 @@ def test_callback_can_stop_training():
 
 
 def test_loggers_stdout_csv_tensorboard(tmp_path, capsys):
-    model = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=10, policy_kwargs=SMALL, seed=0,
-                 tensorboard_log=str(tmp_path / "tb"), verbose=1)
+    model = DDPG(
+        "MlpPolicy",
+        "Pendulum-v1",
+        learning_starts=10,
+        policy_kwargs=SMALL,
+        seed=0,
+        tensorboard_log=str(tmp_path / "tb"),
+        verbose=1,
+    )
     model.learn(420, log_interval=1, tb_log_name="ddpg_run")
     out = capsys.readouterr().out
     assert "train/actor_loss" in out.replace(" ", "").replace("|", "") or "actor_loss" in out

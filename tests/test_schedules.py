@@ -45,7 +45,7 @@ def test_values_string_and_round_trip(schedule: Schedule, text: str, values: tup
     assert str(parsed) == text
     for p in (1.0, 0.9, 0.5, 0.37, 0.0):
         assert parsed(p) == schedule(p)
-    assert eval(repr(schedule), {type(schedule).__name__: lambda s: parse_schedule(s)}) == schedule
+    assert eval(repr(schedule), {"parse_schedule": parse_schedule}) == schedule
 
 
 def test_zoo_linear_is_progress_times_value():

@@ -1,0 +1,203 @@
+"""
+Training throughput of ``sb3_ddpg_ext.DDPG`` against Stable-Baselines3's ``DDPG``, at the same settings.
+
+The two are timed alternately (ABBA order) on the same machine in one run, so that the load of a shared machine hits
+both alike; what counts is the ratio within each pair and its median, not the absolute numbers. Each model is
+built and warmed up once, then each measurement times ``model.learn(steps, reset_num_timesteps=False)``.
+
+It also reports the arithmetic bound: the matmul FLOPs of one DDPG update (forward and backward of actor and
+critic, the target networks' forward) over the machine's matmul rate measured in the same run (float32 GEMM of
+size ``--gemm-size``), and which fraction of that bound each implementation reaches.
+
+Example (the run in ``docs/performance.rst``)::
+
+    python benchmarks/throughput.py --net-arch 64,64 256,256 400,300 --steps 1000 --repeats 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+import stable_baselines3
+import torch as th
+from stable_baselines3 import DDPG as SB3DDPG
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_ddpg_ext
+from sb3_ddpg_ext import DDPG
+
+
+def layer_shapes(in_dim: int, arch: list[int], out_dim: int) -> list[tuple[int, int]]:
+    """(fan_in, fan_out) of each linear layer of an MLP."""
+    sizes = [in_dim, *arch, out_dim]
+    return list(zip(sizes[:-1], sizes[1:]))
+
+
+def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> float:
+    """
+    Matmul FLOPs of one DDPG gradient step with MLP actor and critic of hidden sizes ``arch`` (action at the critic's
+    input, as SB3 does): what any implementation of the update has to compute.
+
+    :param obs_dim: observation size
+    :param action_dim: action size
+    :param arch: hidden layer sizes of actor and critic
+    :param batch_size: minibatch size
+    :return: floating point operations (a multiply-add counts 2)
+    """
+    actor = layer_shapes(obs_dim, arch, action_dim)
+    critic = layer_shapes(obs_dim + action_dim, arch, 1)
+
+    def mm(shapes: list[tuple[int, int]]) -> float:
+        return sum(2.0 * batch_size * i * o for i, o in shapes)
+
+    target = mm(actor) + mm(critic)  # mu'(s') and Q'(s', a')
+    # Q(s, a), its weight gradients, and the input gradients of every layer but the first
+    critic_step = mm(critic) + mm(critic) + mm(critic[1:])
+    # mu(s), Q(s, mu(s)), dQ/da back through the critic (to the action columns of its first layer only),
+    # then the actor's weight gradients and the input gradients above its first layer
+    actor_step = mm(actor) + mm(critic) + mm(critic[1:]) + 2.0 * batch_size * critic[0][1] * action_dim
+    actor_step += mm(actor) + mm(actor[1:])
+    return target + critic_step + actor_step
+
+
+def gemm_rate(size: int, repeats: int = 5) -> float:
+    """Best float32 matmul rate in FLOP/s over ``repeats`` timings of a ``size`` cube GEMM."""
+    a, b = th.randn(size, size), th.randn(size, size)
+    out = th.empty(size, size)
+    th.mm(a, b, out=out)
+    calls = max(1, int(2e9 / (2.0 * size**3)))  # about 2 GFLOP per timing
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            th.mm(a, b, out=out)
+        best = min(best, (time.perf_counter() - start) / calls)
+    return 2.0 * size**3 / best
+
+
+def make_model(kind: str, args: argparse.Namespace, arch: list[int]):
+    """SB3's DDPG or ours, with the same hyperparameters and a warm replay buffer."""
+    env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed)
+    kwargs = dict(
+        learning_starts=args.learning_starts,
+        batch_size=args.batch_size,
+        train_freq=args.train_freq,
+        gradient_steps=args.gradient_steps,
+        policy_kwargs=dict(net_arch=arch),
+        seed=args.seed,
+        device=args.device,
+        verbose=0,
+    )
+    if kind == "sb3":
+        model = SB3DDPG("MlpPolicy", env, **kwargs)
+    else:
+        model = DDPG("MlpPolicy", env, train_impl=kind, **kwargs)
+    model.learn(args.learning_starts + args.warmup)
+    return model
+
+
+def time_learn(model, steps: int) -> float:
+    """Env steps per second of ``model.learn(steps)`` (continuing the same run)."""
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--net-arch", nargs="+", default=["64,64", "256,256", "400,300"], help="hidden sizes")
+    parser.add_argument("--env", default="Pendulum-v1")
+    parser.add_argument("--steps", type=int, default=1000, help="env steps timed per measurement")
+    parser.add_argument("--repeats", type=int, default=5, help="measurement pairs per net size")
+    parser.add_argument("--warmup", type=int, default=200, help="env steps with training before timing")
+    parser.add_argument("--learning-starts", type=int, default=100)
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--train-freq", type=int, default=1)
+    parser.add_argument("--gradient-steps", type=int, default=1)
+    parser.add_argument("--n-envs", type=int, default=1)
+    parser.add_argument("--impl", default="fast", choices=["fast", "reference"], help="our train_impl")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
+    parser.add_argument("--gemm-size", type=int, default=1024, help="size of the GEMM timing the matmul rate")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    if args.threads is not None:
+        th.set_num_threads(args.threads)
+
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+        f"torch {th.__version__} ({th.get_num_threads()} threads), SB3 {stable_baselines3.__version__}, "
+        f"sb3_ddpg_ext {sb3_ddpg_ext.__version__}, numpy {np.__version__}"
+    )
+    print(
+        f"{args.env}, batch {args.batch_size}, train_freq {args.train_freq}, gradient_steps {args.gradient_steps}, "
+        f"{args.n_envs} env(s), {args.steps} steps per measurement, {args.repeats} pairs, ours: train_impl={args.impl}"
+    )
+    updates_per_step = args.gradient_steps / (args.train_freq * args.n_envs)
+    rows = []
+    for spec in args.net_arch:
+        arch = [int(size) for size in spec.split(",")]
+        models = {"sb3": make_model("sb3", args, arch), "ours": make_model(args.impl, args, arch)}
+        env = models["sb3"].env
+        obs_dim, action_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
+        flops = update_flops(obs_dim, action_dim, arch, args.batch_size)
+        speeds: dict[str, list[float]] = {"sb3": [], "ours": []}
+        rates = []
+        for repeat in range(args.repeats):
+            order = ("sb3", "ours") if repeat % 2 == 0 else ("ours", "sb3")
+            for kind in order:
+                speeds[kind].append(time_learn(models[kind], args.steps))
+            rates.append(gemm_rate(args.gemm_size, repeats=2))
+            ratio = speeds["ours"][-1] / speeds["sb3"][-1]
+            print(
+                f"[{spec}] pair {repeat + 1}: SB3 {speeds['sb3'][-1]:7.1f} steps/s, ours {speeds['ours'][-1]:7.1f} "
+                f"steps/s, ratio {ratio:.2f}",
+                flush=True,
+            )
+        rate = max(rates)
+        bound = rate / (flops * updates_per_step)  # env steps/s if only the matmuls of the updates took time
+        ratios = [o / s for o, s in zip(speeds["ours"], speeds["sb3"])]
+        rows.append(
+            (
+                spec,
+                statistics.median(speeds["sb3"]),
+                statistics.median(speeds["ours"]),
+                statistics.median(ratios),
+                min(ratios),
+                max(ratios),
+                flops / 1e6,
+                rate / 1e9,
+                statistics.median(speeds["sb3"]) / bound,
+                statistics.median(speeds["ours"]) / bound,
+            )
+        )
+        for model in models.values():
+            model.env.close()
+
+    print()
+    header = (
+        "net_arch",
+        "SB3 steps/s",
+        "ours steps/s",
+        "ratio (median)",
+        "ratio min-max",
+        "MFLOP/update",
+        "GEMM GFLOP/s",
+        "SB3 bound frac",
+        "ours bound frac",
+    )
+    print(" | ".join(header))
+    for spec, sb3, ours, ratio, low, high, mflop, gflops, frac_sb3, frac_ours in rows:
+        print(
+            f"{spec} | {sb3:.1f} | {ours:.1f} | {ratio:.2f} | {low:.2f}-{high:.2f} | {mflop:.1f} | {gflops:.1f} | "
+            f"{frac_sb3:.1%} | {frac_ours:.1%}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Named configurations (sb3_ddpg_ext.presets): each builds its algorithm with the settings it documents."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import SAC, TD3
+
+from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.config import parse_entry
+from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
+from sb3_ddpg_ext.presets import PRESETS, apply_preset, get_preset, list_presets, preset_config
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make("Pendulum-v1")
+
+
+def test_names():
+    assert {"ddpg", "ddpg-paper", "td3", "sac"} <= set(list_presets())
+    for preset in PRESETS.values():
+        assert preset.summary and preset.reference
+
+
+@pytest.mark.parametrize("name", list_presets())
+def test_every_preset_builds_and_steps(name, env):
+    algo_class, kwargs = get_preset(name, env.action_space)
+    model = algo_class(env=env, seed=0, **kwargs)
+    model.learn(5)
+    action, _ = model.predict(env.observation_space.sample(), deterministic=True)
+    assert env.action_space.contains(action)
+
+
+def test_ddpg_is_sb3_defaults(env):
+    algo_class, kwargs = get_preset("ddpg", env.action_space)
+    assert algo_class is DDPG
+    preset, default = algo_class(env=env, **kwargs), DDPG("MlpPolicy", env)
+    for attribute in (
+        "learning_rate",
+        "buffer_size",
+        "learning_starts",
+        "batch_size",
+        "tau",
+        "gamma",
+        "gradient_steps",
+    ):
+        assert getattr(preset, attribute) == getattr(default, attribute), attribute
+    assert preset.train_freq == default.train_freq
+    assert preset.action_noise is None and default.action_noise is None
+    assert preset.policy.net_arch == default.policy.net_arch == [400, 300]
+
+
+def test_ddpg_paper_settings(env):
+    algo_class, kwargs = get_preset("ddpg-paper", env.action_space)
+    model = algo_class(env=env, seed=0, **kwargs)
+    assert algo_class is DDPG
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    assert model.critic.optimizer.param_groups[0]["weight_decay"] == pytest.approx(1e-2)
+    assert model.actor.optimizer.param_groups[0]["weight_decay"] == 0
+    assert (model.gamma, model.tau, model.batch_size, model.buffer_size) == (0.99, 1e-3, 64, 1_000_000)
+    assert model.policy.net_arch == [400, 300]
+    assert model.policy.critic_action_layer == 1
+    assert model.policy.output_layer_init == pytest.approx(3e-3)
+    output = model.actor.mu[-2]
+    assert float(output.weight.detach().abs().max()) <= 3e-3 and float(output.bias.detach().abs().max()) <= 3e-3
+    noise = model.action_noise
+    assert isinstance(noise, OUNoise)
+    assert noise._theta == pytest.approx(0.15)
+    np.testing.assert_allclose(noise.sigma, [0.2])
+
+
+def test_td3_and_sac_are_sb3s(env):
+    td3_class, td3_kwargs = get_preset("td3", env.action_space, seed=3)
+    assert td3_class is TD3
+    assert isinstance(td3_kwargs["action_noise"], GaussianNoise)
+    np.testing.assert_allclose(td3_kwargs["action_noise"].sigma, [0.1])
+    sac_class, sac_kwargs = get_preset("sac")  # no noise: no action space needed
+    assert sac_class is SAC
+    model = sac_class(env=env, **sac_kwargs)
+    assert model.policy.net_arch == {"pi": [256, 256], "qf": [256, 256]} or model.policy.net_arch == [256, 256]
+
+
+def test_errors():
+    with pytest.raises(ValueError, match="unknown preset 'ddpg-2015'"):
+        get_preset("ddpg-2015")
+    with pytest.raises(ValueError, match=r"pass action_space=env\.action_space"):
+        get_preset("ddpg-paper")
+
+
+def test_presets_go_through_the_yaml_reader():
+    config = preset_config("ddpg-paper")
+    assert config.file == "preset 'ddpg-paper'"
+    assert config.noise_type == "ornstein-uhlenbeck" and config.noise_std == 0.2
+
+
+def test_apply_preset_keeps_the_env_setup():
+    entry = {
+        "n_timesteps": 123,
+        "policy": "MlpPolicy",
+        "normalize": True,
+        "env_kwargs": {"g": 9.81},
+        "learning_rate": 5e-4,
+        "noise_type": "normal",
+        "noise_std": 0.3,
+    }
+    config = apply_preset(parse_entry(entry, "Pendulum-v1", file="f.yml"), "td3")
+    assert config.algo_class is TD3
+    assert config.n_timesteps == 123 and config.env_kwargs == {"g": 9.81} and config.normalize is not None
+    assert config.model_kwargs["learning_rate"] == 1e-3  # the preset's, not the entry's
+    assert config.noise_std == 0.1
+    model = config.make_model(config.make_env(seed=0), seed=0)
+    assert isinstance(model, TD3)
+    sac = apply_preset(config, "sac")
+    assert sac.noise_type is None and sac.algo_class is SAC
