@@ -14,7 +14,7 @@ import platform
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import yaml
 
@@ -130,7 +130,9 @@ def train_and_save(
     eval_env = config.make_env(n_envs=1, seed=eval_seed, eval_env=True)
     if isinstance(eval_env, VecNormalize):
         sync_envs_normalization(env, eval_env)
-    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
+    mean, std = cast(
+        tuple[float, float], evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
+    )
     eval_env.close()
     env.close()
     info = {
@@ -159,6 +161,10 @@ def train_and_save(
 
 
 def _train(args: argparse.Namespace) -> int:
+    if args.num_threads > 0:
+        import torch as th
+
+        th.set_num_threads(args.num_threads)
     overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
     config = read_hyperparams(args.env, args.hyperparams, overrides=overrides)
     if args.preset is not None:
@@ -177,7 +183,7 @@ def _train(args: argparse.Namespace) -> int:
         verbose=args.verbose,
         device=args.device,
         progress_bar=not args.no_progress_bar,
-        extra_info={"preset": args.preset, "command": " ".join(sys.argv)},
+        extra_info={"preset": args.preset, "num_threads": args.num_threads, "command": " ".join(sys.argv)},
     )
     print(f"Saved model to {result.model_path} (hyperparameters: {result.run_dir / 'hyperparams.yml'})")
     print(
@@ -222,6 +228,13 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--n-eval-episodes", "--eval-episodes", type=int, default=10, help="episodes per evaluation")
     train.add_argument("--log-folder", default="logs", help="runs go to LOG_FOLDER/ddpg_ext/ENV_N (default: logs)")
     train.add_argument("--device", default="auto", help="PyTorch device (default: auto)")
+    train.add_argument(
+        "--num-threads",
+        type=int,
+        default=1,
+        help="PyTorch CPU threads (default: 1, the fastest for small networks, by far on a busy machine; "
+        "-1: PyTorch's default)",
+    )
     train.add_argument("--verbose", type=int, default=0, help="1: also log to stdout")
     train.add_argument("--no-progress-bar", action="store_true", help="do not show the progress bar")
     train.set_defaults(func=_train)

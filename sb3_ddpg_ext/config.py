@@ -46,16 +46,20 @@ from torch import nn
 
 __all__ = [
     "DEFAULT_HYPERPARAMS",
+    "ENV_KEYS",
     "SAFE_NAMES",
     "HyperparamsError",
     "ZooConfig",
+    "check_file",
     "default_hyperparams_path",
     "ensure_env_registered",
     "load_hyperparams_file",
+    "make_action_noise",
     "missing_env_dependency",
     "parse_entry",
     "read_hyperparams",
     "safe_eval",
+    "select_entry",
 ]
 
 #: Directory of the hyperparameter files shipped with the package (``hyperparams/ddpg_ext.yml`` at the top of the
@@ -274,7 +278,7 @@ def _eval_node(node: ast.AST, depth: int) -> Any:
         if func == "dict" and node.args:
             raise ValueError("dict(...) takes keyword arguments only, as in dict(net_arch=[64, 64])")
         args = [_eval_node(arg, depth + 1) for arg in node.args]
-        kwargs = {kw.arg: _eval_node(kw.value, depth + 1) for kw in node.keywords}
+        kwargs = {str(kw.arg): _eval_node(kw.value, depth + 1) for kw in node.keywords}
         if func == "dict":
             return kwargs
         for value in [*args, *kwargs.values()]:
@@ -597,7 +601,9 @@ def _accepted_keywords(target: Callable[..., Any]) -> list[str] | None:
     of its bases too (as ``MultiInputPolicy`` does to ``DDPGPolicy``). None when anything is accepted.
     """
     functions = (
-        [cls.__init__ for cls in target.__mro__ if "__init__" in vars(cls)] if isinstance(target, type) else [target]
+        [vars(cls)["__init__"] for cls in target.__mro__ if "__init__" in vars(cls)]
+        if isinstance(target, type)
+        else [target]
     )
     names: list[str] = []
     for function in functions:
@@ -846,12 +852,11 @@ class ZooConfig:
     frame_stack: int | None = None
     callbacks: list[tuple[type, dict[str, Any]]] = field(default_factory=list)
 
-    def with_overrides(self, overrides: Mapping[str, Any], source: str = "overrides") -> "ZooConfig":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "ZooConfig":
         """
         The same entry with some keys replaced (a value of None removes the key), checked again.
 
         :param overrides: keys and values in the file's form
-        :param source: named in errors about the overridden keys
         :return: a new config
         """
         hyperparams = dict(self.hyperparams)
@@ -1022,7 +1027,7 @@ def parse_entry(
     algo_class = _algo_class(algo)
     where = _Where(None if file is None else str(file), env_id if entry is None else entry)
     raw = dict(hyperparams)
-    allowed = [name for name in _parameters(algo_class.__init__) if name not in ("self", "env")]
+    allowed = [name for name in _accepted_keywords(algo_class) or [] if name not in ("self", "env")]
     for key in raw:
         if not isinstance(key, str):
             raise where.error(None, f"keys must be strings, got {key!r}")
@@ -1064,7 +1069,13 @@ def parse_entry(
 
     from stable_baselines3.common.monitor import Monitor
 
-    env_kwargs = _literal_mapping(where, "env_kwargs", raw["env_kwargs"]) if raw.get("env_kwargs") is not None else {}
+    env_kwargs: dict[str, Any] = {}
+    if raw.get("env_kwargs") is not None:
+        if not isinstance(raw["env_kwargs"], dict):  # the Zoo passes it on as written: no strings
+            raise where.error(
+                "env_kwargs", f"expected a mapping of the env's keyword arguments, got {raw['env_kwargs']!r}"
+            )
+        env_kwargs = _literal_mapping(where, "env_kwargs", raw["env_kwargs"])
     monitor_kwargs = {}
     if raw.get("monitor_kwargs") is not None:
         monitor_kwargs = _literal_mapping(where, "monitor_kwargs", raw["monitor_kwargs"])

@@ -1,24 +1,34 @@
 """
 The fast DDPG update behind :meth:`sb3_ddpg_ext.DDPG.train` (``train_impl="fast"``, the default).
 
-It is the same gradient step as ``DDPG._train_reference`` (Bellman target from the target networks, critic
-regression, actor ascent on ``Q(s, mu(s))`` with the critic held fixed, soft target updates), written for the common
-case where actor and critic are plain MLPs (``nn.Linear`` followed by ``ReLU`` or ``Tanh``) on vector observations.
-On that case PyTorch's eager autograd and ``torch.optim`` spend far more time on bookkeeping than on arithmetic, so
-this module does without them:
+It is the update of ``DDPG._train_reference`` (Bellman target from the target networks, critic regression, actor
+ascent on ``Q(s, mu(s))`` with the critic held fixed, soft target updates) for the common case where actor and
+critic are plain MLPs (``nn.Linear`` followed by ``ReLU`` or ``Tanh``) on flat observations. There PyTorch's eager
+autograd and ``torch.optim`` spend more time on bookkeeping than on arithmetic, so this module does without them:
 
-* the forward and backward passes are written out by hand: one ``addmm`` per layer forward, one ``mm`` for each
-  weight gradient and each input gradient, no autograd graph; the actor's step back-propagates through the critic to
-  the action only, so no gradient of the critic's weights is ever formed;
+* the forward and backward passes are written out: per layer one ``addmm`` forward, one ``mm`` for the weight
+  gradient, one ``sum`` for the bias gradient and one ``mm`` for the input gradient, and the activation's backward;
+  no autograd graph. The actor's loss is back-propagated through the critic to the action only: no gradient of the
+  critic's weights is ever formed in the actor's step;
 * each network's parameters live in one flat buffer (every ``nn.Parameter`` becomes a view of it, ``p.grad`` a view
-  of a flat gradient buffer, the optimiser's ``exp_avg``/``exp_avg_sq``/``step`` views of flat state buffers), so
-  gradient clipping is one norm, Adam one fused kernel call and each soft update one ``lerp_``;
-* a batch is gathered straight from a plain ``ReplayBuffer``'s arrays into preallocated arrays that torch tensors
-  view, drawing the indices with the same ``np.random`` calls as ``ReplayBuffer.sample``;
-* losses are kept as tensors and read once per ``train()`` call, not once per gradient step.
+  of a flat gradient buffer, the optimizer's ``exp_avg``/``exp_avg_sq``/``step`` views of flat state buffers), so
+  Adam's element-wise update and each soft update run once per network instead of once per parameter;
+* a batch is gathered straight from a plain ``ReplayBuffer``'s arrays into preallocated tensors, drawing the indices
+  with the same ``np.random`` calls as ``ReplayBuffer.sample``;
+* the losses are read once per ``train()`` call, not three times per gradient step;
+* actions during collection come from the same forward pass (:meth:`FastMLPUpdate.sample_action`) instead of
+  ``policy.predict``.
 
-The optimisers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``th.optim.Adam`` or ``AdamW``): their
-``param_groups`` give the learning rates, betas, eps and weight decay at each call, their ``state`` holds the moments
+**Same numbers, bit for bit (on CPU).** Each op is the one autograd and ``torch.optim.Adam`` run for the reference
+(``mm`` of the same operands in the same orientation, ``threshold_backward``/``tanh_backward``, Adam's single-tensor
+or fused formula, SB3's ``polyak_update`` formula, ``clip_grad_norm_``'s), on tensors with the same 64-byte
+alignment, so the fast path and the reference give identical parameters after any number of updates (the tests check
+it with ``torch.equal``), not just close ones. That rules out a few faster shortcuts (a fused soft update, the
+transposed product for matmuls with a narrow result) but makes "same algorithm, same learning" a fact rather than a
+tolerance.
+
+The optimizers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``th.optim.Adam`` or ``AdamW``): their
+``param_groups`` give the learning rate, betas, eps and weight decay at each call, their ``state`` holds the moments
 (as views), so ``state_dict()``, saving and loading, and switching to the reference path at any time keep working.
 
 :func:`unsupported_reason` tells when this path cannot be used; ``DDPG.train`` then runs the reference update.
@@ -102,7 +112,7 @@ def _features_reason(policy_part: nn.Module) -> str | None:
 
 
 def _optimizer_reason(optimizer: th.optim.Optimizer) -> str | None:
-    """Why ``optimizer`` cannot be run as one fused Adam step on a flat buffer (None if it can)."""
+    """Why ``optimizer``'s step cannot be run on flat buffers with the same formula (None if it can)."""
     if type(optimizer) not in (th.optim.Adam, th.optim.AdamW):
         return f"optimizer {type(optimizer).__name__} (only torch.optim.Adam and AdamW)"
     if "step" in vars(optimizer) or optimizer._optimizer_step_pre_hooks or optimizer._optimizer_step_post_hooks:
@@ -116,6 +126,8 @@ def _optimizer_reason(optimizer: th.optim.Optimizer) -> str | None:
     group = optimizer.param_groups[0]
     if group["amsgrad"] or group["maximize"] or group["differentiable"] or group.get("capturable", False):
         return "amsgrad, maximize, differentiable or capturable Adam"
+    if group.get("foreach"):
+        return "foreach Adam (the single-tensor and fused variants are supported)"
     if isinstance(group["lr"], th.Tensor) or isinstance(group["betas"][0], th.Tensor):
         return "tensor learning rate or betas"
     return None
@@ -127,9 +139,10 @@ def unsupported_reason(model: DDPG) -> str | None:
 
     The fast path needs: actor and critic made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
     batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
-    ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW`` optimisers with one
-    parameter group, no amsgrad/maximize/differentiable/capturable, a float learning rate and an unwrapped ``step``,
-    and float32 parameters. Everything else is trained by the reference path.
+    ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW``
+    optimizers with one parameter group, no amsgrad/maximize/differentiable/capturable/foreach, a float learning
+    rate and an unwrapped ``step``, float32 parameters, and the CPU. Everything else is trained by the reference
+    path.
 
     :param model: the DDPG model
     :return: a short reason, or None
@@ -167,8 +180,8 @@ def unsupported_reason(model: DDPG) -> str | None:
         }
         if len(steps) > 1:
             return "parameters with different Adam step counts"
-    if not hasattr(th, "_fused_adam_") or policy.device.type not in ("cpu", "cuda"):
-        return f"no fused Adam kernel for device {policy.device}"
+    if policy.device.type != "cpu":
+        return f"device {policy.device} (the fast path is verified on CPU only)"
     return None
 
 
@@ -195,70 +208,49 @@ def get_fast_update(model: DDPG, cached: FastMLPUpdate | None) -> tuple[FastMLPU
 # --------------------------------------------------------------------------------------------------------------------
 
 
-def _narrow(columns: int) -> bool:
-    """
-    Whether a matmul result with this many columns is better computed transposed.
-
-    MKL's float32 GEMM is several times slower for a product with 2 to 31 columns (a first layer's weight
-    gradient, the gradient with respect to a few actions) than for the same product transposed.
-    """
-    return 1 < columns < 32
-
-
-def _mm(a: th.Tensor, b: th.Tensor) -> th.Tensor:
-    """``a @ b``, as ``(b.T @ a.T).T`` when the result is narrow (see :func:`_narrow`)."""
-    if _narrow(b.shape[1]):
-        return th.mm(b.t(), a.t()).t()
-    return th.mm(a, b)
-
-
 class _Dense:
     """
     One ``nn.Linear`` (and its activation) seen through views of the flat buffers.
 
-    The first ``hidden_in`` input columns come from the layer below; the others (in the critic's layer where the
+    The first ``hidden_in`` input columns come from the layer below, the others (in the critic's layer where the
     action joins) are the action's.
     """
 
-    __slots__ = (
-        "activation",
-        "bias",
-        "bias_column",
-        "grad_bias",
-        "grad_weight",
-        "narrow_in",
-        "narrow_out",
-        "weight",
-        "weight_action",
-        "weight_hidden",
-        "weight_t",
-    )
+    __slots__ = ("activation", "bias", "grad_bias", "grad_weight", "hidden_in", "weight", "weight_t")
 
     def __init__(self, linear: nn.Linear, activation: str | None, action_dim: int = 0) -> None:
-        weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
-        hidden_in = weight.shape[1] - action_dim
-        self.weight, self.weight_t = weight, weight.t()
-        self.weight_hidden, self.weight_action = weight[:, :hidden_in], weight[:, hidden_in:]
+        self.weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
+        self.weight_t = self.weight.t()
         self.bias = linear.bias.detach()
-        self.bias_column = self.bias[:, None]
         self.grad_weight = linear.weight.grad  # views of the flat gradient (None for a target network)
         self.grad_bias = linear.bias.grad
         self.activation = activation
-        self.narrow_in, self.narrow_out = _narrow(weight.shape[1]), _narrow(weight.shape[0])
+        self.hidden_in = self.weight.shape[1] - action_dim
+
+
+# Each view starts on a 64-byte boundary, as PyTorch's CPU allocator aligns every tensor: MKL's results can depend
+# on the alignment of its operands, and the reference's parameters are separate, aligned tensors.
+_ALIGN = 16
 
 
 def _views(flat: th.Tensor, like: list[th.Tensor]) -> list[th.Tensor]:
-    """Consecutive views of ``flat`` shaped as the tensors ``like``."""
+    """Views of ``flat`` shaped as the tensors ``like``, each at an aligned offset (see :func:`_flat_size`)."""
     views, offset = [], 0
     for t in like:
         views.append(flat[offset : offset + t.numel()].view_as(t))
-        offset += t.numel()
+        offset += -(-t.numel() // _ALIGN) * _ALIGN
     return views
+
+
+def _flat_size(like: list[th.Tensor]) -> int:
+    return sum(-(-t.numel() // _ALIGN) * _ALIGN for t in like)
 
 
 class _FlatNet:
     """
     A network whose parameters (and, if it has an optimizer, gradients and Adam state) live in flat buffers.
+
+    The padding between views stays zero: zero gradient, zero moments, zero parameter through every update.
 
     :param module: the actor, critic or a target network
     :param optimizer: its optimizer (None for a target network)
@@ -269,8 +261,9 @@ class _FlatNet:
         self.optimizer = optimizer
         # In the optimizer's order (the same set as the module's, see unsupported_reason)
         self.params = list(module.parameters()) if optimizer is None else list(optimizer.param_groups[0]["params"])
-        self.flat = th.cat([p.detach().reshape(-1) for p in self.params])
+        self.flat = th.zeros(_flat_size(self.params))
         for p, view in zip(self.params, _views(self.flat, self.params)):
+            view.copy_(p.detach())
             p.data = view
         self.ptrs = [p.data_ptr() for p in self.params]
         if optimizer is None:
@@ -281,8 +274,7 @@ class _FlatNet:
             p.grad = view
         # Adam's moments and step counts as views of flat buffers, starting from any state the optimizer holds
         self.exp_avg, self.exp_avg_sq = th.zeros_like(self.flat), th.zeros_like(self.flat)
-        on_device = self.flat.is_cuda  # the fused CUDA kernel wants its step on the GPU; Adam keeps it on the CPU
-        self.steps = th.zeros(len(self.params), dtype=th.float32, device=self.flat.device if on_device else "cpu")
+        self.steps = th.zeros(len(self.params))
         exp_avgs, exp_avg_sqs = _views(self.exp_avg, self.params), _views(self.exp_avg_sq, self.params)
         for i, p in enumerate(self.params):
             old = optimizer.state.get(p, {})
@@ -306,34 +298,61 @@ class _FlatNet:
             return False
         return all(self.state[p].get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
 
-    def adam_step(self) -> None:
-        """One step of the network's Adam/AdamW optimizer with its current hyperparameters, as one fused kernel."""
-        group = self.optimizer.param_groups[0]
-        beta1, beta2 = group["betas"]
-        self.steps.add_(1)
-        fused = th._fused_adamw_ if group.get("decoupled_weight_decay", False) else th._fused_adam_
-        fused(
-            [self.flat],
-            [self.grad],
-            [self.exp_avg],
-            [self.exp_avg_sq],
-            [],
-            [self.steps[0]],
-            amsgrad=False,
-            lr=group["lr"],
-            beta1=beta1,
-            beta2=beta2,
-            weight_decay=group["weight_decay"],
-            eps=group["eps"],
-            maximize=False,
-            grad_scale=None,
-            found_inf=None,
-        )
-
     def clip_grad_norm(self, max_norm: float) -> None:
-        """``th.nn.utils.clip_grad_norm_`` on the flat gradient: scale it to norm ``max_norm`` if larger."""
-        total_norm = th.linalg.vector_norm(self.grad)
+        """``th.nn.utils.clip_grad_norm_(params, max_norm)``, with its formula (per-tensor norms, then their norm)."""
+        total_norm = th.linalg.vector_norm(th.stack(th._foreach_norm(self.grads, 2.0)), 2.0)
         self.grad.mul_(th.clamp(max_norm / (total_norm + 1e-6), max=1.0))
+
+    def adam_step(self) -> None:
+        """
+        One step of the network's Adam/AdamW with its current hyperparameters: ``torch.optim.adam``'s single-tensor
+        (the CPU default) or fused formula, run once on the flat buffers instead of once per parameter.
+        """
+        group = self.optimizer.param_groups[0]
+        lr, (beta1, beta2), eps, weight_decay = group["lr"], group["betas"], group["eps"], group["weight_decay"]
+        decoupled = group.get("decoupled_weight_decay", False)
+        self.steps.add_(1)
+        if group.get("fused"):
+            fused = th._fused_adamw_ if decoupled else th._fused_adam_
+            fused(
+                [self.flat],
+                [self.grad],
+                [self.exp_avg],
+                [self.exp_avg_sq],
+                [],
+                [self.steps[0]],
+                amsgrad=False,
+                lr=lr,
+                beta1=beta1,
+                beta2=beta2,
+                weight_decay=weight_decay,
+                eps=eps,
+                maximize=False,
+                grad_scale=None,
+                found_inf=None,
+            )
+            return
+        # torch.optim.adam._single_tensor_adam, op for op
+        grad = self.grad
+        if weight_decay != 0:
+            if decoupled:
+                self.flat.mul_(1 - lr * weight_decay)
+            else:
+                grad = grad.add(self.flat, alpha=weight_decay)
+        self.exp_avg.lerp_(grad, 1 - beta1)
+        self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+        step = self.steps[0].item()
+        bias_correction1 = 1 - beta1**step
+        bias_correction2 = 1 - beta2**step
+        step_size = lr / bias_correction1
+        bias_correction2_sqrt = bias_correction2**0.5
+        denom = (self.exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+        self.flat.addcdiv_(self.exp_avg, denom, value=-step_size)
+
+    def soft_update_from(self, source: _FlatNet, tau: float) -> None:
+        """SB3's ``polyak_update(source, self, tau)``: ``target = target * (1 - tau) + tau * source``, same ops."""
+        self.flat.mul_(1 - tau)
+        th.add(self.flat, source.flat, alpha=tau, out=self.flat)
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -359,28 +378,34 @@ class _DirectSampler:
         self.gamma = gamma
         rows = buffer.buffer_size * buffer.n_envs
         # (buffer_size, n_envs, ...) -> (buffer_size * n_envs, ...): views, since SB3 allocates them contiguous
-        self.arrays = (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards, buffer.dones)
+        self.arrays = (
+            buffer.observations,
+            getattr(buffer, "next_observations", None),
+            buffer.actions,
+            buffer.rewards,
+            buffer.dones,
+        )
         self.obs = buffer.observations.reshape(rows, -1)
         self.next_obs = None if buffer.optimize_memory_usage else buffer.next_observations.reshape(rows, -1)
         self.actions = buffer.actions.reshape(rows, -1)
         self.rewards = buffer.rewards.reshape(rows)
         self.dones = buffer.dones.reshape(rows)
         self.timeouts = buffer.timeouts.reshape(rows)
-        self.out_obs = np.empty((batch_size, self.obs.shape[1]), dtype=self.obs.dtype)
-        self.out_next_obs = np.empty_like(self.out_obs)
-        self.out_actions = np.empty((batch_size, self.actions.shape[1]), dtype=self.actions.dtype)
-        self.out_rewards = np.empty((batch_size, 1), dtype=np.float32)
-        self.out_bootstrap = np.empty((batch_size, 1), dtype=np.float32)
-        self.tmp_dones = np.empty(batch_size, dtype=np.float32)
-        self.tmp_timeouts = np.empty(batch_size, dtype=np.float32)
+        # Torch-allocated (aligned like the reference's batches, see _ALIGN), filled through NumPy views
+        obs_dtype = th.from_numpy(self.obs[:0]).dtype
         self.batch = Batch(
-            th.from_numpy(self.out_obs).float(),
-            th.from_numpy(self.out_actions),
-            th.from_numpy(self.out_next_obs).float(),
-            th.from_numpy(self.out_rewards),
-            th.from_numpy(self.out_bootstrap),
+            th.empty((batch_size, self.obs.shape[1]), dtype=obs_dtype),
+            th.empty((batch_size, self.actions.shape[1]), dtype=th.from_numpy(self.actions[:0]).dtype),
+            th.empty((batch_size, self.obs.shape[1]), dtype=obs_dtype),
+            th.empty((batch_size, 1)),
+            th.empty((batch_size, 1)),
         )
-        self.needs_cast = self.out_obs.dtype != np.float32
+        self.out_obs, self.out_actions, self.out_next_obs, out_rewards, out_bootstrap = (t.numpy() for t in self.batch)
+        self.out_rewards, self.out_bootstrap = out_rewards[:, 0], out_bootstrap[:, 0]
+        self.tmp_dones = np.empty(batch_size, dtype=self.dones.dtype)
+        self.tmp_timeouts = np.empty(batch_size, dtype=self.timeouts.dtype)
+        # SB3 casts float64 observations in preprocessing (obs.float()); keep that exact too
+        self.needs_cast = obs_dtype != th.float32
 
     @staticmethod
     def usable(buffer: ReplayBuffer, env: object, device: th.device) -> bool:
@@ -394,7 +419,12 @@ class _DirectSampler:
             and cls._get_samples is ReplayBuffer._get_samples
             and all(
                 a is None or a.flags.c_contiguous
-                for a in (buffer.observations, buffer.next_observations, buffer.actions, buffer.rewards)
+                for a in (
+                    buffer.observations,
+                    getattr(buffer, "next_observations", None),
+                    buffer.actions,
+                    buffer.rewards,
+                )
             )
             and buffer.dones.flags.c_contiguous
             and buffer.timeouts.flags.c_contiguous
@@ -403,7 +433,7 @@ class _DirectSampler:
     def still_valid(self, buffer: ReplayBuffer, batch_size: int) -> bool:
         """Whether this sampler still reads ``buffer``'s current arrays with this batch size."""
         b = buffer
-        arrays = (b.observations, b.next_observations, b.actions, b.rewards, b.dones)
+        arrays = (b.observations, getattr(b, "next_observations", None), b.actions, b.rewards, b.dones)
         return b is self.buffer and batch_size == self.batch_size and all(x is y for x, y in zip(arrays, self.arrays))
 
     def sample(self) -> Batch:
@@ -427,17 +457,17 @@ class _DirectSampler:
         else:
             np.take(self.next_obs, rows, axis=0, out=self.out_next_obs)
         np.take(self.actions, rows, axis=0, out=self.out_actions)
-        np.take(self.rewards, rows, out=self.out_rewards[:, 0])
-        # done = done and not a time-limit truncation; the target bootstraps with (1 - done) * gamma
+        np.take(self.rewards, rows, out=self.out_rewards)
+        # done = done and not a time-limit truncation (SB3's formula); the target bootstraps with (1 - done) * gamma
         np.take(self.dones, rows, out=self.tmp_dones)
         np.take(self.timeouts, rows, out=self.tmp_timeouts)
-        np.subtract(1.0, self.tmp_timeouts, out=self.tmp_timeouts)
+        np.subtract(1, self.tmp_timeouts, out=self.tmp_timeouts)
         np.multiply(self.tmp_dones, self.tmp_timeouts, out=self.tmp_dones)
-        np.subtract(1.0, self.tmp_dones, out=self.tmp_dones)
-        np.multiply(self.tmp_dones, np.float32(self.gamma), out=self.out_bootstrap[:, 0])
-        if self.needs_cast:  # e.g. float64 observations: .float() as SB3's preprocessing does
+        np.subtract(1, self.tmp_dones, out=self.tmp_dones)
+        np.multiply(self.tmp_dones, np.float32(self.gamma), out=self.out_bootstrap)
+        if self.needs_cast:
             return self.batch._replace(
-                features=th.from_numpy(self.out_obs).float(), next_features=th.from_numpy(self.out_next_obs).float()
+                features=self.batch.features.float(), next_features=self.batch.next_features.float()
             )
         return self.batch
 
@@ -463,7 +493,7 @@ def _forward(
     outputs: list[th.Tensor] | None = None,
 ) -> th.Tensor:
     """
-    Forward pass of an MLP; ``action`` is concatenated to the input of layer ``join`` (the critic).
+    Forward pass of an MLP, as its modules compute it; ``action`` joins the input of layer ``join`` (the critic).
 
     :param inputs: if given, receives each layer's input (for the weight gradients)
     :param outputs: if given, receives each layer's output after its activation (for the backward pass)
@@ -475,10 +505,7 @@ def _forward(
             h = th.cat([h, action], dim=1)
         if inputs is not None:
             inputs.append(h)
-        if layer.narrow_out:  # e.g. an actor with a few actions
-            h = th.addmm(layer.bias_column, layer.weight, h.t()).t()
-        else:
-            h = th.addmm(layer.bias, h, layer.weight_t)
+        h = th.addmm(layer.bias, h, layer.weight_t)  # F.linear on a batch
         if layer.activation == "relu":
             h = h.relu_()
         elif layer.activation == "tanh":
@@ -493,19 +520,25 @@ def _backward(
     outputs: list[th.Tensor],
     grad: th.Tensor,
     inputs: list[th.Tensor] | None = None,
-    to_action_of: int = -1,
+    join: int = -1,
+    to_action: bool = False,
 ) -> th.Tensor | None:
     """
     Backward pass of an MLP from ``grad``, the gradient of the loss with respect to its output.
 
+    Each step is what autograd runs for ``F.linear`` (``AddmmBackward0``: weight gradient ``grad.T @ input``, bias
+    gradient ``grad.sum(0)``, input gradient ``grad @ weight``), ``ReLU`` and ``Tanh`` (``threshold_backward``,
+    ``tanh_backward`` of the output) and ``th.cat`` (slices of the joint input's gradient).
+
     :param outputs: each layer's output after its activation, from :func:`_forward`
-    :param inputs: if given, each layer's input: then every layer's weight and bias gradients are written into its
-        ``grad_weight`` and ``grad_bias``
-    :param to_action_of: if ``j >= 0``, stop at layer ``j`` (where the critic takes the action) and return the
-        gradient with respect to the action: this is how the actor's loss goes through the critic
+    :param inputs: if given, each layer's input: every layer's weight and bias gradients are then written into its
+        ``grad_weight`` and ``grad_bias`` (the critic's and the actor's own steps)
+    :param join: the layer whose input includes the action (critic), -1 for none
+    :param to_action: stop at layer ``join`` and return the gradient with respect to the action (the actor's loss
+        going through the critic), computing no weight gradient
     :return: the gradient with respect to the action, if asked for
     """
-    stop = max(to_action_of, 0)
+    stop = join if to_action else 0
     for i in range(len(layers) - 1, stop - 1, -1):
         layer = layers[i]
         if layer.activation == "relu":
@@ -513,16 +546,15 @@ def _backward(
         elif layer.activation == "tanh":
             grad = _tanh_backward(grad, outputs[i])
         if inputs is not None:
-            if layer.narrow_in:  # e.g. a first layer on a few observation features
-                layer.grad_weight.copy_(th.mm(inputs[i].t(), grad).t())
-            else:
-                th.mm(grad.t(), inputs[i], out=layer.grad_weight)
+            th.mm(grad.t(), inputs[i], out=layer.grad_weight)
             th.sum(grad, dim=0, out=layer.grad_bias)
-        if i > stop:
-            grad = _mm(grad, layer.weight_hidden)
-    if to_action_of < 0:
-        return None
-    return _mm(grad, layers[to_action_of].weight_action)
+        if i > stop or to_action:  # the first layer's input (observation features) needs no gradient
+            grad = grad.mm(layer.weight)
+            if i == join:  # the gradient of th.cat([hidden, action]) splits into its parts
+                if to_action:
+                    return grad[:, layer.hidden_in :]
+                grad = grad[:, : layer.hidden_in]
+    return None
 
 
 def _actor_layers(actor: nn.Module) -> list[_Dense]:
@@ -590,7 +622,7 @@ class FastMLPUpdate:
             and policy.squash_output
             and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
         )
-        self._grad_of_mean: dict[int, th.Tensor] = {}
+        self._neg_mean_grads: dict[int, th.Tensor] = {}
 
     def in_sync(self) -> bool:
         """Whether the flat buffers still back the model's networks and optimisers (else rebuild this object)."""
@@ -673,24 +705,24 @@ class FastMLPUpdate:
             (1 - data.dones) * discounts,
         )
 
-    def _neg_mean_grad(self, q: th.Tensor) -> th.Tensor:
-        """d(-mean(q))/dq, a constant tensor kept per batch size."""
-        grad = self._grad_of_mean.get(q.shape[0])
-        if grad is None or grad.device != q.device:
-            grad = th.full_like(q, -1.0 / q.shape[0])
-            self._grad_of_mean[q.shape[0]] = grad
+    def _grad_of_neg_mean(self, q: th.Tensor) -> th.Tensor:
+        """d(-q.mean())/dq as autograd forms it (``-1 / numel`` in float32), kept per batch size."""
+        grad = self._neg_mean_grads.get(q.shape[0])
+        if grad is None:
+            grad = th.full_like(q, -1.0) / q.numel()
+            self._neg_mean_grads[q.shape[0]] = grad
         return grad
 
     def train(self, gradient_steps: int, batch_size: int) -> tuple[float, float, float]:
         """
         Run ``gradient_steps`` updates on minibatches of ``batch_size``.
 
-        :return: the mean critic loss, actor loss and Q-value over the steps (what the reference path logs)
+        :return: the mean critic loss, actor loss and Q-value over the steps, as the reference path logs them
         """
         model = self.model
         tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
         actor, critic, join = self.actor_layers, self.critic_layers, self.join
-        td_errors, q_values, q_pi_values = [], [], []
+        logs = []  # per step: critic loss, mean Q(s, mu(s)), mean Q(s, a)
         with th.no_grad():
             for _ in range(gradient_steps):
                 x, actions, next_x, rewards, bootstrap = self._sample(batch_size)
@@ -698,17 +730,19 @@ class FastMLPUpdate:
                 # Bellman target r + (1 - done) * gamma * Q'(s', mu'(s')), from the target networks
                 next_actions = _forward(self.actor_target_layers, next_x)
                 next_q = _forward(self.critic_target_layers, next_x, next_actions, join)
-                target_q = th.addcmul(rewards, bootstrap, next_q)
+                target_q = rewards + bootstrap * next_q
 
-                # Critic step: gradient of the MSE (or Huber) loss, back-propagated by hand, then Adam
+                # Critic step: the loss's gradient (MseLossBackward0 / SmoothL1LossBackward0), backward, Adam
                 inputs, outputs = [], []
                 current_q = _forward(critic, x, actions, join, inputs, outputs)
                 td_error = current_q - target_q
                 if huber:
-                    grad_q = td_error.clamp(-1.0, 1.0).mul_(1.0 / batch_size)
+                    critic_loss = F.smooth_l1_loss(current_q, target_q)
+                    grad_q = td_error.clamp_(-1.0, 1.0) * (1.0 / current_q.numel())
                 else:
-                    grad_q = td_error * (2.0 / batch_size)
-                _backward(critic, outputs, grad_q, inputs)
+                    critic_loss = F.mse_loss(current_q, target_q)
+                    grad_q = td_error * (2.0 / current_q.numel())
+                _backward(critic, outputs, grad_q, inputs, join)
                 if max_grad_norm is not None:
                     self.critic.clip_grad_norm(max_grad_norm)
                 self.critic.adam_step()
@@ -717,22 +751,18 @@ class FastMLPUpdate:
                 actor_inputs, actor_outputs, critic_outputs = [], [], []
                 pi = _forward(actor, x, inputs=actor_inputs, outputs=actor_outputs)
                 q_pi = _forward(critic, x, pi, join, outputs=critic_outputs)
-                grad_pi = _backward(critic, critic_outputs, self._neg_mean_grad(q_pi), to_action_of=join)
+                grad_pi = _backward(critic, critic_outputs, self._grad_of_neg_mean(q_pi), join=join, to_action=True)
                 _backward(actor, actor_outputs, grad_pi, actor_inputs)
                 if max_grad_norm is not None:
                     self.actor.clip_grad_norm(max_grad_norm)
                 self.actor.adam_step()
 
                 # Soft update of the targets (no batch norm here, so no running statistics to copy)
-                self.critic_target.flat.lerp_(self.critic.flat, tau)
-                self.actor_target.flat.lerp_(self.actor.flat, tau)
+                self.critic_target.soft_update_from(self.critic, tau)
+                self.actor_target.soft_update_from(self.actor, tau)
 
-                td_errors.append(td_error)
-                q_values.append(current_q)
-                q_pi_values.append(q_pi)
+                logs.append(th.stack([critic_loss, q_pi.mean(), current_q.mean()]))
 
-            # One host sync for the logs of all the steps
-            td = th.stack(td_errors)
-            critic_loss = F.smooth_l1_loss(td, th.zeros_like(td)) if huber else td.square().mean()
-            stats = th.stack([critic_loss, -th.stack(q_pi_values).mean(), th.stack(q_values).mean()]).tolist()
-        return stats[0], stats[1], stats[2]
+            # One host sync for the logs of all the steps; np.mean over Python floats, as the reference
+            critic_losses, q_pi_means, q_means = zip(*th.stack(logs).tolist())
+        return float(np.mean(critic_losses)), float(np.mean([-q for q in q_pi_means])), float(np.mean(q_means))

@@ -368,8 +368,8 @@ def check_train_arguments(arguments: list[str]) -> None:
 
 def zoo_arguments(command: str, arguments: list[str]) -> list[str]:
     """
-    The arguments handed to the Zoo's script: ``--algo ddpg_ext`` and our ``--conf-file`` put first, so that the
-    user's own, later on the command line, win.
+    The arguments handed to the Zoo's script: ``--num-threads 1``, ``--algo ddpg_ext`` and our ``--conf-file``
+    put first, so that the user's own, later on the command line, win.
 
     :param command: the Zoo script (``train``, ``enjoy``...)
     :param arguments: the user's arguments
@@ -377,8 +377,11 @@ def zoo_arguments(command: str, arguments: list[str]) -> list[str]:
     """
     peek = _peek_arguments(arguments)
     prefix: list[str] = []
-    if command in ("train", "enjoy") and peek.algo is None:
-        prefix += ["--algo", ALGO_KEY]
+    if command in ("train", "enjoy"):
+        # One PyTorch thread: the fastest for the small networks of these tasks on CPU, by far on a busy machine
+        prefix += ["--num-threads", "1"]
+        if peek.algo is None:
+            prefix += ["--algo", ALGO_KEY]
     if command == "train" and (peek.algo or ALGO_KEY) == ALGO_KEY and peek.conf_file is None:
         prefix += ["--conf-file", str(DEFAULT_HYPERPARAMS)]
     return prefix + list(arguments)

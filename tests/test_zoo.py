@@ -48,6 +48,8 @@ def test_register_adds_ddpg_ext_to_the_zoo_tables():
 def test_arguments_handed_to_the_zoo():
     # ddpg_ext is the default here and finds our file; a user's own choices come later and win
     assert zoo.zoo_arguments("train", ["--env", "Pendulum-v1"]) == [
+        "--num-threads",
+        "1",
         "--algo",
         "ddpg_ext",
         "--conf-file",
@@ -55,13 +57,17 @@ def test_arguments_handed_to_the_zoo():
         "--env",
         "Pendulum-v1",
     ]
-    assert zoo.zoo_arguments("train", ["--algo=ddpg_ext", "-conf", "mine.yml"]) == [
-        "--algo=ddpg_ext",
-        "-conf",
-        "mine.yml",
+    threads = ["--num-threads", "1"]
+    conf = ["--algo=ddpg_ext", "-conf", "mine.yml"]
+    assert zoo.zoo_arguments("train", conf) == [*threads, *conf]
+    assert zoo.zoo_arguments("train", ["--algo", "td3"]) == [*threads, "--algo", "td3"]
+    assert zoo.zoo_arguments("enjoy", ["--env", "Pendulum-v1"]) == [
+        *threads,
+        "--algo",
+        "ddpg_ext",
+        "--env",
+        "Pendulum-v1",
     ]
-    assert zoo.zoo_arguments("train", ["--algo", "td3"]) == ["--algo", "td3"]
-    assert zoo.zoo_arguments("enjoy", ["--env", "Pendulum-v1"]) == ["--algo", "ddpg_ext", "--env", "Pendulum-v1"]
     assert zoo.zoo_arguments("plot_train", ["-a", "ddpg_ext"]) == ["-a", "ddpg_ext"]
 
 
@@ -288,7 +294,10 @@ def test_hostile_command_line_values_are_rejected(tmp_path, capsys, option, valu
 
 
 def test_plot_train_reads_our_runs(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("seaborn", reason="the Zoo's plots need its 'plots' extra (seaborn)")
+    try:
+        zoo._script("plot_train")
+    except ImportError as error:
+        pytest.skip(f"the Zoo's plots need its 'plots' extra: {error}")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     assert zoo_train(tmp_path, "-n", "400", "--eval-freq", "-1", "-params", *TINY_OVERRIDES) == 0
     status = zoo.main(["plot_train", "-a", "ddpg_ext", "-e", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-w", "1"])
