@@ -17,6 +17,7 @@ Example (the run in ``docs/performance.rst``)::
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import platform
 import statistics
@@ -35,7 +36,7 @@ from sb3_ddpg_ext import DDPG
 def layer_shapes(in_dim: int, arch: list[int], out_dim: int) -> list[tuple[int, int]]:
     """(fan_in, fan_out) of each linear layer of an MLP."""
     sizes = [in_dim, *arch, out_dim]
-    return list(zip(sizes[:-1], sizes[1:]))
+    return list(itertools.pairwise(sizes))
 
 
 def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> float:

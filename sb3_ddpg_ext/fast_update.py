@@ -50,7 +50,7 @@ from torch import nn
 from torch.nn import functional as F
 from torch.optim import optimizer as _optim_module
 
-from sb3_ddpg_ext.policies import Actor, DDPGPolicy
+from sb3_ddpg_ext.policies import Actor, Critic, DDPGPolicy
 
 if TYPE_CHECKING:  # pragma: no cover
     from sb3_ddpg_ext.ddpg import DDPG
@@ -150,6 +150,12 @@ def unsupported_reason(model: DDPG) -> str | None:
     policy = model.policy
     for name in ("actor", "actor_target", "critic", "critic_target"):
         part = getattr(policy, name)
+        cls, base = type(part), Actor if name.startswith("actor") else Critic
+        if not isinstance(part, base) or cls.extract_features is not BaseModel.extract_features:
+            return f"a {name} that is not {base.__name__}, or overrides extract_features"
+        forward = cls.forward is Actor.forward if base is Actor else cls.q1_forward is Critic.q1_forward
+        if not forward:
+            return f"a {name} that overrides its forward pass"
         reason = _features_reason(part)
         if reason is not None:
             return reason
@@ -283,7 +289,9 @@ class _FlatNet:
                 exp_avg_sqs[i].copy_(old["exp_avg_sq"])
                 self.steps[i] = float(old["step"])
             optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
-        self.state, self.exp_avgs = optimizer.state, exp_avgs
+        self.state, self.exp_avgs, self.exp_avg_sqs = optimizer.state, exp_avgs, exp_avg_sqs
+        self.param_views = _views(self.flat, self.params)
+        self.step_views = [self.steps[i] for i in range(len(self.params))]
 
     def in_sync(self) -> bool:
         """Whether parameters and optimizer still use the flat buffers (``load``, ``.to()``, ``zero_grad`` break it)."""
@@ -313,14 +321,16 @@ class _FlatNet:
         decoupled = group.get("decoupled_weight_decay", False)
         self.steps.add_(1)
         if group.get("fused"):
+            # On the per-parameter views: the kernel's vectorised body and scalar tail round differently, so
+            # only the reference's tensor boundaries give the reference's bits
             fused = th._fused_adamw_ if decoupled else th._fused_adam_
             fused(
-                [self.flat],
-                [self.grad],
-                [self.exp_avg],
-                [self.exp_avg_sq],
+                self.param_views,
+                self.grads,
+                self.exp_avgs,
+                self.exp_avg_sqs,
                 [],
-                [self.steps[0]],
+                self.step_views,
                 amsgrad=False,
                 lr=lr,
                 beta1=beta1,
@@ -430,11 +440,13 @@ class _DirectSampler:
             and buffer.timeouts.flags.c_contiguous
         )
 
-    def still_valid(self, buffer: ReplayBuffer, batch_size: int) -> bool:
-        """Whether this sampler still reads ``buffer``'s current arrays with this batch size."""
+    def still_valid(self, buffer: ReplayBuffer, batch_size: int, gamma: float) -> bool:
+        """Whether this sampler still reads ``buffer``'s current arrays with these settings."""
         b = buffer
+        if b is not self.buffer or batch_size != self.batch_size or gamma != self.gamma:
+            return False
         arrays = (b.observations, getattr(b, "next_observations", None), b.actions, b.rewards, b.dones)
-        return b is self.buffer and batch_size == self.batch_size and all(x is y for x, y in zip(arrays, self.arrays))
+        return all(x is y for x, y in zip(arrays, self.arrays))
 
     def sample(self) -> Batch:
         buffer, n = self.buffer, self.batch_size
@@ -689,7 +701,7 @@ class FastMLPUpdate:
     def _sample(self, batch_size: int) -> Batch:
         model = self.model
         buffer, env = model.replay_buffer, model._vec_normalize_env
-        if self.sampler is not None and self.sampler.still_valid(buffer, batch_size):
+        if env is None and self.sampler is not None and self.sampler.still_valid(buffer, batch_size, model.gamma):
             return self.sampler.sample()
         if _DirectSampler.usable(buffer, env, model.device):
             self.sampler = _DirectSampler(buffer, batch_size, model.gamma)
@@ -722,7 +734,7 @@ class FastMLPUpdate:
         model = self.model
         tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
         actor, critic, join = self.actor_layers, self.critic_layers, self.join
-        logs = []  # per step: critic loss, mean Q(s, mu(s)), mean Q(s, a)
+        logs: list[th.Tensor] = []  # per step: critic loss, mean Q(s, mu(s)), mean Q(s, a)
         with th.no_grad():
             for _ in range(gradient_steps):
                 x, actions, next_x, rewards, bootstrap = self._sample(batch_size)
@@ -761,8 +773,9 @@ class FastMLPUpdate:
                 self.critic_target.soft_update_from(self.critic, tau)
                 self.actor_target.soft_update_from(self.actor, tau)
 
-                logs.append(th.stack([critic_loss, q_pi.mean(), current_q.mean()]))
+                logs += [critic_loss, q_pi.mean(), current_q.mean()]
 
             # One host sync for the logs of all the steps; np.mean over Python floats, as the reference
-            critic_losses, q_pi_means, q_means = zip(*th.stack(logs).tolist())
+            values = th.stack(logs).tolist()
+            critic_losses, q_pi_means, q_means = values[0::3], values[1::3], values[2::3]
         return float(np.mean(critic_losses)), float(np.mean([-q for q in q_pi_means])), float(np.mean(q_means))

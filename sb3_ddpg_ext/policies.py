@@ -128,7 +128,7 @@ class Actor(BasePolicy):
         )
         return data
 
-    def forward(self, obs: th.Tensor) -> th.Tensor:
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
         features = self.extract_features(obs, self.features_extractor)
         return self.mu(features)
 
@@ -200,10 +200,10 @@ class Critic(BaseModel):
         init_output_layer(output, output_layer_init)
         self.q_net = nn.Sequential(*hidden_layers(joint_dim, after, activation_fn, layer_norm), output)
 
-    def forward(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+    def forward(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, ...]:
         return (self.q1_forward(obs, actions),)
 
-    def q1_forward(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    def q1_forward(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         """
         Q-value of (obs, actions), shape (batch, 1).
 

@@ -1,0 +1,307 @@
+"""The fast training path (sb3_ddpg_ext.fast_update): the same numbers as the reference path, and its fallbacks."""
+
+import hashlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecNormalize
+from torch import nn
+
+from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.fast_update import FastMLPUpdate
+
+SMALL = dict(net_arch=[16, 16])
+LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/q_mean", "train/n_updates")
+
+
+def filled_model(impl: str, env="Pendulum-v1", policy="MlpPolicy", fill: int = 120, **kwargs) -> DDPG:
+    """A model whose buffer holds ``fill`` transitions and that has not trained yet."""
+    kwargs.setdefault("policy_kwargs", SMALL)
+    kwargs.setdefault("batch_size", 32)
+    model = DDPG(policy, env, learning_starts=10_000, seed=0, train_impl=impl, **kwargs)
+    model.learn(fill)
+    model._logger = configure(None, [""])
+    return model
+
+
+def run_updates(model: DDPG, calls: int = 6, batch_size: int = 32) -> list[list[float]]:
+    """Train with varying gradient_steps from a fixed NumPy seed; return what each call logged."""
+    np.random.seed(123)
+    logs = []
+    for i in range(calls):
+        model.train(gradient_steps=1 + i % 3, batch_size=batch_size)
+        logs.append([model.logger.name_to_value[key] for key in LOG_KEYS])
+    return logs
+
+
+def assert_same_model(a: DDPG, b: DDPG) -> None:
+    for p, q in zip(a.policy.state_dict().values(), b.policy.state_dict().values()):
+        assert th.equal(p, q)
+    for opt_a, opt_b in ((a.actor.optimizer, b.actor.optimizer), (a.critic.optimizer, b.critic.optimizer)):
+        state_a, state_b = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
+        assert state_a.keys() == state_b.keys()
+        for key in state_a:
+            for name in ("step", "exp_avg", "exp_avg_sq"):
+                assert th.equal(state_a[key][name], state_b[key][name])
+
+
+def pendulum_2_envs():
+    return make_vec_env("Pendulum-v1", n_envs=2, seed=0)
+
+
+EQUIVALENCE_CASES = {
+    "default": dict(),
+    "paper options": dict(
+        actor_learning_rate=1e-4,
+        critic_learning_rate=lambda p: 1e-3 * p,
+        critic_weight_decay=1e-2,
+        max_grad_norm=0.5,
+        critic_loss="huber",
+        policy_kwargs=dict(net_arch=[16, 16], critic_action_layer=1, output_layer_init=3e-3),
+    ),
+    "tanh, AdamW, shared extractor": dict(
+        critic_weight_decay=0.1,
+        policy_kwargs=dict(
+            net_arch=dict(pi=[16], qf=[24, 8]),
+            activation_fn=nn.Tanh,
+            optimizer_class=th.optim.AdamW,
+            share_features_extractor=True,
+        ),
+    ),
+    "fused Adam": dict(policy_kwargs=dict(net_arch=[16, 16], optimizer_kwargs=dict(fused=True))),
+    "n-step returns": dict(n_steps=3),
+    "optimize_memory_usage": dict(
+        optimize_memory_usage=True, replay_buffer_kwargs=dict(handle_timeout_termination=False), buffer_size=100
+    ),
+    "full buffer, 2 envs": dict(env=pendulum_2_envs, buffer_size=40),
+    "VecNormalize": dict(env=lambda: VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0))),
+    "HER, Dict of MultiBinary": dict(
+        env=lambda: BitFlippingEnv(n_bits=4, continuous=True, max_steps=4),
+        policy="MultiInputPolicy",
+        replay_buffer_class=HerReplayBuffer,
+        fill=60,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(EQUIVALENCE_CASES))
+def test_fast_and_reference_paths_give_identical_numbers(case):
+    kwargs = dict(EQUIVALENCE_CASES[case])
+    env = kwargs.pop("env", "Pendulum-v1")
+    models = {}
+    for impl in ("reference", "fast"):
+        model = filled_model(impl, env=env() if callable(env) else env, **kwargs)
+        models[impl] = (model, run_updates(model))
+    (reference, reference_logs), (fast, fast_logs) = models["reference"], models["fast"]
+    assert fast._fast_update is not None and fast.fast_path_fallback is None
+    assert reference._fast_update is None
+    # Same losses, same parameters and optimizer states: bit for bit, not only to a tolerance
+    assert fast_logs == reference_logs
+    assert_same_model(fast, reference)
+
+
+def learn_hash(impl: str) -> tuple[str, list[float]]:
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=1)
+    model = DDPG(
+        "MlpPolicy",
+        env,
+        learning_starts=64,
+        batch_size=32,
+        train_freq=2,
+        gradient_steps=3,
+        action_noise=NormalActionNoise(np.zeros(1), 0.2 * np.ones(1)),
+        policy_kwargs=SMALL,
+        seed=1,
+        train_impl=impl,
+    )
+    model.learn(600)
+    params = th.cat([p.detach().flatten() for p in model.policy.parameters()])
+    return hashlib.sha1(params.numpy().tobytes()).hexdigest(), model.replay_buffer.actions.ravel().tolist()
+
+
+def test_whole_learn_is_identical():
+    """learn() end to end, with the fast action sampling and several envs: the same actions and final weights."""
+    assert learn_hash("fast") == learn_hash("reference")
+
+
+def test_fast_path_is_the_default():
+    model = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=20, batch_size=16, policy_kwargs=SMALL, seed=0)
+    assert model.train_impl == "fast"
+    model.learn(40)
+    assert isinstance(model._fast_update, FastMLPUpdate) and model.fast_path_fallback is None
+    # The networks' parameters now live in the fast path's flat buffers, still as the modules' parameters
+    critic_flat = model._fast_update.critic.flat
+    assert all(
+        p.untyped_storage().data_ptr() == critic_flat.untyped_storage().data_ptr() for p in model.critic.parameters()
+    )
+
+
+def test_bad_train_impl():
+    with pytest.raises(ValueError, match="train_impl"):
+        DDPG("MlpPolicy", "Pendulum-v1", train_impl="compiled")
+
+
+def test_gradients_and_clipping_as_reference():
+    """After train(), p.grad holds the last step's (clipped) gradients, as with the reference path."""
+    grads = {}
+    for impl in ("reference", "fast"):
+        model = filled_model(impl, max_grad_norm=1e-3)
+        np.random.seed(0)
+        model.train(gradient_steps=1, batch_size=32)
+        grads[impl] = [p.grad.clone() for p in (*model.critic.parameters(), *model.actor.parameters())]
+        critic_norm = th.nn.utils.get_total_norm([p.grad for p in model.critic.parameters()])
+        assert critic_norm <= 1e-3 * (1 + 1e-4)
+        assert all(p.requires_grad for p in model.critic.parameters())
+    assert all(th.equal(a, b) for a, b in zip(grads["fast"], grads["reference"]))
+
+
+def test_training_mode_flags():
+    model = filled_model("fast")
+    model.train(gradient_steps=1, batch_size=32)
+    assert model.policy.training
+    assert all(m.training for m in (*model.actor.modules(), *model.critic.modules()))
+    assert not any(m.training for m in (*model.actor_target.modules(), *model.critic_target.modules()))
+    model.learning_starts = 0
+    model._sample_action(0, None, 1)
+    assert not model.policy.training and not any(m.training for m in model.actor.modules())
+
+
+def test_sample_action_is_sb3s():
+    model = filled_model("fast", action_noise=NormalActionNoise(np.zeros(1), 0.3 * np.ones(1)))
+    model.train(gradient_steps=2, batch_size=32)
+    model._last_obs = np.random.randn(1, 3).astype(np.float32)
+    np.random.seed(5)
+    fast = model._fast_update.sample_action(0, model.action_noise, 1)
+    np.random.seed(5)
+    sb3 = OffPolicyAlgorithm._sample_action(model, 0, model.action_noise, 1)
+    assert fast is not None
+    for a, b in zip(fast, sb3):
+        np.testing.assert_array_equal(a, b)
+    assert model._fast_update.sample_action(10**9, None, 1) is None  # warm-up: SB3's uniform actions
+
+
+def test_save_load_and_switching_paths(tmp_path):
+    model = filled_model("fast")
+    run_updates(model, calls=3)
+    model.save(tmp_path / "fast")
+    loaded = {impl: DDPG.load(tmp_path / "fast", env=model.env, train_impl=impl) for impl in ("fast", "reference")}
+    for other in loaded.values():
+        other.replay_buffer = model.replay_buffer
+        other._logger = configure(None, [""])
+        assert_same_model(other, model)
+        assert other._fast_update is None  # rebuilt on first use, never saved
+    logs = {impl: run_updates(other, calls=3) for impl, other in loaded.items()}
+    assert logs["fast"] == logs["reference"]
+    assert_same_model(loaded["fast"], loaded["reference"])
+    # Switching path in the middle of training changes nothing either
+    loaded["fast"].train_impl = "reference"
+    loaded["reference"].train_impl = "fast"
+    assert run_updates(loaded["fast"], calls=2) == run_updates(loaded["reference"], calls=2)
+    assert_same_model(loaded["fast"], loaded["reference"])
+
+
+def test_fast_path_rebuilds_after_state_changes():
+    model = filled_model("fast")
+    run_updates(model, calls=2)
+    first = model._fast_update
+    model.critic.optimizer.zero_grad()  # grads set to None: the flat views are gone
+    model.train(gradient_steps=1, batch_size=32)
+    assert model._fast_update is not first and model._fast_update.in_sync()
+    state = model.critic.optimizer.state_dict()
+    model.critic.optimizer.load_state_dict(state)  # new state tensors
+    assert not model._fast_update.in_sync()
+    model.train(gradient_steps=1, batch_size=32)
+    assert model._fast_update.in_sync()
+
+
+FALLBACK_CASES = {
+    "layer norm": (dict(policy_kwargs=dict(net_arch=[16], layer_norm=True)), "actor that is not"),
+    "SGD": (dict(policy_kwargs=dict(net_arch=[16], optimizer_class=th.optim.SGD)), "optimizer SGD"),
+    "amsgrad": (dict(policy_kwargs=dict(net_arch=[16], optimizer_kwargs=dict(amsgrad=True))), "amsgrad"),
+    "foreach Adam": (dict(policy_kwargs=dict(net_arch=[16], optimizer_kwargs=dict(foreach=True))), "foreach"),
+    "ELU": (dict(policy_kwargs=dict(net_arch=[16], activation_fn=nn.ELU)), "actor that is not"),
+    "CNN": (
+        dict(
+            env=FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False),
+            policy="CnnPolicy",
+            buffer_size=100,
+            fill=20,
+            policy_kwargs=dict(net_arch=[8], features_extractor_kwargs=dict(features_dim=8)),
+        ),
+        "NatureCNN",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(FALLBACK_CASES))
+def test_fallback_to_reference(case):
+    kwargs, reason = FALLBACK_CASES[case]
+    model = filled_model("fast", **kwargs)
+    model.train(gradient_steps=2, batch_size=8)
+    assert model._fast_update is None
+    assert reason in model.fast_path_fallback
+    assert model._n_updates == 2 and np.isfinite(model.logger.name_to_value["train/critic_loss"])
+
+
+def test_wrapped_optimizer_step_falls_back():
+    """A patched or hooked optimizer step must run: the fast path, which does not call it, steps aside."""
+    model = filled_model("fast")
+    model.train(gradient_steps=1, batch_size=32)
+    assert model._fast_update is not None
+    calls = []
+    step = model.critic.optimizer.step
+    model.critic.optimizer.step = lambda *args, **kwargs: (calls.append(1), step(*args, **kwargs))[1]
+    model.train(gradient_steps=2, batch_size=32)
+    assert len(calls) == 2 and model._fast_update is None and "wrapped" in model.fast_path_fallback
+    del model.critic.optimizer.step
+    handle = model.actor.optimizer.register_step_post_hook(lambda *args: calls.append(2))
+    model.train(gradient_steps=1, batch_size=32)
+    assert calls[-1] == 2 and model._fast_update is None
+    handle.remove()
+    model.train(gradient_steps=1, batch_size=32)
+    assert model._fast_update is not None
+
+
+@pytest.mark.slow
+def test_learning_curves_identical_over_seeds():
+    """Five seeds of Pendulum-v1: the fast and reference paths give the same episode returns (bit-identical runs)."""
+    returns = {}
+    for impl in ("fast", "reference"):
+        for seed in range(5):
+            model = DDPG(
+                "MlpPolicy", "Pendulum-v1", learning_starts=200, policy_kwargs=dict(net_arch=[64, 64]), seed=seed,
+                action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)), train_impl=impl,
+            )  # fmt: skip
+            model.learn(3000)
+            returns[impl, seed] = [info["r"] for info in model.ep_info_buffer]
+    for seed in range(5):
+        assert returns["fast", seed] == returns["reference", seed]
+    # and, as a sanity check of the learning itself, the last episodes are better than the first ones
+    assert np.mean([returns["fast", s][-3:] for s in range(5)]) > np.mean([returns["fast", s][:3] for s in range(5)])
+
+
+def test_gym_env_with_float64_observations():
+    """SB3 casts float64 observations to float32 in preprocessing; the direct sampler does the same."""
+
+    class Float64Obs(gym.ObservationWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float64)
+
+        def observation(self, obs):
+            return obs.astype(np.float64)
+
+    logs = {}
+    for impl in ("reference", "fast"):
+        model = filled_model(impl, env=Float64Obs(gym.make("Pendulum-v1")))
+        logs[impl] = run_updates(model, calls=3)
+        assert model.replay_buffer.observations.dtype == np.float64
+    assert logs["fast"] == logs["reference"]
