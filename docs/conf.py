@@ -5,7 +5,7 @@ import sys
 
 sys.path.insert(0, os.path.abspath(".."))
 
-from sb3_ddpg_ext import __version__  # noqa: E402
+from sb3_ddpg_ext import __version__
 
 project = "sb3-ddpg-ext"
 author = "sb3-ddpg-ext developers"

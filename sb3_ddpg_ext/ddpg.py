@@ -238,7 +238,9 @@ class DDPG(OffPolicyAlgorithm):
         if kwargs["learning_starts"] < 0:
             raise ValueError(f"learning_starts must be non-negative, got {kwargs['learning_starts']}")
         if kwargs["gradient_steps"] < -1:
-            raise ValueError(f"gradient_steps must be -1 (as many as env steps) or >= 0, got {kwargs['gradient_steps']}")
+            raise ValueError(
+                f"gradient_steps must be -1 (as many as env steps) or >= 0, got {kwargs['gradient_steps']}"
+            )
         if kwargs["n_steps"] < 1:
             raise ValueError(f"n_steps must be at least 1, got {kwargs['n_steps']}")
         tau, gamma = kwargs["tau"], kwargs["gamma"]
@@ -247,7 +249,9 @@ class DDPG(OffPolicyAlgorithm):
         if not isinstance(gamma, (int, float)) or not 0.0 <= gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
         if not isinstance(kwargs["critic_weight_decay"], (int, float)) or kwargs["critic_weight_decay"] < 0:
-            raise ValueError(f"critic_weight_decay must be a non-negative number, got {kwargs['critic_weight_decay']!r}")
+            raise ValueError(
+                f"critic_weight_decay must be a non-negative number, got {kwargs['critic_weight_decay']!r}"
+            )
         max_grad_norm = kwargs["max_grad_norm"]
         if max_grad_norm is not None and (not isinstance(max_grad_norm, (int, float)) or max_grad_norm <= 0):
             raise ValueError(f"max_grad_norm must be a positive number or None, got {max_grad_norm!r}")
