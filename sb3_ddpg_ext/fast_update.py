@@ -36,7 +36,7 @@ The optimizers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``t
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -91,10 +91,11 @@ def _mlp_layers(modules: list[nn.Module]) -> list[tuple[nn.Linear, str | None]] 
     return layers
 
 
-def _features_reason(policy_part: nn.Module) -> str | None:
+def _features_reason(policy_part: BaseModel) -> str | None:
     """Why the features extractor of an actor or critic is not a parameter-free flatten (None if it is)."""
     extractor = policy_part.features_extractor
     space = policy_part.observation_space
+    subspaces: dict[str, spaces.Space]
     if type(extractor) is FlattenExtractor:
         subspaces = {"": space}
     elif type(extractor) is CombinedExtractor and isinstance(space, spaces.Dict):
@@ -316,6 +317,7 @@ class _FlatNet:
         One step of the network's Adam/AdamW with its current hyperparameters: ``torch.optim.adam``'s single-tensor
         (the CPU default) or fused formula, run once on the flat buffers instead of once per parameter.
         """
+        assert self.optimizer is not None  # only the actor and critic, which have one, take Adam steps
         group = self.optimizer.param_groups[0]
         lr, (beta1, beta2), eps, weight_decay = group["lr"], group["betas"], group["eps"], group["weight_decay"]
         decoupled = group.get("decoupled_weight_decay", False)
@@ -457,6 +459,7 @@ class _DirectSampler:
             batch_inds = (np.random.randint(1, buffer.buffer_size, size=n) + buffer.pos) % buffer.buffer_size
         else:
             batch_inds = np.random.randint(0, buffer.pos, size=n)
+        env_inds: int | np.ndarray
         if buffer.n_envs == 1:  # randint(0, 1) returns zeros without drawing from the generator: skip it
             env_inds, rows = 0, batch_inds
         else:
@@ -486,9 +489,11 @@ class _DirectSampler:
 
 def _flat_features(obs: th.Tensor | dict[str, th.Tensor], keys: list[str] | None) -> th.Tensor:
     """What FlattenExtractor / a flat CombinedExtractor compute from a sampled batch of observations."""
-    if keys is None:
-        return obs.reshape(obs.shape[0], -1).float()  # type: ignore[union-attr]
-    return th.cat([obs[key].reshape(obs[key].shape[0], -1).float() for key in keys], dim=1)  # type: ignore[index]
+    if keys is None:  # then obs is a tensor, else a dict of them
+        flat_obs = cast(th.Tensor, obs)
+        return flat_obs.reshape(flat_obs.shape[0], -1).float()
+    dict_obs = cast("dict[str, th.Tensor]", obs)
+    return th.cat([dict_obs[key].reshape(dict_obs[key].shape[0], -1).float() for key in keys], dim=1)
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -514,6 +519,7 @@ def _forward(
     h = x
     for i, layer in enumerate(layers):
         if i == join:
+            assert action is not None  # a join layer is only ever given with the action
             h = th.cat([h, action], dim=1)
         if inputs is not None:
             inputs.append(h)
@@ -569,15 +575,17 @@ def _backward(
     return None
 
 
-def _actor_layers(actor: nn.Module) -> list[_Dense]:
-    return [_Dense(linear, act) for linear, act in _mlp_layers(list(actor.mu))]  # type: ignore[union-attr]
+def _actor_layers(actor: Actor) -> list[_Dense]:
+    layers = _mlp_layers(list(actor.mu))
+    assert layers is not None  # unsupported_reason checked the actor is an MLP
+    return [_Dense(linear, act) for linear, act in layers]
 
 
-def _critic_layers(critic: nn.Module) -> tuple[list[_Dense], int]:
+def _critic_layers(critic: Critic) -> tuple[list[_Dense], int]:
     """The critic's layers and the index of the one whose input includes the action."""
     before = _mlp_layers(list(critic.obs_net)) or []
     after = _mlp_layers(list(critic.q_net)) or []
-    action_dim = critic.action_space.shape[0]
+    action_dim = cast(spaces.Box, critic.action_space).shape[0]
     layers = [_Dense(linear, act) for linear, act in before]
     layers += [_Dense(linear, act, action_dim if i == 0 else 0) for i, (linear, act) in enumerate(after)]
     return layers, len(before)
@@ -606,7 +614,11 @@ class FastMLPUpdate:
         self.critic_layers, self.join = _critic_layers(policy.critic)
         self.critic_target_layers, _ = _critic_layers(policy.critic_target)
         space = policy.actor.observation_space
-        self.dict_keys = list(policy.actor.features_extractor.extractors) if isinstance(space, spaces.Dict) else None
+        self.dict_keys = (
+            list(cast(CombinedExtractor, policy.actor.features_extractor).extractors)
+            if isinstance(space, spaces.Dict)
+            else None
+        )
         self.sampler: _DirectSampler | None = None
         # What policy.set_training_mode(True) sets (the policy, actor and critic and their submodules, not targets)
         modules = [policy, *policy.actor.modules(), *policy.critic.modules()]
@@ -645,7 +657,11 @@ class FastMLPUpdate:
         if any(net.module is not module for net, module in zip(self.nets, modules)):
             return False
         for net in (self.actor, self.critic):
-            if net.module.optimizer is not net.optimizer or _optimizer_reason(net.optimizer) is not None:
+            if (
+                net.optimizer is None
+                or net.module.optimizer is not net.optimizer
+                or _optimizer_reason(net.optimizer) is not None
+            ):
                 return False
         return all(net.in_sync() for net in self.nets)
 
@@ -685,13 +701,14 @@ class FastMLPUpdate:
             return None
         # BasePolicy.predict: eval mode, obs_to_tensor, the actor, numpy, unscale
         self.set_training_mode(False)
-        observation = np.array(model._last_obs).reshape((-1, *policy.observation_space.shape))
+        # predict_ok checked the observation space is a Box; DDPG's action space is one too
+        observation = np.array(model._last_obs).reshape((-1, *cast(spaces.Box, policy.observation_space).shape))
         with th.no_grad():
             h = th.as_tensor(observation).float().flatten(1)
             for layer in self.actor_layers:
                 h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
                 h = th.relu(h) if layer.activation == "relu" else th.tanh(h)
-        actions = policy.unscale_action(h.numpy().reshape((-1, *model.action_space.shape)))
+        actions = policy.unscale_action(h.numpy().reshape((-1, *cast(spaces.Box, model.action_space).shape)))
         # OffPolicyAlgorithm._sample_action for a Box action space
         scaled_action = policy.scale_action(actions)
         if action_noise is not None:
@@ -701,6 +718,7 @@ class FastMLPUpdate:
     def _sample(self, batch_size: int) -> Batch:
         model = self.model
         buffer, env = model.replay_buffer, model._vec_normalize_env
+        assert buffer is not None  # set up with the model, as the reference path asserts too
         if env is None and self.sampler is not None and self.sampler.still_valid(buffer, batch_size, model.gamma):
             return self.sampler.sample()
         if _DirectSampler.usable(buffer, env, model.device):
@@ -708,7 +726,8 @@ class FastMLPUpdate:
             return self.sampler.sample()
         # HER, n-step, Dict, VecNormalize, GPU...: the buffer's own sample(), then flatten the observations
         data = buffer.sample(batch_size, env=env)
-        discounts = data.discounts if getattr(data, "discounts", None) is not None else model.gamma
+        data_discounts: th.Tensor | None = getattr(data, "discounts", None)  # n-step buffers; older SB3 has none
+        discounts = data_discounts if data_discounts is not None else model.gamma
         return Batch(
             _flat_features(data.observations, self.dict_keys),
             data.actions,
@@ -745,7 +764,8 @@ class FastMLPUpdate:
                 target_q = rewards + bootstrap * next_q
 
                 # Critic step: the loss's gradient (MseLossBackward0 / SmoothL1LossBackward0), backward, Adam
-                inputs, outputs = [], []
+                inputs: list[th.Tensor] = []
+                outputs: list[th.Tensor] = []
                 current_q = _forward(critic, x, actions, join, inputs, outputs)
                 td_error = current_q - target_q
                 if huber:
@@ -760,10 +780,13 @@ class FastMLPUpdate:
                 self.critic.adam_step()
 
                 # Actor step: ascend Q(s, mu(s)); the gradient goes through the (updated) critic to the action only
-                actor_inputs, actor_outputs, critic_outputs = [], [], []
+                actor_inputs: list[th.Tensor] = []
+                actor_outputs: list[th.Tensor] = []
+                critic_outputs: list[th.Tensor] = []
                 pi = _forward(actor, x, inputs=actor_inputs, outputs=actor_outputs)
                 q_pi = _forward(critic, x, pi, join, outputs=critic_outputs)
                 grad_pi = _backward(critic, critic_outputs, self._grad_of_neg_mean(q_pi), join=join, to_action=True)
+                assert grad_pi is not None  # to_action=True returns the gradient with respect to the action
                 _backward(actor, actor_outputs, grad_pi, actor_inputs)
                 if max_grad_norm is not None:
                     self.actor.clip_grad_norm(max_grad_norm)
