@@ -1,8 +1,9 @@
 """Learning tests: fixed seeds, budgets that fit CI, thresholds with margin.
 
 Measured when these were written (2 shared CPU cores): Pendulum-v1, 8000 steps, seeds 0 and 1 gave -173 and -168
-(threshold -400); FetchReach-v4 with HER, 4000 steps, seed 0, gave a success rate of 0.35 over 20 episodes where a
-random policy gets 0.0 (threshold 0.15).
+(threshold -400); FetchReach-v4 with HER, 10000 steps, seeds 0, 1 and 2 gave success rates of 1.0, 0.95 and 1.0
+over 20 episodes, where a random policy gets 0.0 (threshold: random + 0.5). At 4000 steps the same settings gave
+0.0 to 0.35 depending on the seed: too close to call, hence the longer budget (40-70 s here).
 """
 
 import gymnasium as gym
@@ -70,16 +71,16 @@ def test_fetch_reach_her_learns():
         env,
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
-        buffer_size=100_000,
-        learning_starts=500,
+        buffer_size=50_000,
+        learning_starts=1000,
         gamma=0.95,
         tau=0.05,
         action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
         policy_kwargs=dict(net_arch=[64, 64]),
         seed=0,
     )
-    model.learn(4000)
+    model.learn(10_000)
     eval_env = gym.make("FetchReach-v4")
     random_rate = success_rate(lambda obs: eval_env.action_space.sample(), eval_env)
     trained_rate = success_rate(lambda obs: model.predict(obs, deterministic=True)[0], eval_env)
-    assert trained_rate >= random_rate + 0.15, f"success {trained_rate:.2f} vs random {random_rate:.2f}"
+    assert trained_rate >= random_rate + 0.5, f"success {trained_rate:.2f} vs random {random_rate:.2f}"
