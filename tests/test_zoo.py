@@ -5,6 +5,7 @@ of hyperparams/ddpg_ext.yml built (by our reader and by the Zoo), and hostile in
 
 import argparse
 import glob
+import inspect
 import os
 from pathlib import Path
 
@@ -338,7 +339,9 @@ def test_every_entry_builds(entry, tmp_path):
     # The Zoo's construction of the same entry (what its train does before learning)
     zoo.register()
     conf = tmp_path / "entry.yml"
-    conf.write_text(yaml.safe_dump({entry: hyperparams}))
+    # The Zoo reads a ``default`` entry from 2.8 on (rl_zoo3 2.7, our lowest, looks for the env id only)
+    zoo_reads_default = '"default"' in inspect.getsource(ExperimentManager.read_hyperparameters)
+    conf.write_text(yaml.safe_dump({entry if zoo_reads_default else env_id: hyperparams}))
     manager = ExperimentManager(
         argparse.Namespace(),
         "ddpg_ext",
