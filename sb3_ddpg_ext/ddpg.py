@@ -1,5 +1,6 @@
 """Deep Deterministic Policy Gradient on SB3's off-policy base."""
 
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -33,6 +34,15 @@ SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
 
 CRITIC_LOSSES = ("mse", "huber")
 TRAIN_IMPLS = ("fast", "reference")
+
+
+class UnsupportedActionSpaceError(ValueError, AssertionError):
+    """
+    The env's action space cannot be used by DDPG (not a bounded ``Box``).
+
+    A ``ValueError`` with a message naming the space; also an ``AssertionError``, the type SB3 raises for an
+    unsupported space, so that code (and SB3's own tests) written for SB3's DDPG catch it as before.
+    """
 
 
 def _check_learning_rate(name: str, value: float | Schedule | None) -> None:
@@ -231,9 +241,13 @@ class DDPG(OffPolicyAlgorithm):
         if kwargs["batch_size"] < 1:
             raise ValueError(f"batch_size must be at least 1, got {kwargs['batch_size']}")
         if kwargs["batch_size"] > kwargs["buffer_size"]:
-            raise ValueError(
-                f"batch_size={kwargs['batch_size']} is larger than buffer_size={kwargs['buffer_size']}: "
-                "a batch cannot hold more transitions than the replay buffer"
+            # Not an error: SB3's buffers sample with replacement, and SB3's own test suite builds such models
+            # (buffer_size=100 with the default batch of 256), which a drop-in must accept.
+            warnings.warn(
+                f"batch_size={kwargs['batch_size']} is larger than buffer_size={kwargs['buffer_size']}: every batch "
+                "repeats transitions (the buffer samples with replacement); check that this is what you want",
+                UserWarning,
+                stacklevel=3,
             )
         if kwargs["learning_starts"] < 0:
             raise ValueError(f"learning_starts must be non-negative, got {kwargs['learning_starts']}")
@@ -261,12 +275,12 @@ class DDPG(OffPolicyAlgorithm):
     @staticmethod
     def _check_action_space(action_space: spaces.Space) -> None:
         if not isinstance(action_space, spaces.Box):
-            raise ValueError(
+            raise UnsupportedActionSpaceError(
                 f"DDPG needs a continuous (gymnasium.spaces.Box) action space, got {action_space}; "
                 "for discrete actions use DQN or PPO"
             )
         if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-            raise ValueError(
+            raise UnsupportedActionSpaceError(
                 f"DDPG needs a bounded action space (its actor ends in tanh), got low={action_space.low}, "
                 f"high={action_space.high}; wrap the env in gymnasium.wrappers.ClipAction or give finite bounds"
             )

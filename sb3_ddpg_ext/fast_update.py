@@ -44,7 +44,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BaseModel, BasePolicy
-from stable_baselines3.common.preprocessing import is_image_space
+from stable_baselines3.common.preprocessing import get_action_dim, is_image_space
 from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from torch import nn
 from torch.nn import functional as F
@@ -585,7 +585,7 @@ def _critic_layers(critic: Critic) -> tuple[list[_Dense], int]:
     """The critic's layers and the index of the one whose input includes the action."""
     before = _mlp_layers(list(critic.obs_net)) or []
     after = _mlp_layers(list(critic.q_net)) or []
-    action_dim = cast(spaces.Box, critic.action_space).shape[0]
+    action_dim = get_action_dim(critic.action_space)  # flattened: Box actions may have several dimensions
     layers = [_Dense(linear, act) for linear, act in before]
     layers += [_Dense(linear, act, action_dim if i == 0 else 0) for i, (linear, act) in enumerate(after)]
     return layers, len(before)

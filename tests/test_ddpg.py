@@ -12,6 +12,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from torch import nn
 
 from sb3_ddpg_ext import DDPG, CnnPolicy, DDPGPolicy, MlpPolicy, MultiInputPolicy
+from sb3_ddpg_ext.ddpg import UnsupportedActionSpaceError
 
 SMALL = dict(net_arch=[16, 16])
 
@@ -38,7 +39,6 @@ def linear_layers(module: nn.Module) -> list[nn.Linear]:
         (dict(learning_rate=-1e-3), "learning_rate"),
         (dict(actor_learning_rate=-1.0), "actor_learning_rate"),
         (dict(critic_learning_rate=lambda p: -p), "critic_learning_rate"),
-        (dict(batch_size=512, buffer_size=100), "batch_size=512 is larger than buffer_size=100"),
         (dict(batch_size=0), "batch_size"),
         (dict(buffer_size=0), "buffer_size"),
         (dict(gamma=1.5), "gamma"),
@@ -61,9 +61,52 @@ def test_bad_argument_types():
         small_model(learning_rate="fast")
 
 
+def test_batch_larger_than_buffer_warns():
+    # SB3 samples with replacement and its own tests build such models, so this warns rather than fails
+    with pytest.warns(UserWarning, match="batch_size=512 is larger than buffer_size=100"):
+        small_model(batch_size=512, buffer_size=100)
+
+
 def test_discrete_action_space_rejected():
     with pytest.raises(ValueError, match=r"continuous.*Box.*Discrete"):
         DDPG("MlpPolicy", IdentityEnv(3))
+    # the same error is an AssertionError too, as SB3 raises for an unsupported space
+    with pytest.raises(AssertionError, match="Discrete"):
+        DDPG("MlpPolicy", "CartPole-v1")
+    with pytest.raises(UnsupportedActionSpaceError):
+        DDPG("MlpPolicy", IdentityEnv(3))
+
+
+@pytest.mark.parametrize("train_impl", ["fast", "reference"])
+def test_multidimensional_box_actions(train_impl):
+    class MatrixActions(gym.Env):
+        observation_space = spaces.Box(-1, 1, shape=(3,), dtype=np.float32)
+        action_space = spaces.Box(-1, 1, shape=(2, 2), dtype=np.float32)
+
+        def reset(self, seed=None, options=None):
+            super().reset(seed=seed)
+            self.t = 0
+            return self.observation_space.sample(), {}
+
+        def step(self, action):
+            assert action.shape == (2, 2)
+            self.t += 1
+            return self.observation_space.sample(), -float(np.sum(action**2)), False, self.t >= 10, {}
+
+    model = DDPG(
+        "MlpPolicy",
+        MatrixActions(),
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs=SMALL,
+        seed=0,
+        train_impl=train_impl,
+    )
+    model.learn(60)
+    assert model._n_updates > 0
+    assert model.predict(np.zeros(3, dtype=np.float32))[0].shape == (2, 2)
+    if train_impl == "fast":
+        assert model.fast_path_fallback is None
 
 
 def test_unbounded_action_space_rejected():
