@@ -16,8 +16,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import stable_baselines3
+import torch as th
 import yaml
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
+from sb3_ddpg_ext import __version__
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError, ZooConfig, read_hyperparams
 from sb3_ddpg_ext.presets import apply_preset, list_presets
 
@@ -94,14 +101,6 @@ def train_and_save(
     :param extra_info: more to record in ``run.yml``
     :return: what was written and measured
     """
-    import stable_baselines3
-    from stable_baselines3.common.callbacks import EvalCallback
-    from stable_baselines3.common.evaluation import evaluate_policy
-    from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
-
-    from sb3_ddpg_ext import __version__
-
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "hyperparams.yml").write_text(config.to_yaml())
@@ -162,8 +161,6 @@ def train_and_save(
 
 def _train(args: argparse.Namespace) -> int:
     if args.num_threads > 0:
-        import torch as th
-
         th.set_num_threads(args.num_threads)
     overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
     config = read_hyperparams(args.env, args.hyperparams, overrides=overrides)

@@ -44,6 +44,9 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecNormalize
 from torch import nn
 
+from sb3_ddpg_ext import noise, schedules
+from sb3_ddpg_ext.ddpg import CRITIC_LOSSES, DDPG
+
 __all__ = [
     "DEFAULT_HYPERPARAMS",
     "ENV_KEYS",
@@ -54,7 +57,6 @@ __all__ = [
     "default_hyperparams_path",
     "ensure_env_registered",
     "load_hyperparams_file",
-    "make_action_noise",
     "missing_env_dependency",
     "parse_entry",
     "read_hyperparams",
@@ -114,9 +116,7 @@ class HyperparamsError(ValueError):
 
 def _linear_schedule(initial_value: float) -> Callable[[float], float]:
     """The RL Zoo's ``linear_schedule(x)``: from ``x`` at the start of training to 0 at its end."""
-    from sb3_ddpg_ext.schedules import LinearSchedule
-
-    return LinearSchedule(initial_value)
+    return schedules.LinearSchedule(initial_value)
 
 
 def _build_safe_names() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
@@ -126,8 +126,6 @@ def _build_safe_names() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
     from stable_baselines3.common import torch_layers as layers
     from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
     from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
-
-    from sb3_ddpg_ext import schedules
 
     names: dict[str, Any] = {}
     activations = (
@@ -550,8 +548,6 @@ def _bool(where: _Where, key: str, value: Any) -> bool:
 
 def _schedule(where: _Where, key: str, value: Any, zoo_form_only: bool = False) -> Any:
     """A number, or a schedule string (``lin_0.001``...), turned into a schedule object."""
-    from sb3_ddpg_ext.schedules import parse_schedule
-
     if _is_number(value):
         return _float(where, key, value, low=0.0)
     if not isinstance(value, str):
@@ -571,7 +567,7 @@ def _schedule(where: _Where, key: str, value: Any, zoo_form_only: bool = False) 
                 "critic_learning_rate)",
             )
     try:
-        return parse_schedule(value)
+        return schedules.parse_schedule(value)
     except (TypeError, ValueError) as error:
         raise where.error(key, str(error)) from None
 
@@ -778,8 +774,8 @@ def _check_model_key(where: _Where, key: str, value: Any) -> Any:
     if key in ("actor_learning_rate", "critic_learning_rate", "noise_schedule"):
         return None if value is None else _schedule(where, key, value)
     if key == "critic_loss":
-        if value not in ("mse", "huber"):
-            raise where.error(key, f"expected 'mse' or 'huber', got {value!r}")
+        if value not in CRITIC_LOSSES:
+            raise where.error(key, f"expected {' or '.join(map(repr, CRITIC_LOSSES))}, got {value!r}")
         return value
     if key == "train_freq":
         if isinstance(value, (list, tuple)):
@@ -886,7 +882,7 @@ class ZooConfig:
             raise HyperparamsError(
                 f"action noise needs a Box action space, got {action_space}", self.file, self.entry, "noise_type"
             )
-        return make_action_noise(self.noise_type, self.noise_std, action_space, n_envs=n_envs, seed=seed)
+        return noise.make_action_noise(self.noise_type, self.noise_std, action_space, n_envs=n_envs, seed=seed)
 
     def make_env(
         self, n_envs: int | None = None, seed: int | None = None, monitor_dir: str | None = None, eval_env: bool = False
@@ -940,15 +936,13 @@ class ZooConfig:
             the entry's
         :return: the model
         """
-        from sb3_ddpg_ext.ddpg import DDPG
-
         n_envs = env.num_envs if isinstance(env, VecEnv) else 1
         # DDPG seeds its noise from the model's seed (a stream of its own); other algorithms get a seed here.
         noise_seed = None if issubclass(self.algo_class, DDPG) or seed is None else seed + 1
-        noise = self.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed)
+        action_noise = self.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed)
         arguments = {**self.model_kwargs, **kwargs}
-        if noise is not None:
-            arguments["action_noise"] = noise
+        if action_noise is not None:
+            arguments["action_noise"] = action_noise
         return self.algo_class(env=env, seed=seed, **arguments)
 
     def make_callbacks(self) -> list[BaseCallback]:
@@ -971,31 +965,10 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def make_action_noise(
-    noise_type: str, noise_std: float, action_space: spaces.Box, n_envs: int = 1, seed: int | None = None
-) -> ActionNoise:
-    """
-    Gaussian or Ornstein-Uhlenbeck action noise, as a file's ``noise_type`` and ``noise_std`` describe it
-    (:func:`sb3_ddpg_ext.noise.make_action_noise`: seeded, one state per env, scalable by ``noise_schedule``).
-
-    :param noise_type: ``"normal"`` or ``"ornstein-uhlenbeck"``
-    :param noise_std: sigma, the same for each action dimension
-    :param action_space: the action space
-    :param n_envs: number of envs (one noise state each)
-    :param seed: seed of the noise's generator (None: :class:`sb3_ddpg_ext.DDPG` seeds it from the model's seed)
-    :return: the noise
-    """
-    from sb3_ddpg_ext import noise
-
-    return noise.make_action_noise(noise_type, noise_std, action_space, n_envs=n_envs, seed=seed)
-
-
 def _algo_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
     if isinstance(algo, type):
         return algo
     if algo in ("ddpg_ext", "ddpg"):
-        from sb3_ddpg_ext.ddpg import DDPG
-
         return DDPG
     if algo in ("td3", "sac"):
         import stable_baselines3

@@ -211,7 +211,7 @@ class DDPG(OffPolicyAlgorithm):
             supported_action_spaces=None,
             support_multi_env=True,
         )
-        if self.env is not None:  # ``DDPG.load`` builds the model without an env first
+        if isinstance(env, str):  # an env object was checked above; ``DDPG.load`` passes env=None
             self._check_action_space(self.action_space)
         self.actor_learning_rate = actor_learning_rate
         self.critic_learning_rate = critic_learning_rate

@@ -32,6 +32,7 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_ddpg_ext.config import ZooConfig, parse_entry
+from sb3_ddpg_ext.ddpg import DDPG
 
 __all__ = ["PRESETS", "Preset", "apply_preset", "get_preset", "list_presets"]
 
@@ -208,8 +209,6 @@ def get_preset(
                 f"preset {name!r} uses {config.noise_type} action noise, sized to the action space: "
                 "pass action_space=env.action_space"
             )
-        from sb3_ddpg_ext.ddpg import DDPG
-
         noise_seed = None if issubclass(config.algo_class, DDPG) else seed
         kwargs["action_noise"] = config.make_action_noise(action_space, n_envs=n_envs, seed=noise_seed)
     return config.algo_class, kwargs

@@ -44,6 +44,8 @@ from sb3_ddpg_ext.config import (
     safe_eval,
 )
 from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.noise import ExplorationController, GaussianNoise, OUNoise, make_action_noise
+from sb3_ddpg_ext.schedules import parse_schedule
 
 __all__ = [
     "ALGO_KEY",
@@ -63,8 +65,6 @@ _MISSING = object()
 
 def _to_package_noise(noise: ActionNoise | None) -> ActionNoise | None:
     """SB3's Gaussian and OU noise (as the Zoo builds them) as the package's equivalents; others as given."""
-    from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
-
     if type(noise) is VectorizedActionNoise:  # (the package's noises are virtual subclasses of it)
         noise = noise.base_noise
     if type(noise) is NormalActionNoise:
@@ -76,8 +76,6 @@ def _to_package_noise(noise: ActionNoise | None) -> ActionNoise | None:
 
 def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Read the keys of ours that the Zoo passes on as written: schedule strings, and its SB3 noise objects."""
-    from sb3_ddpg_ext.schedules import parse_schedule
-
     kwargs = dict(kwargs)
     if "noise_type" in kwargs and kwargs["noise_type"] is None:
         # A trial reloaded from a study without noise: the Zoo passes noise_type=None (and noise_std) on
@@ -143,9 +141,6 @@ class ZooDDPG(DDPG):
 
 
 def _update_exploration(model: DDPG, schedule: Any, param_noise: Any) -> None:
-    from sb3_ddpg_ext.noise import ExplorationController
-    from sb3_ddpg_ext.schedules import parse_schedule
-
     exploration = getattr(model, "exploration", None)
     if exploration is None or (schedule is _MISSING and param_noise is _MISSING):
         return
@@ -260,8 +255,6 @@ def sample_ddpg_ext_params(trial: Any, n_actions: int, n_envs: int, additional_a
     # Always set: a trial without noise must not inherit the YAML entry's
     hyperparams["action_noise"] = None
     if noise_type is not None:
-        from sb3_ddpg_ext.noise import make_action_noise
-
         hyperparams["action_noise"] = make_action_noise(noise_type, noise_std, n_actions)
     return hyperparams
 
