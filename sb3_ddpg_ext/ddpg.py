@@ -373,7 +373,7 @@ class DDPG(OffPolicyAlgorithm):
         if fast is None:
             self._train_reference(gradient_steps, batch_size)
             return
-        fast.set_training_mode(True)  # = self.policy.set_training_mode(True), cheaper
+        self.policy.set_training_mode(True)
         self._update_learning_rate()
         critic_loss, actor_loss, q_mean = fast.train(gradient_steps, batch_size)
         self._n_updates += gradient_steps

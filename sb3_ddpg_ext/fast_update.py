@@ -36,6 +36,7 @@ The optimizers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``t
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
@@ -58,6 +59,10 @@ if TYPE_CHECKING:  # pragma: no cover
 _ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
 # The backward formulas autograd itself uses for relu and tanh, taking the layer's output
 _threshold_backward = th.ops.aten.threshold_backward.default
+# Below this many matmul MFLOP per update, train on one thread (see FastMLPUpdate.train)
+SINGLE_THREAD_MFLOP = 100.0
+# Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
+_NARROW = 16
 _tanh_backward = th.ops.aten.tanh_backward.default
 
 
@@ -127,8 +132,6 @@ def _optimizer_reason(optimizer: th.optim.Optimizer) -> str | None:
     group = optimizer.param_groups[0]
     if group["amsgrad"] or group["maximize"] or group["differentiable"] or group.get("capturable", False):
         return "amsgrad, maximize, differentiable or capturable Adam"
-    if group.get("foreach"):
-        return "foreach Adam (the single-tensor and fused variants are supported)"
     if isinstance(group["lr"], th.Tensor) or isinstance(group["betas"][0], th.Tensor):
         return "tensor learning rate or betas"
     return None
@@ -223,7 +226,17 @@ class _Dense:
     action joins) are the action's.
     """
 
-    __slots__ = ("activation", "bias", "grad_bias", "grad_weight", "hidden_in", "weight", "weight_t")
+    __slots__ = (
+        "action_weight",
+        "activation",
+        "bias",
+        "grad_bias",
+        "grad_weight",
+        "hidden_in",
+        "narrow_in",
+        "weight",
+        "weight_t",
+    )
 
     def __init__(self, linear: nn.Linear, activation: str | None, action_dim: int = 0) -> None:
         self.weight = linear.weight.detach()  # shares the flat buffer, like the parameter itself
@@ -233,10 +246,12 @@ class _Dense:
         self.grad_bias = linear.bias.grad
         self.activation = activation
         self.hidden_in = self.weight.shape[1] - action_dim
+        self.action_weight = self.weight[:, self.hidden_in :]  # the columns that multiply the action
+        # A layer with a handful of inputs (an observation, the action): its weight gradient has a narrow dimension
+        self.narrow_in = self.weight.shape[1] <= _NARROW
 
 
-# Each view starts on a 64-byte boundary, as PyTorch's CPU allocator aligns every tensor: MKL's results can depend
-# on the alignment of its operands, and the reference's parameters are separate, aligned tensors.
+# Each view starts on a 64-byte boundary, as PyTorch's CPU allocator aligns every tensor (vector loads like it)
 _ALIGN = 16
 
 
@@ -291,8 +306,6 @@ class _FlatNet:
                 self.steps[i] = float(old["step"])
             optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
         self.state, self.exp_avgs, self.exp_avg_sqs = optimizer.state, exp_avgs, exp_avg_sqs
-        self.param_views = _views(self.flat, self.params)
-        self.step_views = [self.steps[i] for i in range(len(self.params))]
 
     def in_sync(self) -> bool:
         """Whether parameters and optimizer still use the flat buffers (``load``, ``.to()``, ``zero_grad`` break it)."""
@@ -308,31 +321,34 @@ class _FlatNet:
         return all(self.state[p].get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
 
     def clip_grad_norm(self, max_norm: float) -> None:
-        """``th.nn.utils.clip_grad_norm_(params, max_norm)``, with its formula (per-tensor norms, then their norm)."""
-        total_norm = th.linalg.vector_norm(th.stack(th._foreach_norm(self.grads, 2.0)), 2.0)
+        """``th.nn.utils.clip_grad_norm_(params, max_norm)``: one norm over the flat gradient (its padding is zero)."""
+        total_norm = th.linalg.vector_norm(self.grad)
         self.grad.mul_(th.clamp(max_norm / (total_norm + 1e-6), max=1.0))
 
     def adam_step(self) -> None:
         """
-        One step of the network's Adam/AdamW with its current hyperparameters: ``torch.optim.adam``'s single-tensor
-        (the CPU default) or fused formula, run once on the flat buffers instead of once per parameter.
+        One step of the network's Adam/AdamW with its current hyperparameters, run once on the flat buffers.
+
+        PyTorch's fused CPU kernel (``torch._fused_adam_``/``_fused_adamw_``, what ``Adam(fused=True)`` runs) does it
+        in one pass over the buffers, whichever variant the user's optimizer was built with: the single-tensor and
+        foreach formulas compute the same update in separate passes (sqrt, division, ...), which cost several times
+        more than the arithmetic on large nets. Where the kernel is missing (torch < 2.4 has it only on CUDA), the
+        single-tensor formula runs on the flat buffers instead.
         """
         assert self.optimizer is not None  # only the actor and critic, which have one, take Adam steps
         group = self.optimizer.param_groups[0]
         lr, (beta1, beta2), eps, weight_decay = group["lr"], group["betas"], group["eps"], group["weight_decay"]
-        decoupled = group.get("decoupled_weight_decay", False)
+        decoupled = group.get("decoupled_weight_decay", False) or isinstance(self.optimizer, th.optim.AdamW)
         self.steps.add_(1)
-        if group.get("fused"):
-            # On the per-parameter views: the kernel's vectorised body and scalar tail round differently, so
-            # only the reference's tensor boundaries give the reference's bits
+        if _fused_adam_on_cpu():
             fused = th._fused_adamw_ if decoupled else th._fused_adam_
             fused(
-                self.param_views,
-                self.grads,
-                self.exp_avgs,
-                self.exp_avg_sqs,
+                [self.flat],
+                [self.grad],
+                [self.exp_avg],
+                [self.exp_avg_sq],
                 [],
-                self.step_views,
+                [self.steps[0]],  # every parameter has the same step count (see unsupported_reason)
                 amsgrad=False,
                 lr=lr,
                 beta1=beta1,
@@ -344,7 +360,7 @@ class _FlatNet:
                 found_inf=None,
             )
             return
-        # torch.optim.adam._single_tensor_adam, op for op
+        # torch.optim.adam._single_tensor_adam's formula
         grad = self.grad
         if weight_decay != 0:
             if decoupled:
@@ -354,17 +370,27 @@ class _FlatNet:
         self.exp_avg.lerp_(grad, 1 - beta1)
         self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
         step = self.steps[0].item()
-        bias_correction1 = 1 - beta1**step
-        bias_correction2 = 1 - beta2**step
-        step_size = lr / bias_correction1
-        bias_correction2_sqrt = bias_correction2**0.5
-        denom = (self.exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+        step_size = lr / (1 - beta1**step)
+        denom = (self.exp_avg_sq.sqrt() / (1 - beta2**step) ** 0.5).add_(eps)
         self.flat.addcdiv_(self.exp_avg, denom, value=-step_size)
 
     def soft_update_from(self, source: _FlatNet, tau: float) -> None:
-        """SB3's ``polyak_update(source, self, tau)``: ``target = target * (1 - tau) + tau * source``, same ops."""
-        self.flat.mul_(1 - tau)
-        th.add(self.flat, source.flat, alpha=tau, out=self.flat)
+        """SB3's ``polyak_update(source, self, tau)``, ``target = (1 - tau) * target + tau * source``, in one pass."""
+        self.flat.lerp_(source.flat, tau)
+
+
+@functools.cache
+def _fused_adam_on_cpu() -> bool:
+    """Whether this torch build has the fused Adam kernel for CPU tensors (torch >= 2.4)."""
+    param, grad, state = th.zeros(1), th.ones(1), [th.zeros(1), th.zeros(1), th.ones(())]
+    try:
+        th._fused_adam_(
+            [param], [grad], [state[0]], [state[1]], [], [state[2]], amsgrad=False, lr=1e-3, beta1=0.9,
+            beta2=0.999, weight_decay=0.0, eps=1e-8, maximize=False, grad_scale=None, found_inf=None,
+        )  # fmt: skip
+    except (RuntimeError, NotImplementedError, AttributeError):
+        return False
+    return bool(param.item() < 0)  # one step against a positive gradient
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -564,13 +590,18 @@ def _backward(
         elif layer.activation == "tanh":
             grad = _tanh_backward(grad, outputs[i])
         if inputs is not None:
-            th.mm(grad.t(), inputs[i], out=layer.grad_weight)
+            if layer.narrow_in:
+                # (input.T @ grad).T: MKL's kernels for a product with a narrow *result* (out x 3) are several
+                # times slower than for the transposed one (3 x out)
+                layer.grad_weight.copy_(th.mm(inputs[i].t(), grad).t())
+            else:
+                th.mm(grad.t(), inputs[i], out=layer.grad_weight)
             th.sum(grad, dim=0, out=layer.grad_bias)
-        if i > stop or to_action:  # the first layer's input (observation features) needs no gradient
+        if i == join and to_action:  # the gradient of th.cat([hidden, action]) with respect to the action only
+            return grad.mm(layer.action_weight)
+        if i > stop:  # the first layer's input (observation features) needs no gradient
             grad = grad.mm(layer.weight)
             if i == join:  # the gradient of th.cat([hidden, action]) splits into its parts
-                if to_action:
-                    return grad[:, layer.hidden_in :]
                 grad = grad[:, : layer.hidden_in]
     return None
 
@@ -620,15 +651,6 @@ class FastMLPUpdate:
             else None
         )
         self.sampler: _DirectSampler | None = None
-        # What policy.set_training_mode(True) sets (the policy, actor and critic and their submodules, not targets)
-        modules = [policy, *policy.actor.modules(), *policy.critic.modules()]
-        plain = type(policy).set_training_mode is DDPGPolicy.set_training_mode and all(
-            type(m).train is nn.Module.train for m in modules
-        )
-        plain = plain and all(
-            type(m).set_training_mode is BaseModel.set_training_mode for m in modules[1:] if isinstance(m, BaseModel)
-        )
-        self.train_flags = modules if plain else None
         # sample_action reproduces BasePolicy.predict -> DDPGPolicy._predict -> Actor.forward: only if none is changed
         actor = policy.actor
         self.predict_ok = (
@@ -647,6 +669,11 @@ class FastMLPUpdate:
             and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
         )
         self._neg_mean_grads: dict[int, th.Tensor] = {}
+        # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
+        # forward, the critic's forward and backward, the actor's forward and backward through the critic
+        actor_macs = sum(layer.weight.numel() for layer in self.actor_layers)
+        critic_macs = sum(layer.weight.numel() for layer in self.critic_layers)
+        self.macs_per_sample = 3 * actor_macs + 6 * critic_macs
 
     def in_sync(self) -> bool:
         """Whether the flat buffers still back the model's networks and optimisers (else rebuild this object)."""
@@ -664,18 +691,6 @@ class FastMLPUpdate:
             ):
                 return False
         return all(net.in_sync() for net in self.nets)
-
-    def set_training_mode(self, mode: bool) -> None:
-        """
-        ``policy.set_training_mode(mode)``, without the module recursion when no module overrides ``train``.
-
-        :param mode: training (True) or evaluation mode
-        """
-        if self.train_flags is None:
-            self.policy.set_training_mode(mode)
-            return
-        for module in self.train_flags:
-            module.__dict__["training"] = mode  # what Module.train() sets, minus __setattr__'s checks
 
     def sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None, n_envs: int
@@ -700,7 +715,7 @@ class FastMLPUpdate:
         if policy.actor is not self.actor.module or [p.data_ptr() for p in self.actor.params] != self.actor.ptrs:
             return None
         # BasePolicy.predict: eval mode, obs_to_tensor, the actor, numpy, unscale
-        self.set_training_mode(False)
+        policy.set_training_mode(False)
         # predict_ok checked the observation space is a Box; DDPG's action space is one too
         observation = np.array(model._last_obs).reshape((-1, *cast(spaces.Box, policy.observation_space).shape))
         with th.no_grad():
@@ -748,8 +763,24 @@ class FastMLPUpdate:
         """
         Run ``gradient_steps`` updates on minibatches of ``batch_size``.
 
+        Small networks are trained on one torch thread whatever ``torch.get_num_threads()`` says (and the setting
+        is restored afterwards): below :data:`SINGLE_THREAD_MFLOP` per update every op is too small to gain from a
+        second thread, and the threads' synchronisation makes it slower (measured in ``docs/performance.rst``). The
+        choice depends only on the sizes, so a seeded run stays reproducible.
+
         :return: the mean critic loss, actor loss and Q-value over the steps, as the reference path logs them
         """
+        threads = th.get_num_threads()
+        single = threads > 1 and 2e-6 * self.macs_per_sample * batch_size < SINGLE_THREAD_MFLOP
+        if not single:
+            return self._train_steps(gradient_steps, batch_size)
+        th.set_num_threads(1)
+        try:
+            return self._train_steps(gradient_steps, batch_size)
+        finally:
+            th.set_num_threads(threads)
+
+    def _train_steps(self, gradient_steps: int, batch_size: int) -> tuple[float, float, float]:
         model = self.model
         tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
         actor, critic, join = self.actor_layers, self.critic_layers, self.join
@@ -772,7 +803,7 @@ class FastMLPUpdate:
                     critic_loss = F.smooth_l1_loss(current_q, target_q)
                     grad_q = td_error.clamp_(-1.0, 1.0) * (1.0 / current_q.numel())
                 else:
-                    critic_loss = F.mse_loss(current_q, target_q)
+                    critic_loss = td_error.square().mean()  # F.mse_loss(current_q, target_q)
                     grad_q = td_error * (2.0 / current_q.numel())
                 _backward(critic, outputs, grad_q, inputs, join)
                 if max_grad_norm is not None:

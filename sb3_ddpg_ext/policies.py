@@ -375,11 +375,29 @@ class DDPGPolicy(BasePolicy):
         """
         Put the policy in either training or evaluation mode (affects batch norm / dropout).
 
+        SB3 calls this at every step of ``collect_rollouts`` and ``predict``; ``nn.Module.train``'s recursion with
+        ``__setattr__``'s checks costs more there than the actor's forward pass, so the same flags are set by
+        :func:`_set_training_flags` (modules that override ``train`` or ``set_training_mode`` still get their own).
+
         :param mode: if true, set to training mode, else set to evaluation mode
         """
-        self.actor.set_training_mode(mode)
-        self.critic.set_training_mode(mode)
-        self.training = mode
+        for part in (self.actor, self.critic):
+            if type(part).set_training_mode is BaseModel.set_training_mode:
+                _set_training_flags(part, mode)
+            else:
+                part.set_training_mode(mode)
+        self.__dict__["training"] = mode
+
+
+def _set_training_flags(module: nn.Module, mode: bool) -> None:
+    """``module.train(mode)``: the same ``training`` flags, set directly where a module keeps ``nn.Module.train``."""
+    if type(module).train is not nn.Module.train:
+        module.train(mode)
+        return
+    module.__dict__["training"] = mode
+    for child in module._modules.values():
+        if child is not None:
+            _set_training_flags(child, mode)
 
 
 MlpPolicy = DDPGPolicy

@@ -1,6 +1,6 @@
-"""The fast training path (sb3_ddpg_ext.fast_update): the same numbers as the reference path, and its fallbacks."""
+"""The fast training path (sb3_ddpg_ext.fast_update): the reference path's numbers to float tolerance, and fallbacks."""
 
-import hashlib
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -15,7 +15,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
-from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext import DDPG, fast_update
 from sb3_ddpg_ext.fast_update import FastMLPUpdate
 
 SMALL = dict(net_arch=[16, 16])
@@ -42,15 +42,32 @@ def run_updates(model: DDPG, calls: int = 6, batch_size: int = 32) -> list[list[
     return logs
 
 
-def assert_same_model(a: DDPG, b: DDPG) -> None:
-    for p, q in zip(a.policy.state_dict().values(), b.policy.state_dict().values()):
-        assert th.equal(p, q)
+# The fast path computes the same update with other kernels (fused Adam, lerp_ soft updates, transposed products),
+# so the last bits differ. Measured after the 12 updates of run_updates: parameters within 3e-7, logged values within
+# 6e-7 relative. The tolerances leave a margin of 30x, far below what a wrong formula gives (1e-3 and more).
+PARAM_TOL = dict(rtol=1e-5, atol=1e-5)
+LOG_RTOL = 2e-5
+
+
+def assert_same_model(a: DDPG, b: DDPG, atol: float = PARAM_TOL["atol"]) -> None:
+    """Same parameters and Adam moments to float tolerance, same step counts."""
+    state_a, state_b = a.policy.state_dict(), b.policy.state_dict()
+    assert state_a.keys() == state_b.keys()
+    for name in state_a:
+        th.testing.assert_close(state_a[name], state_b[name], rtol=PARAM_TOL["rtol"], atol=atol, msg=name)
     for opt_a, opt_b in ((a.actor.optimizer, b.actor.optimizer), (a.critic.optimizer, b.critic.optimizer)):
-        state_a, state_b = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
-        assert state_a.keys() == state_b.keys()
-        for key in state_a:
-            for name in ("step", "exp_avg", "exp_avg_sq"):
-                assert th.equal(state_a[key][name], state_b[key][name])
+        opt_state_a, opt_state_b = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
+        assert opt_state_a.keys() == opt_state_b.keys()
+        for key in opt_state_a:
+            assert float(opt_state_a[key]["step"]) == float(opt_state_b[key]["step"])
+            th.testing.assert_close(opt_state_a[key]["exp_avg"], opt_state_b[key]["exp_avg"], rtol=1e-4, atol=1e-6)
+            th.testing.assert_close(
+                opt_state_a[key]["exp_avg_sq"], opt_state_b[key]["exp_avg_sq"], rtol=1e-4, atol=1e-9
+            )
+
+
+def assert_same_logs(a: list[list[float]], b: list[list[float]]) -> None:
+    np.testing.assert_allclose(np.array(a, dtype=float), np.array(b, dtype=float), rtol=LOG_RTOL, atol=1e-7)
 
 
 def pendulum_2_envs():
@@ -77,6 +94,7 @@ EQUIVALENCE_CASES = {
         ),
     ),
     "fused Adam": dict(policy_kwargs=dict(net_arch=[16, 16], optimizer_kwargs=dict(fused=True))),
+    "foreach Adam": dict(policy_kwargs=dict(net_arch=[16, 16], optimizer_kwargs=dict(foreach=True))),
     "n-step returns": dict(n_steps=3),
     "optimize_memory_usage": dict(
         optimize_memory_usage=True, replay_buffer_kwargs=dict(handle_timeout_termination=False), buffer_size=100
@@ -93,7 +111,7 @@ EQUIVALENCE_CASES = {
 
 
 @pytest.mark.parametrize("case", list(EQUIVALENCE_CASES))
-def test_fast_and_reference_paths_give_identical_numbers(case):
+def test_fast_and_reference_paths_give_the_same_numbers(case):
     kwargs = dict(EQUIVALENCE_CASES[case])
     env = kwargs.pop("env", "Pendulum-v1")
     models = {}
@@ -103,12 +121,26 @@ def test_fast_and_reference_paths_give_identical_numbers(case):
     (reference, reference_logs), (fast, fast_logs) = models["reference"], models["fast"]
     assert fast._fast_update is not None and fast.fast_path_fallback is None
     assert reference._fast_update is None
-    # Same losses, same parameters and optimizer states: bit for bit, not only to a tolerance
-    assert fast_logs == reference_logs
+    # Same losses, same parameters and optimizer states, to float tolerance
+    assert_same_logs(fast_logs, reference_logs)
     assert_same_model(fast, reference)
 
 
-def learn_hash(impl: str) -> tuple[str, list[float]]:
+def test_single_tensor_adam_formula_where_the_fused_kernel_is_missing(monkeypatch):
+    """torch < 2.4 has no fused Adam on CPU: the flat buffers then take the single-tensor formula, same numbers."""
+    monkeypatch.setattr(fast_update, "_fused_adam_on_cpu", lambda: False)
+    for kwargs in ({}, EQUIVALENCE_CASES["paper options"], EQUIVALENCE_CASES["tanh, AdamW, shared extractor"]):
+        models = {impl: filled_model(impl, **kwargs) for impl in ("reference", "fast")}
+        logs = {impl: run_updates(model) for impl, model in models.items()}
+        assert_same_logs(logs["fast"], logs["reference"])
+        assert_same_model(models["fast"], models["reference"])
+
+
+def test_fused_adam_probe():
+    assert fast_update._fused_adam_on_cpu() is (tuple(int(v) for v in th.__version__.split(".")[:2]) >= (2, 4))
+
+
+def learned(impl: str) -> DDPG:
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=1)
     model = DDPG(
         "MlpPolicy",
@@ -123,13 +155,16 @@ def learn_hash(impl: str) -> tuple[str, list[float]]:
         train_impl=impl,
     )
     model.learn(600)
-    params = th.cat([p.detach().flatten() for p in model.policy.parameters()])
-    return hashlib.sha1(params.numpy().tobytes()).hexdigest(), model.replay_buffer.actions.ravel().tolist()
+    return model
 
 
-def test_whole_learn_is_identical():
-    """learn() end to end, with the fast action sampling and several envs: the same actions and final weights."""
-    assert learn_hash("fast") == learn_hash("reference")
+def test_whole_learn_is_the_same():
+    """learn() end to end (fast action sampling, 2 envs, 402 updates): the same actions and final weights."""
+    fast, reference = learned("fast"), learned("reference")
+    assert fast._fast_update is not None and fast._n_updates == reference._n_updates == 402
+    # Measured: actions within 1.1e-5, parameters within 2.2e-6
+    np.testing.assert_allclose(fast.replay_buffer.actions, reference.replay_buffer.actions, atol=1e-3)
+    assert_same_model(fast, reference, atol=1e-4)
 
 
 def test_fast_path_is_the_default():
@@ -160,7 +195,8 @@ def test_gradients_and_clipping_as_reference():
         critic_norm = th.nn.utils.get_total_norm([p.grad for p in model.critic.parameters()])
         assert critic_norm <= 1e-3 * (1 + 1e-4)
         assert all(p.requires_grad for p in model.critic.parameters())
-    assert all(th.equal(a, b) for a, b in zip(grads["fast"], grads["reference"]))
+    for a, b in zip(grads["fast"], grads["reference"]):
+        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
 
 
 def test_training_mode_flags():
@@ -199,12 +235,12 @@ def test_save_load_and_switching_paths(tmp_path):
         assert_same_model(other, model)
         assert other._fast_update is None  # rebuilt on first use, never saved
     logs = {impl: run_updates(other, calls=3) for impl, other in loaded.items()}
-    assert logs["fast"] == logs["reference"]
+    assert_same_logs(logs["fast"], logs["reference"])
     assert_same_model(loaded["fast"], loaded["reference"])
     # Switching path in the middle of training changes nothing either
     loaded["fast"].train_impl = "reference"
     loaded["reference"].train_impl = "fast"
-    assert run_updates(loaded["fast"], calls=2) == run_updates(loaded["reference"], calls=2)
+    assert_same_logs(run_updates(loaded["fast"], calls=2), run_updates(loaded["reference"], calls=2))
     assert_same_model(loaded["fast"], loaded["reference"])
 
 
@@ -226,7 +262,7 @@ FALLBACK_CASES = {
     "layer norm": (dict(policy_kwargs=dict(net_arch=[16], layer_norm=True)), "actor that is not"),
     "SGD": (dict(policy_kwargs=dict(net_arch=[16], optimizer_class=th.optim.SGD)), "optimizer SGD"),
     "amsgrad": (dict(policy_kwargs=dict(net_arch=[16], optimizer_kwargs=dict(amsgrad=True))), "amsgrad"),
-    "foreach Adam": (dict(policy_kwargs=dict(net_arch=[16], optimizer_kwargs=dict(foreach=True))), "foreach"),
+    "maximize Adam": (dict(policy_kwargs=dict(net_arch=[16], optimizer_kwargs=dict(maximize=True))), "maximize"),
     "ELU": (dict(policy_kwargs=dict(net_arch=[16], activation_fn=nn.ELU)), "actor that is not"),
     "CNN": (
         dict(
@@ -271,21 +307,27 @@ def test_wrapped_optimizer_step_falls_back():
 
 
 @pytest.mark.slow
-def test_learning_curves_identical_over_seeds():
-    """Five seeds of Pendulum-v1: the fast and reference paths give the same episode returns (bit-identical runs)."""
-    returns = {}
+def test_learning_curves_agree_over_seeds():
+    """Five seeds of Pendulum-v1, fast and reference path: the final returns agree within their confidence interval."""
+    final = {}
     for impl in ("fast", "reference"):
         for seed in range(5):
             model = DDPG(
                 "MlpPolicy", "Pendulum-v1", learning_starts=200, policy_kwargs=dict(net_arch=[64, 64]), seed=seed,
                 action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)), train_impl=impl,
             )  # fmt: skip
-            model.learn(3000)
-            returns[impl, seed] = [info["r"] for info in model.ep_info_buffer]
-    for seed in range(5):
-        assert returns["fast", seed] == returns["reference", seed]
-    # and, as a sanity check of the learning itself, the last episodes are better than the first ones
-    assert np.mean([returns["fast", s][-3:] for s in range(5)]) > np.mean([returns["fast", s][:3] for s in range(5)])
+            model.learn(4000)
+            returns = [info["r"] for info in model.ep_info_buffer]
+            assert len(returns) == 20
+            final[impl, seed] = returns
+    last = {impl: np.array([np.mean(final[impl, s][-5:]) for s in range(5)]) for impl in ("fast", "reference")}
+    first = np.array([np.mean(final["fast", s][:3]) for s in range(5)])
+    # Welch's 95% interval of the difference of the mean final returns, over 5 seeds each, must contain 0
+    diff = last["fast"].mean() - last["reference"].mean()
+    half_width = 2.31 * math.sqrt(last["fast"].var(ddof=1) / 5 + last["reference"].var(ddof=1) / 5)
+    assert abs(diff) <= half_width + 1.0, (last, diff, half_width)
+    # and both learn: the last episodes are much better than the first ones
+    assert last["fast"].mean() > first.mean() + 300 and last["reference"].mean() > first.mean() + 300
 
 
 def test_gym_env_with_float64_observations():
@@ -304,4 +346,4 @@ def test_gym_env_with_float64_observations():
         model = filled_model(impl, env=Float64Obs(gym.make("Pendulum-v1")))
         logs[impl] = run_updates(model, calls=3)
         assert model.replay_buffer.observations.dtype == np.float64
-    assert logs["fast"] == logs["reference"]
+    assert_same_logs(logs["fast"], logs["reference"])
