@@ -58,12 +58,12 @@ if TYPE_CHECKING:  # pragma: no cover
 
 _ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
 # The backward formulas autograd itself uses for relu and tanh, taking the layer's output
-_threshold_backward = th.ops.aten.threshold_backward.default
+_threshold_backward = th.ops.aten.threshold_backward.grad_input
 # Below this many matmul MFLOP per update, train on one thread (see FastMLPUpdate.train)
 SINGLE_THREAD_MFLOP = 100.0
 # Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
 _NARROW = 16
-_tanh_backward = th.ops.aten.tanh_backward.default
+_tanh_backward = th.ops.aten.tanh_backward.grad_input
 
 
 class Batch(NamedTuple):
@@ -585,10 +585,11 @@ def _backward(
     stop = join if to_action else 0
     for i in range(len(layers) - 1, stop - 1, -1):
         layer = layers[i]
+        # In place: grad is this function's own intermediate (or the caller's, which it does not reuse)
         if layer.activation == "relu":
-            grad = _threshold_backward(grad, outputs[i], 0)
+            grad = _threshold_backward(grad, outputs[i], 0, grad_input=grad)
         elif layer.activation == "tanh":
-            grad = _tanh_backward(grad, outputs[i])
+            grad = _tanh_backward(grad, outputs[i], grad_input=grad)
         if inputs is not None:
             if layer.narrow_in:
                 # (input.T @ grad).T: MKL's kernels for a product with a narrow *result* (out x 3) are several
@@ -600,7 +601,8 @@ def _backward(
         if i == join and to_action:  # the gradient of th.cat([hidden, action]) with respect to the action only
             return grad.mm(layer.action_weight)
         if i > stop:  # the first layer's input (observation features) needs no gradient
-            grad = grad.mm(layer.weight)
+            # a layer with one output (Q): an outer product, cheaper as a broadcast than as a GEMM with k = 1
+            grad = grad * layer.weight if layer.weight.shape[0] == 1 else grad.mm(layer.weight)
             if i == join:  # the gradient of th.cat([hidden, action]) splits into its parts
                 grad = grad[:, : layer.hidden_in]
     return None
@@ -784,7 +786,7 @@ class FastMLPUpdate:
         model = self.model
         tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
         actor, critic, join = self.actor_layers, self.critic_layers, self.join
-        logs: list[th.Tensor] = []  # per step: critic loss, mean Q(s, mu(s)), mean Q(s, a)
+        logs: list[th.Tensor] = []  # per step, a (batch, 3) tensor: TD error, Q(s, mu(s)), Q(s, a)
         with th.no_grad():
             for _ in range(gradient_steps):
                 x, actions, next_x, rewards, bootstrap = self._sample(batch_size)
@@ -792,18 +794,16 @@ class FastMLPUpdate:
                 # Bellman target r + (1 - done) * gamma * Q'(s', mu'(s')), from the target networks
                 next_actions = _forward(self.actor_target_layers, next_x)
                 next_q = _forward(self.critic_target_layers, next_x, next_actions, join)
-                target_q = rewards + bootstrap * next_q
+                target_q = th.addcmul(rewards, bootstrap, next_q)
 
-                # Critic step: the loss's gradient (MseLossBackward0 / SmoothL1LossBackward0), backward, Adam
+                # Critic step: the loss's gradient (what MseLossBackward0 / SmoothL1LossBackward0 give), backward, Adam
                 inputs: list[th.Tensor] = []
                 outputs: list[th.Tensor] = []
                 current_q = _forward(critic, x, actions, join, inputs, outputs)
                 td_error = current_q - target_q
                 if huber:
-                    critic_loss = F.smooth_l1_loss(current_q, target_q)
-                    grad_q = td_error.clamp_(-1.0, 1.0) * (1.0 / current_q.numel())
+                    grad_q = td_error.clamp(-1.0, 1.0).mul_(1.0 / current_q.numel())
                 else:
-                    critic_loss = td_error.square().mean()  # F.mse_loss(current_q, target_q)
                     grad_q = td_error * (2.0 / current_q.numel())
                 _backward(critic, outputs, grad_q, inputs, join)
                 if max_grad_norm is not None:
@@ -827,9 +827,14 @@ class FastMLPUpdate:
                 self.critic_target.soft_update_from(self.critic, tau)
                 self.actor_target.soft_update_from(self.actor, tau)
 
-                logs += [critic_loss, q_pi.mean(), current_q.mean()]
+                logs.append(th.cat([td_error, q_pi, current_q], dim=1))
 
-            # One host sync for the logs of all the steps; np.mean over Python floats, as the reference
-            values = th.stack(logs).tolist()
-            critic_losses, q_pi_means, q_means = values[0::3], values[1::3], values[2::3]
-        return float(np.mean(critic_losses)), float(np.mean([-q for q in q_pi_means])), float(np.mean(q_means))
+            # The logged means of all the steps at once, then one host sync
+            steps = th.stack(logs)  # (gradient_steps, batch, 3)
+            td = steps[:, :, 0]
+            per_step_loss = F.smooth_l1_loss(td, th.zeros_like(td), reduction="none") if huber else td.square()
+            critic_losses, q_pi_means, q_means = th.stack(
+                [per_step_loss.mean(1), steps[:, :, 1].mean(1), steps[:, :, 2].mean(1)]
+            ).tolist()
+        # the mean over steps of each step's value, as the reference path logs them
+        return float(np.mean(critic_losses)), -float(np.mean(q_pi_means)), float(np.mean(q_means))
