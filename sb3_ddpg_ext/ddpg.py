@@ -118,8 +118,9 @@ class DDPG(OffPolicyAlgorithm):
     :param param_noise: adaptive parameter-space noise (Plappert et al. 2018): an
         :class:`sb3_ddpg_ext.noise.AdaptiveParamNoise`, or a number, its target action std; None for none
     :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast_update` (same
-        algorithm and numbers, several times faster) whenever the model fits it, else the reference path;
-        ``"reference"``: always the plain, autograd-based ``_train_reference``. See ``docs/performance.rst``.
+        algorithm, the same numbers to float tolerance, several times faster) whenever the model fits it, else the
+        reference path; ``"reference"``: always the plain, autograd-based ``_train_reference``. See
+        ``docs/performance.rst``.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {

@@ -7,25 +7,26 @@ critic are plain MLPs (``nn.Linear`` followed by ``ReLU`` or ``Tanh``) on flat o
 autograd and ``torch.optim`` spend more time on bookkeeping than on arithmetic, so this module does without them:
 
 * the forward and backward passes are written out: per layer one ``addmm`` forward, one ``mm`` for the weight
-  gradient, one ``sum`` for the bias gradient and one ``mm`` for the input gradient, and the activation's backward;
-  no autograd graph. The actor's loss is back-propagated through the critic to the action only: no gradient of the
-  critic's weights is ever formed in the actor's step;
+  gradient (the transposed product for a layer with a handful of inputs), one ``sum`` for the bias gradient and one
+  ``mm`` for the input gradient, and the activation's backward in place; no autograd graph. The actor's loss is
+  back-propagated through the critic to the action columns only: no gradient of the critic's weights is ever formed
+  in the actor's step;
 * each network's parameters live in one flat buffer (every ``nn.Parameter`` becomes a view of it, ``p.grad`` a view
   of a flat gradient buffer, the optimizer's ``exp_avg``/``exp_avg_sq``/``step`` views of flat state buffers), so
-  Adam's element-wise update and each soft update run once per network instead of once per parameter;
+  Adam runs as one call of PyTorch's fused kernel per network and each soft update as one ``lerp_``, instead of
+  several passes per parameter tensor;
 * a batch is gathered straight from a plain ``ReplayBuffer``'s arrays into preallocated tensors, drawing the indices
   with the same ``np.random`` calls as ``ReplayBuffer.sample``;
-* the losses are read once per ``train()`` call, not three times per gradient step;
+* the logged values are computed and read once per ``train()`` call, not three times per gradient step;
+* small networks train on one thread (see :data:`SINGLE_THREAD_MFLOP`);
 * actions during collection come from the same forward pass (:meth:`FastMLPUpdate.sample_action`) instead of
   ``policy.predict``.
 
-**Same numbers, bit for bit (on CPU).** Each op is the one autograd and ``torch.optim.Adam`` run for the reference
-(``mm`` of the same operands in the same orientation, ``threshold_backward``/``tanh_backward``, Adam's single-tensor
-or fused formula, SB3's ``polyak_update`` formula, ``clip_grad_norm_``'s), on tensors with the same 64-byte
-alignment, so the fast path and the reference give identical parameters after any number of updates (the tests check
-it with ``torch.equal``), not just close ones. That rules out a few faster shortcuts (a fused soft update, the
-transposed product for matmuls with a narrow result) but makes "same algorithm, same learning" a fact rather than a
-tolerance.
+**Same algorithm, same numbers to float tolerance.** The update is the reference's, term for term, but some kernels
+differ (the fused Adam kernel instead of the single-tensor formula, ``lerp_`` instead of ``mul_``/``add``, a
+transposed product), so the last bits of the results do: the tests check losses, parameters and optimizer state
+after a dozen updates to within 1e-5 (measured: 3e-7), a whole ``learn()`` with several envs, and learning curves
+over seeds. Earlier versions kept the reference's exact bits, at the price of those kernels.
 
 The optimizers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``th.optim.Adam`` or ``AdamW``): their
 ``param_groups`` give the learning rate, betas, eps and weight decay at each call, their ``state`` holds the moments
@@ -144,7 +145,7 @@ def unsupported_reason(model: DDPG) -> str | None:
     The fast path needs: actor and critic made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
     batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
     ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW``
-    optimizers with one parameter group, no amsgrad/maximize/differentiable/capturable/foreach, a float learning
+    optimizers with one parameter group, no amsgrad/maximize/differentiable/capturable, a float learning
     rate and an unwrapped ``step``, float32 parameters, and the CPU. Everything else is trained by the reference
     path.
 
@@ -701,7 +702,7 @@ class FastMLPUpdate:
         What SB3's ``OffPolicyAlgorithm._sample_action`` returns once learning has started, without ``predict``.
 
         The actor's forward pass runs directly on its parameters, with the very ops ``nn.Linear``, ``nn.ReLU`` and
-        ``nn.Tanh`` run (so the actions are the same, bit for bit), and the rest is SB3's code: the policy's
+        ``nn.Tanh`` run (so the actions are the same), and the rest is SB3's code: the policy's
         ``unscale_action``/``scale_action`` round trip, the noise, the clipping.
 
         :param learning_starts: steps of uniform random actions before the policy acts
@@ -716,8 +717,10 @@ class FastMLPUpdate:
             return None
         if policy.actor is not self.actor.module or [p.data_ptr() for p in self.actor.params] != self.actor.ptrs:
             return None
-        # BasePolicy.predict: eval mode, obs_to_tensor, the actor, numpy, unscale
-        policy.set_training_mode(False)
+        # BasePolicy.predict: eval mode (which collect_rollouts has set already, as a rule), obs_to_tensor, the
+        # actor, numpy, unscale
+        if policy.training:
+            policy.set_training_mode(False)
         # predict_ok checked the observation space is a Box; DDPG's action space is one too
         observation = np.array(model._last_obs).reshape((-1, *cast(spaces.Box, policy.observation_space).shape))
         with th.no_grad():
@@ -786,7 +789,7 @@ class FastMLPUpdate:
         model = self.model
         tau, max_grad_norm, huber = model.tau, model.max_grad_norm, model.critic_loss == "huber"
         actor, critic, join = self.actor_layers, self.critic_layers, self.join
-        logs: list[th.Tensor] = []  # per step, a (batch, 3) tensor: TD error, Q(s, mu(s)), Q(s, a)
+        logs: list[th.Tensor] = []  # per step: the critic loss, mean Q(s, mu(s)) and mean Q(s, a)
         with th.no_grad():
             for _ in range(gradient_steps):
                 x, actions, next_x, rewards, bootstrap = self._sample(batch_size)
@@ -827,14 +830,16 @@ class FastMLPUpdate:
                 self.critic_target.soft_update_from(self.critic, tau)
                 self.actor_target.soft_update_from(self.actor, tau)
 
-                logs.append(th.cat([td_error, q_pi, current_q], dim=1))
+                # The three logged means in one reduction: the loss is the mean of the per-sample losses
+                per_sample_loss = (
+                    F.smooth_l1_loss(td_error, th.zeros_like(td_error), reduction="none")
+                    if huber
+                    else td_error.square()
+                )
+                logs.append(th.cat([per_sample_loss, q_pi, current_q], dim=1).mean(0))
 
-            # The logged means of all the steps at once, then one host sync
-            steps = th.stack(logs)  # (gradient_steps, batch, 3)
-            td = steps[:, :, 0]
-            per_step_loss = F.smooth_l1_loss(td, th.zeros_like(td), reduction="none") if huber else td.square()
-            critic_losses, q_pi_means, q_means = th.stack(
-                [per_step_loss.mean(1), steps[:, :, 1].mean(1), steps[:, :, 2].mean(1)]
-            ).tolist()
+            # One host sync for the logs of all the steps
+            values = th.stack(logs).tolist()
+            critic_losses, q_pi_means, q_means = zip(*values)
         # the mean over steps of each step's value, as the reference path logs them
         return float(np.mean(critic_losses)), -float(np.mean(q_pi_means)), float(np.mean(q_means))

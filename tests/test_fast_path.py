@@ -210,6 +210,46 @@ def test_training_mode_flags():
     assert not model.policy.training and not any(m.training for m in model.actor.modules())
 
 
+def test_training_mode_reaches_modules_that_override_train():
+    """The cheap flag setting still calls a module's own train() (a custom layer keeping extra state)."""
+    calls = []
+
+    class Recording(nn.Identity):
+        def train(self, mode=True):
+            calls.append(mode)
+            return super().train(mode)
+
+    model = filled_model("reference")
+    model.actor.mu.append(Recording())
+    model.policy.set_training_mode(False)
+    model.policy.set_training_mode(True)
+    assert calls == [False, True]
+    assert all(m.training for m in model.actor.modules()) and model.policy.training
+
+
+def test_small_nets_train_on_one_thread(monkeypatch):
+    """Below SINGLE_THREAD_MFLOP the update runs on one thread, and the caller's thread count comes back."""
+    seen = []
+    real_steps = FastMLPUpdate._train_steps
+
+    def recording_steps(self, *args):
+        seen.append(th.get_num_threads())
+        return real_steps(self, *args)
+
+    monkeypatch.setattr(FastMLPUpdate, "_train_steps", recording_steps)
+    before = th.get_num_threads()
+    try:
+        th.set_num_threads(2)
+        model = filled_model("fast")  # [16, 16], batch 32: far below the threshold
+        model.train(gradient_steps=1, batch_size=32)
+        assert th.get_num_threads() == 2
+        monkeypatch.setattr(fast_update, "SINGLE_THREAD_MFLOP", 0.0)  # every net counts as large
+        model.train(gradient_steps=1, batch_size=32)
+        assert seen == [1, 2] and th.get_num_threads() == 2
+    finally:
+        th.set_num_threads(before)
+
+
 def test_sample_action_is_sb3s():
     model = filled_model("fast", action_noise=NormalActionNoise(np.zeros(1), 0.3 * np.ones(1)))
     model.train(gradient_steps=2, batch_size=32)
