@@ -592,6 +592,7 @@ def _backward(
         elif layer.activation == "tanh":
             grad = _tanh_backward(grad, outputs[i], grad_input=grad)
         if inputs is not None:
+            assert layer.grad_weight is not None  # given inputs, these are the actor's or critic's own layers
             if layer.narrow_in:
                 # (input.T @ grad).T: MKL's kernels for a product with a narrow *result* (out x 3) are several
                 # times slower than for the transposed one (3 x out)
