@@ -443,6 +443,7 @@ class _DirectSampler:
         self.out_rewards, self.out_bootstrap = out_rewards[:, 0], out_bootstrap[:, 0]
         self.tmp_dones = np.empty(batch_size, dtype=self.dones.dtype)
         self.tmp_timeouts = np.empty(batch_size, dtype=self.timeouts.dtype)
+        self.tmp_bootstrap = np.empty(batch_size, dtype=bool)
         # SB3 casts float64 observations in preprocessing (obs.float()); keep that exact too
         self.needs_cast = obs_dtype != th.float32
 
@@ -501,12 +502,11 @@ class _DirectSampler:
         np.take(self.actions, rows, axis=0, out=self.out_actions)
         np.take(self.rewards, rows, out=self.out_rewards)
         # done = done and not a time-limit truncation (SB3's formula); the target bootstraps with (1 - done) * gamma
+        # With 0/1 flags, "not (done and not timeout)" is "done <= timeout"
         np.take(self.dones, rows, out=self.tmp_dones)
         np.take(self.timeouts, rows, out=self.tmp_timeouts)
-        np.subtract(1, self.tmp_timeouts, out=self.tmp_timeouts)
-        np.multiply(self.tmp_dones, self.tmp_timeouts, out=self.tmp_dones)
-        np.subtract(1, self.tmp_dones, out=self.tmp_dones)
-        np.multiply(self.tmp_dones, np.float32(self.gamma), out=self.out_bootstrap)
+        np.less_equal(self.tmp_dones, self.tmp_timeouts, out=self.tmp_bootstrap)
+        np.multiply(self.tmp_bootstrap, np.float32(self.gamma), out=self.out_bootstrap)
         if self.needs_cast:
             return self.batch._replace(
                 features=self.batch.features.float(), next_features=self.batch.next_features.float()
@@ -703,8 +703,9 @@ class FastMLPUpdate:
         What SB3's ``OffPolicyAlgorithm._sample_action`` returns once learning has started, without ``predict``.
 
         The actor's forward pass runs directly on its parameters, with the very ops ``nn.Linear``, ``nn.ReLU`` and
-        ``nn.Tanh`` run (so the actions are the same), and the rest is SB3's code: the policy's
-        ``unscale_action``/``scale_action`` round trip, the noise, the clipping.
+        ``nn.Tanh`` run, and the rest is SB3's: the noise, the clipping, ``unscale_action`` for the env. SB3's
+        ``unscale_action``/``scale_action`` round trip between ``predict`` and the noise is left out (it changes
+        the action by a rounding error at most).
 
         :param learning_starts: steps of uniform random actions before the policy acts
         :param action_noise: the action noise, or None
@@ -723,15 +724,15 @@ class FastMLPUpdate:
         if policy.training:
             policy.set_training_mode(False)
         # predict_ok checked the observation space is a Box; DDPG's action space is one too
-        observation = np.array(model._last_obs).reshape((-1, *cast(spaces.Box, policy.observation_space).shape))
+        observation = np.asarray(model._last_obs, dtype=np.float32).reshape(n_envs, -1)  # obs_to_tensor, flattened
         with th.no_grad():
-            h = th.as_tensor(observation).float().flatten(1)
+            h = th.from_numpy(observation)
             for layer in self.actor_layers:
                 h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
                 h = th.relu(h) if layer.activation == "relu" else th.tanh(h)
-        actions = policy.unscale_action(h.numpy().reshape((-1, *cast(spaces.Box, model.action_space).shape)))
-        # OffPolicyAlgorithm._sample_action for a Box action space
-        scaled_action = policy.scale_action(actions)
+        # OffPolicyAlgorithm._sample_action for a Box action space. The actor's tanh output is already the scaled
+        # action: predict()'s unscale_action and _sample_action's scale_action undo each other (to rounding)
+        scaled_action = h.numpy().reshape((-1, *cast(spaces.Box, model.action_space).shape))
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return policy.unscale_action(scaled_action), scaled_action
@@ -843,4 +844,5 @@ class FastMLPUpdate:
             values = th.stack(logs).tolist()
             critic_losses, q_pi_means, q_means = zip(*values)
         # the mean over steps of each step's value, as the reference path logs them
-        return float(np.mean(critic_losses)), -float(np.mean(q_pi_means)), float(np.mean(q_means))
+        steps = len(values)
+        return sum(critic_losses) / steps, -sum(q_pi_means) / steps, sum(q_means) / steps

@@ -259,9 +259,26 @@ def test_sample_action_is_sb3s():
     np.random.seed(5)
     sb3 = OffPolicyAlgorithm._sample_action(model, 0, model.action_noise, 1)
     assert fast is not None
-    for a, b in zip(fast, sb3):
-        np.testing.assert_array_equal(a, b)
+    for a, b in zip(fast, sb3):  # the same up to the rounding of SB3's unscale/scale round trip
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
     assert model._fast_update.sample_action(10**9, None, 1) is None  # warm-up: SB3's uniform actions
+
+
+def test_sample_action_with_asymmetric_bounds_and_two_envs():
+    """The left-out unscale/scale round trip is harmless for any Box bounds, with several envs."""
+    env = make_vec_env(
+        "Pendulum-v1", n_envs=2, seed=0, wrapper_class=gym.wrappers.RescaleAction,
+        wrapper_kwargs=dict(min_action=0.5, max_action=3.0),
+    )  # fmt: skip
+    model = filled_model("fast", env=env)
+    model.train(gradient_steps=1, batch_size=32)
+    model._last_obs = np.random.randn(2, 3).astype(np.float32)
+    fast = model._fast_update.sample_action(0, None, 2)
+    sb3 = OffPolicyAlgorithm._sample_action(model, 0, None, 2)
+    assert fast is not None and fast[0].shape == (2, 1)
+    for a, b in zip(fast, sb3):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+    assert np.all((fast[0] >= 0.5) & (fast[0] <= 3.0))
 
 
 def test_save_load_and_switching_paths(tmp_path):
