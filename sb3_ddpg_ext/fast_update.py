@@ -38,6 +38,7 @@ The optimizers stay the user's ``actor.optimizer`` and ``critic.optimizer`` (``t
 from __future__ import annotations
 
 import functools
+import operator
 from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
@@ -62,6 +63,7 @@ _ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
 _threshold_backward = th.ops.aten.threshold_backward.grad_input
 # Below this many matmul MFLOP per update, train on one thread (see FastMLPUpdate.train)
 SINGLE_THREAD_MFLOP = 100.0
+_GRAD = operator.attrgetter("grad")
 # Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
 _NARROW = 16
 _tanh_backward = th.ops.aten.tanh_backward.grad_input
@@ -310,16 +312,18 @@ class _FlatNet:
 
     def in_sync(self) -> bool:
         """Whether parameters and optimizer still use the flat buffers (``load``, ``.to()``, ``zero_grad`` break it)."""
-        if [p.data_ptr() for p in self.params] != self.ptrs:
+        # Called before every train(): map() and operator.is_ keep these per-parameter checks cheap
+        if list(map(th.Tensor.data_ptr, self.params)) != self.ptrs:
             return False
         if self.optimizer is None:
             return True
         trained = self.optimizer.param_groups[0]["params"]
-        if len(trained) != len(self.params) or any(a is not b for a, b in zip(trained, self.params)):
+        if len(trained) != len(self.params) or not all(map(operator.is_, trained, self.params)):
             return False
-        if self.optimizer.state is not self.state or any(p.grad is not g for p, g in zip(self.params, self.grads)):
+        if self.optimizer.state is not self.state or not all(map(operator.is_, map(_GRAD, self.params), self.grads)):
             return False
-        return all(self.state[p].get("exp_avg") is m for p, m in zip(self.params, self.exp_avgs))
+        states = map(self.state.get, self.params)
+        return all(map(operator.is_, (state and state.get("exp_avg") for state in states), self.exp_avgs))
 
     def clip_grad_norm(self, max_norm: float) -> None:
         """``th.nn.utils.clip_grad_norm_(params, max_norm)``: one norm over the flat gradient (its padding is zero)."""
