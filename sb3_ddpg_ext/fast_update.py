@@ -61,12 +61,12 @@ if TYPE_CHECKING:  # pragma: no cover
 _ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
 # The backward formulas autograd itself uses for relu and tanh, taking the layer's output
 _threshold_backward = th.ops.aten.threshold_backward.grad_input
+_tanh_backward = th.ops.aten.tanh_backward.grad_input
 # Below this many matmul MFLOP per update, train on one thread (see FastMLPUpdate.train)
 SINGLE_THREAD_MFLOP = 100.0
-_GRAD = operator.attrgetter("grad")
 # Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
 _NARROW = 16
-_tanh_backward = th.ops.aten.tanh_backward.grad_input
+_GRAD = operator.attrgetter("grad")
 
 
 class Batch(NamedTuple):
@@ -310,10 +310,14 @@ class _FlatNet:
             optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
         self.state, self.exp_avgs, self.exp_avg_sqs = optimizer.state, exp_avgs, exp_avg_sqs
 
+    def params_in_place(self) -> bool:
+        """Whether every parameter is still its view of the flat buffer (``.to()`` or ``p.data = ...`` replace it)."""
+        return list(map(th.Tensor.data_ptr, self.params)) == self.ptrs
+
     def in_sync(self) -> bool:
         """Whether parameters and optimizer still use the flat buffers (``load``, ``.to()``, ``zero_grad`` break it)."""
         # Called before every train(): map() and operator.is_ keep these per-parameter checks cheap
-        if list(map(th.Tensor.data_ptr, self.params)) != self.ptrs:
+        if not self.params_in_place():
             return False
         if self.optimizer is None:
             return True
@@ -721,7 +725,7 @@ class FastMLPUpdate:
         model, policy = self.model, self.policy
         if not self.predict_ok or model.num_timesteps < learning_starts or model.policy is not policy:
             return None
-        if policy.actor is not self.actor.module or [p.data_ptr() for p in self.actor.params] != self.actor.ptrs:
+        if policy.actor is not self.actor.module or not self.actor.params_in_place():
             return None
         # BasePolicy.predict: eval mode (which collect_rollouts has set already, as a rule), obs_to_tensor, the
         # actor, numpy, unscale
