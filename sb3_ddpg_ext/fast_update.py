@@ -63,10 +63,13 @@ _ACTIVATIONS: dict[type[nn.Module], str] = {nn.ReLU: "relu", nn.Tanh: "tanh"}
 _threshold_backward = th.ops.aten.threshold_backward.grad_input
 _tanh_backward = th.ops.aten.tanh_backward.grad_input
 # Below this many matmul MFLOP per update, train on one thread (see FastMLPUpdate.train)
-SINGLE_THREAD_MFLOP = 100.0
+SINGLE_THREAD_MFLOP = 40.0
 # Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
 _NARROW = 16
 _GRAD = operator.attrgetter("grad")
+_EXP_AVG = operator.itemgetter("exp_avg")
+# The policy's networks, in the order of FastMLPUpdate.nets
+_NETS = ("actor", "critic", "actor_target", "critic_target")
 
 
 class Batch(NamedTuple):
@@ -309,6 +312,9 @@ class _FlatNet:
                 self.steps[i] = float(old["step"])
             optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
         self.state, self.exp_avgs, self.exp_avg_sqs = optimizer.state, exp_avgs, exp_avg_sqs
+        # The state's entries in its own order, for in_sync (which then needs no lookups keyed by tensors)
+        self.entries = list(optimizer.state.values())
+        self.entry_exp_avgs = list(map(_EXP_AVG, self.entries))
 
     def params_in_place(self) -> bool:
         """Whether every parameter is still its view of the flat buffer (``.to()`` or ``p.data = ...`` replace it)."""
@@ -321,13 +327,17 @@ class _FlatNet:
             return False
         if self.optimizer is None:
             return True
-        trained = self.optimizer.param_groups[0]["params"]
-        if len(trained) != len(self.params) or not all(map(operator.is_, trained, self.params)):
-            return False
-        if self.optimizer.state is not self.state or not all(map(operator.is_, map(_GRAD, self.params), self.grads)):
-            return False
-        states = map(self.state.get, self.params)
-        return all(map(operator.is_, (state and state.get("exp_avg") for state in states), self.exp_avgs))
+        trained, state = self.optimizer.param_groups[0]["params"], self.optimizer.state
+        return (
+            len(trained) == len(self.params)
+            and all(map(operator.is_, trained, self.params))
+            and all(map(operator.is_, map(_GRAD, self.params), self.grads))
+            # load_state_dict() replaces the whole state; an entry or its moments may be replaced one by one
+            and state is self.state
+            and len(state) == len(self.entries)
+            and all(map(operator.is_, state.values(), self.entries))
+            and all(map(operator.is_, map(_EXP_AVG, self.entries), self.entry_exp_avgs))
+        )
 
     def clip_grad_norm(self, max_norm: float) -> None:
         """``th.nn.utils.clip_grad_norm_(params, max_norm)``: one norm over the flat gradient (its padding is zero)."""
@@ -671,6 +681,7 @@ class FastMLPUpdate:
             and type(policy).predict is BasePolicy.predict
             and type(policy)._predict is DDPGPolicy._predict
             and type(policy).obs_to_tensor is BasePolicy.obs_to_tensor
+            and type(policy).unscale_action is BasePolicy.unscale_action
             and type(actor).forward is Actor.forward
             and type(actor).extract_features is BaseModel.extract_features
             and not any(
@@ -680,6 +691,10 @@ class FastMLPUpdate:
             and policy.squash_output
             and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
         )
+        # BasePolicy.unscale_action's terms, low + 0.5 * (a + 1) * (high - low), computed once (see _unscale)
+        self._action_space = cast(spaces.Box, policy.action_space)
+        self._action_low = self._action_space.low
+        self._action_half_range = 0.5 * (self._action_space.high - self._action_space.low)
         self._neg_mean_grads: dict[int, th.Tensor] = {}
         # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
         # forward, the critic's forward and backward, the actor's forward and backward through the critic
@@ -692,8 +707,9 @@ class FastMLPUpdate:
         policy = self.model.policy
         if policy is not self.policy:
             return False
-        modules = (policy.actor, policy.critic, policy.actor_target, policy.critic_target)
-        if any(net.module is not module for net, module in zip(self.nets, modules)):
+        # Submodules straight from _modules: nn.Module.__getattr__ costs more than the rest of this check
+        modules = policy._modules
+        if any(net.module is not modules.get(name) for net, name in zip(self.nets, _NETS)):
             return False
         for net in (self.actor, self.critic):
             if (
@@ -725,25 +741,37 @@ class FastMLPUpdate:
         model, policy = self.model, self.policy
         if not self.predict_ok or model.num_timesteps < learning_starts or model.policy is not policy:
             return None
-        if policy.actor is not self.actor.module or not self.actor.params_in_place():
-            return None
+        if policy._modules.get("actor") is not self.actor.module or not self.actor.params_in_place():
+            return None  # (_modules: see in_sync)
         # BasePolicy.predict: eval mode (which collect_rollouts has set already, as a rule), obs_to_tensor, the
         # actor, numpy, unscale
         if policy.training:
             policy.set_training_mode(False)
         # predict_ok checked the observation space is a Box; DDPG's action space is one too
         observation = np.asarray(model._last_obs, dtype=np.float32).reshape(n_envs, -1)  # obs_to_tensor, flattened
-        with th.no_grad():
-            h = th.from_numpy(observation)
-            for layer in self.actor_layers:
-                h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
-                h = th.relu(h) if layer.activation == "relu" else th.tanh(h)
+        # No th.no_grad() needed (it costs more than a layer here): the weights are detached views, the input is new
+        h = th.from_numpy(observation)
+        for layer in self.actor_layers:
+            h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
+            h = h.relu_() if layer.activation == "relu" else h.tanh_()
         # OffPolicyAlgorithm._sample_action for a Box action space. The actor's tanh output is already the scaled
         # action: predict()'s unscale_action and _sample_action's scale_action undo each other (to rounding)
-        scaled_action = h.numpy().reshape((-1, *cast(spaces.Box, model.action_space).shape))
+        scaled_action = h.numpy().reshape((-1, *self._action_space.shape))
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
-        return policy.unscale_action(scaled_action), scaled_action
+        return self._unscale(scaled_action), scaled_action
+
+    def _unscale(self, scaled_action: np.ndarray) -> np.ndarray:
+        """
+        ``BasePolicy.unscale_action``, bit for bit, with its constant terms computed once.
+
+        ``0.5 * (a + 1) * (high - low)`` equals ``(a + 1) * (0.5 * (high - low))`` exactly: a product by 0.5 only
+        changes the exponent, so both are the rounding of the same number.
+        """
+        space = self.policy.action_space
+        if space is not self._action_space:  # replaced: use SB3's formula on the new bounds
+            return self.policy.unscale_action(scaled_action)
+        return self._action_low + (scaled_action + 1.0) * self._action_half_range
 
     def _sample(self, batch_size: int) -> Batch:
         model = self.model
@@ -840,17 +868,18 @@ class FastMLPUpdate:
                 self.critic_target.soft_update_from(self.critic, tau)
                 self.actor_target.soft_update_from(self.actor, tau)
 
-                # The three logged means in one reduction: the loss is the mean of the per-sample losses
+                # The three logged means in one reduction: the loss is the mean of the per-sample losses. A sum
+                # (divided below) costs half as much as a mean over this narrow tensor
                 per_sample_loss = (
                     F.smooth_l1_loss(td_error, th.zeros_like(td_error), reduction="none")
                     if huber
                     else td_error.square()
                 )
-                logs.append(th.cat([per_sample_loss, q_pi, current_q], dim=1).mean(0))
+                logs.append(th.cat([per_sample_loss, q_pi, current_q], dim=1).sum(0))
 
             # One host sync for the logs of all the steps
             values = th.stack(logs).tolist()
-            critic_losses, q_pi_means, q_means = zip(*values)
-        # the mean over steps of each step's value, as the reference path logs them
-        steps = len(values)
-        return sum(critic_losses) / steps, -sum(q_pi_means) / steps, sum(q_means) / steps
+            critic_losses, q_pi_sums, q_sums = zip(*values)
+        # the mean over steps of each step's mean, as the reference path logs them
+        count = len(values) * current_q.shape[0]
+        return sum(critic_losses) / count, -sum(q_pi_sums) / count, sum(q_sums) / count
