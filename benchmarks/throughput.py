@@ -66,6 +66,18 @@ def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int
     return target + critic_step + actor_step
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo), else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def gemm_rate(size: int, repeats: int = 5) -> float:
     """Best float32 matmul rate in FLOP/s over ``repeats`` timings of a ``size`` cube GEMM."""
     a, b = th.randn(size, size), th.randn(size, size)
@@ -79,6 +91,14 @@ def gemm_rate(size: int, repeats: int = 5) -> float:
             th.mm(a, b, out=out)
         best = min(best, (time.perf_counter() - start) / calls)
     return 2.0 * size**3 / best
+
+
+def net_arch_spec(spec: str) -> str:
+    """An argparse type: ``spec`` if it is comma-separated positive layer sizes (``"400,300"``)."""
+    sizes = spec.split(",")
+    if not all(size.isdigit() and int(size) > 0 for size in sizes):
+        raise argparse.ArgumentTypeError(f"{spec!r} is not comma-separated positive layer sizes such as 400,300")
+    return spec
 
 
 def make_model(kind: str, args: argparse.Namespace, arch: list[int]):
@@ -109,9 +129,19 @@ def time_learn(model, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def time_updates(model, calls: int, batch_size: int) -> float:
+    """Milliseconds per ``model.train(1, batch_size)`` call, timed over ``calls`` calls outside ``learn()``."""
+    start = time.perf_counter()
+    for _ in range(calls):
+        model.train(gradient_steps=1, batch_size=batch_size)
+    return (time.perf_counter() - start) / calls * 1e3
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--net-arch", nargs="+", default=["64,64", "256,256", "400,300"], help="hidden sizes")
+    parser.add_argument(
+        "--net-arch", nargs="+", type=net_arch_spec, default=["64,64", "256,256", "400,300"], help="hidden sizes"
+    )
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--steps", type=int, default=1000, help="env steps timed per measurement")
     parser.add_argument("--repeats", type=int, default=5, help="measurement pairs per net size")
@@ -126,12 +156,15 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     parser.add_argument("--gemm-size", type=int, default=1024, help="size of the GEMM timing the matmul rate")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--update-calls", type=int, default=100, help="train(1, batch) calls timed per pair, the update alone (0: off)"
+    )
     args = parser.parse_args()
     if args.threads is not None:
         th.set_num_threads(args.threads)
 
     print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+        f"machine: {cpu_model()} ({th.backends.cpu.get_cpu_capability()}), {os.cpu_count()} CPU cores, "
         f"torch {th.__version__} ({th.get_num_threads()} threads), SB3 {stable_baselines3.__version__}, "
         f"sb3_ddpg_ext {sb3_ddpg_ext.__version__}, numpy {np.__version__}"
     )
@@ -148,16 +181,35 @@ def main() -> None:
         obs_dim, action_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
         flops = update_flops(obs_dim, action_dim, arch, args.batch_size)
         speeds: dict[str, list[float]] = {"sb3": [], "ours": []}
+        update_ms: dict[str, list[float]] = {"sb3": [], "ours": []}
         rates = []
         for repeat in range(args.repeats):
             order = ("sb3", "ours") if repeat % 2 == 0 else ("ours", "sb3")
             for kind in order:
                 speeds[kind].append(time_learn(models[kind], args.steps))
+                if args.update_calls > 0:
+                    update_ms[kind].append(time_updates(models[kind], args.update_calls, args.batch_size))
             rates.append(gemm_rate(args.gemm_size, repeats=2))
             ratio = speeds["ours"][-1] / speeds["sb3"][-1]
+            alone = ""
+            if args.update_calls > 0:
+                alone = (
+                    f"; update alone: SB3 {update_ms['sb3'][-1]:.2f} ms, ours {update_ms['ours'][-1]:.2f} ms, "
+                    f"ratio {update_ms['sb3'][-1] / update_ms['ours'][-1]:.2f}"
+                )
             print(
                 f"[{spec}] pair {repeat + 1}: SB3 {speeds['sb3'][-1]:7.1f} steps/s, ours {speeds['ours'][-1]:7.1f} "
-                f"steps/s, ratio {ratio:.2f}",
+                f"steps/s, ratio {ratio:.2f}{alone}",
+                flush=True,
+            )
+        if args.update_calls > 0:
+            med = {kind: statistics.median(update_ms[kind]) for kind in update_ms}
+            # what an env step costs besides its share of updates: acting, the env, the buffer, SB3's loop
+            rest = {kind: 1e3 / statistics.median(speeds[kind]) - med[kind] * updates_per_step for kind in med}
+            update_ratio = statistics.median([s / o for s, o in zip(update_ms["sb3"], update_ms["ours"])])
+            print(
+                f"[{spec}] update alone (median): SB3 {med['sb3']:.2f} ms, ours {med['ours']:.2f} ms, ratio "
+                f"{update_ratio:.2f}; the rest of an env step: SB3 {rest['sb3']:.2f} ms, ours {rest['ours']:.2f} ms",
                 flush=True,
             )
         rate = max(rates)

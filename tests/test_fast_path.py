@@ -281,6 +281,24 @@ def test_sample_action_with_asymmetric_bounds_and_two_envs():
     assert np.all((fast[0] >= 0.5) & (fast[0] <= 3.0))
 
 
+def test_unscale_is_sb3s_bit_for_bit():
+    """The precomputed unscale terms give SB3's unscale_action exactly, and follow a replaced action space."""
+    env = make_vec_env(
+        "Pendulum-v1", n_envs=2, seed=0, wrapper_class=gym.wrappers.RescaleAction,
+        wrapper_kwargs=dict(min_action=-0.3, max_action=2.7),
+    )  # fmt: skip
+    model = filled_model("fast", env=env)
+    model.train(gradient_steps=1, batch_size=32)
+    update = model._fast_update
+    scaled = np.random.default_rng(0).uniform(-1, 1, size=(1000, 1)).astype(np.float32)
+    scaled[:3, 0] = (-1.0, 0.0, 1.0)
+    ours, sb3 = update._unscale(scaled), model.policy.unscale_action(scaled)
+    assert ours.dtype == sb3.dtype == np.float32
+    np.testing.assert_array_equal(ours, sb3)
+    model.policy.action_space = gym.spaces.Box(-5.0, 1.0, (1,), np.float32)
+    np.testing.assert_array_equal(update._unscale(scaled), model.policy.unscale_action(scaled))
+
+
 def test_save_load_and_switching_paths(tmp_path):
     model = filled_model("fast")
     run_updates(model, calls=3)
