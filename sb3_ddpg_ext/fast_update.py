@@ -67,7 +67,7 @@ SINGLE_THREAD_MFLOP = 40.0
 # Up to this many inputs, a layer's weight gradient is computed as the transposed product (see _backward)
 _NARROW = 16
 _GRAD = operator.attrgetter("grad")
-_EXP_AVG = operator.itemgetter("exp_avg")
+_EXP_AVG = operator.methodcaller("get", "exp_avg")  # an entry without one reads as None, not as a KeyError
 # The policy's networks, in the order of FastMLPUpdate.nets
 _NETS = ("actor", "critic", "actor_target", "critic_target")
 

@@ -331,6 +331,19 @@ def test_fast_path_rebuilds_after_state_changes():
     assert not model._fast_update.in_sync()
     model.train(gradient_steps=1, batch_size=32)
     assert model._fast_update.in_sync()
+    # One entry's moments, or one whole entry, replaced by hand
+    param = model.actor.optimizer.param_groups[0]["params"][1]
+    entry = model.actor.optimizer.state[param]
+    entry["exp_avg"] = entry["exp_avg"].clone()
+    assert not model._fast_update.in_sync()
+    model.train(gradient_steps=1, batch_size=32)
+    assert model._fast_update.in_sync()
+    model.actor.optimizer.state[param] = {
+        key: value.clone() for key, value in model.actor.optimizer.state[param].items()
+    }
+    assert not model._fast_update.in_sync()
+    del model.actor.optimizer.state[param]["exp_avg"]
+    assert not model._fast_update.in_sync()  # no KeyError either
 
 
 FALLBACK_CASES = {
