@@ -303,6 +303,7 @@ class _FlatNet:
         # Adam's moments and step counts as views of flat buffers, starting from any state the optimizer holds
         self.exp_avg, self.exp_avg_sq = th.zeros_like(self.flat), th.zeros_like(self.flat)
         self.steps = th.zeros(len(self.params))
+        self.step = self.steps[0]  # a view: every parameter has the same step count (see unsupported_reason)
         exp_avgs, exp_avg_sqs = _views(self.exp_avg, self.params), _views(self.exp_avg_sq, self.params)
         for i, p in enumerate(self.params):
             old = optimizer.state.get(p, {})
@@ -367,7 +368,7 @@ class _FlatNet:
                 [self.exp_avg],
                 [self.exp_avg_sq],
                 [],
-                [self.steps[0]],  # every parameter has the same step count (see unsupported_reason)
+                [self.step],
                 amsgrad=False,
                 lr=lr,
                 beta1=beta1,
@@ -388,7 +389,7 @@ class _FlatNet:
                 grad = grad.add(self.flat, alpha=weight_decay)
         self.exp_avg.lerp_(grad, 1 - beta1)
         self.exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-        step = self.steps[0].item()
+        step = self.step.item()
         step_size = lr / (1 - beta1**step)
         denom = (self.exp_avg_sq.sqrt() / (1 - beta2**step) ** 0.5).add_(eps)
         self.flat.addcdiv_(self.exp_avg, denom, value=-step_size)
