@@ -692,9 +692,8 @@ class FastMLPUpdate:
             and policy.squash_output
             and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
         )
-        # BasePolicy.unscale_action's terms, low + 0.5 * (a + 1) * (high - low), computed once (see _unscale)
+        # BasePolicy.unscale_action is low + 0.5 * (a + 1) * (high - low): its constant factor once (see _unscale)
         self._action_space = cast(spaces.Box, policy.action_space)
-        self._action_low = self._action_space.low
         self._action_half_range = 0.5 * (self._action_space.high - self._action_space.low)
         self._neg_mean_grads: dict[int, th.Tensor] = {}
         # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
@@ -772,7 +771,7 @@ class FastMLPUpdate:
         space = self.policy.action_space
         if space is not self._action_space:  # replaced: use SB3's formula on the new bounds
             return self.policy.unscale_action(scaled_action)
-        return self._action_low + (scaled_action + 1.0) * self._action_half_range
+        return space.low + (scaled_action + 1.0) * self._action_half_range
 
     def _sample(self, batch_size: int) -> Batch:
         model = self.model
