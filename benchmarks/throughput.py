@@ -7,7 +7,10 @@ built and warmed up once, then each measurement times ``model.learn(steps, reset
 
 It also reports the arithmetic bound: the matmul FLOPs of one DDPG update (forward and backward of actor and
 critic, the target networks' forward) over the machine's matmul rate measured in the same run (float32 GEMM of
-size ``--gemm-size``), and which fraction of that bound each implementation reaches.
+size ``--gemm-size``), and which fraction of that bound each implementation reaches. With ``--update-calls`` it
+times the update's matrix products alone as well, at their shapes and with warm operands (narrow products are bound by
+writing their output, not by FLOPs), and the ratio to SB3 an update that did nothing else would reach with our rest
+of an env step: the ceiling for any implementation built on these matmuls.
 
 Example (the run in ``docs/performance.rst``)::
 
@@ -39,31 +42,77 @@ def layer_shapes(in_dim: int, arch: list[int], out_dim: int) -> list[tuple[int, 
     return list(itertools.pairwise(sizes))
 
 
-def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> float:
+def update_products(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> list[tuple[int, int, int]]:
     """
-    Matmul FLOPs of one DDPG gradient step with MLP actor and critic of hidden sizes ``arch`` (action at the critic's
-    input, as SB3 does): what any implementation of the update has to compute.
+    The matrix products ``(m, k, n)`` of one DDPG gradient step with MLP actor and critic of hidden sizes ``arch``
+    (action at the critic's input, as SB3 does), in the order the update runs them: what any implementation of the
+    update has to compute.
 
     :param obs_dim: observation size
     :param action_dim: action size
     :param arch: hidden layer sizes of actor and critic
     :param batch_size: minibatch size
-    :return: floating point operations (a multiply-add counts 2)
+    :return: one ``(m, k, n)`` per product of an ``(m, k)`` and a ``(k, n)`` matrix
     """
     actor = layer_shapes(obs_dim, arch, action_dim)
     critic = layer_shapes(obs_dim + action_dim, arch, 1)
+    b = batch_size
 
-    def mm(shapes: list[tuple[int, int]]) -> float:
-        return sum(2.0 * batch_size * i * o for i, o in shapes)
+    def forward(shapes: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
+        return [(b, i, o) for i, o in shapes]
 
-    target = mm(actor) + mm(critic)  # mu'(s') and Q'(s', a')
+    def weight_grads(shapes: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
+        return [(o, b, i) for i, o in reversed(shapes)]
+
+    def input_grads(shapes: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
+        return [(b, o, i) for i, o in reversed(shapes)]
+
+    target = forward(actor) + forward(critic)  # mu'(s') and Q'(s', a')
     # Q(s, a), its weight gradients, and the input gradients of every layer but the first
-    critic_step = mm(critic) + mm(critic) + mm(critic[1:])
+    critic_step = forward(critic) + weight_grads(critic) + input_grads(critic[1:])
     # mu(s), Q(s, mu(s)), dQ/da back through the critic (to the action columns of its first layer only),
     # then the actor's weight gradients and the input gradients above its first layer
-    actor_step = mm(actor) + mm(critic) + mm(critic[1:]) + 2.0 * batch_size * critic[0][1] * action_dim
-    actor_step += mm(actor) + mm(actor[1:])
+    actor_step = forward(actor) + forward(critic) + input_grads(critic[1:]) + [(b, critic[0][1], action_dim)]
+    actor_step += weight_grads(actor) + input_grads(actor[1:])
     return target + critic_step + actor_step
+
+
+def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> float:
+    """Matmul FLOPs of one DDPG gradient step (see :func:`update_products`; a multiply-add counts 2)."""
+    return sum(2.0 * m * k * n for m, k, n in update_products(obs_dim, action_dim, arch, batch_size))
+
+
+def matmuls_alone_ms(products: list[tuple[int, int, int]], calls: int) -> float:
+    """
+    Milliseconds per update for the update's matrix products and nothing else, at their shapes and in their order.
+
+    Operands and outputs are allocated once per shape and reused, so they stay in cache, and the best of one thread
+    and the current thread count counts (small products run faster on one): this is the least time these products
+    take on this machine, a tighter bound than the FLOP count over the rate of one large GEMM (narrow products such as
+    a first layer's, with 3 inputs, are bound by writing their output, not by FLOPs).
+    """
+    operands: dict[tuple[int, int], th.Tensor] = {}
+
+    def matrix(rows: int, cols: int) -> th.Tensor:
+        return operands.setdefault((rows, cols), th.randn(rows, cols))
+
+    triples = [(matrix(m, k), matrix(k, n), th.empty(m, n)) for m, k, n in products]
+    threads = th.get_num_threads()
+    best = float("inf")
+    try:
+        for count in sorted({1, threads}):
+            th.set_num_threads(count)
+            for a, b, out in triples:
+                th.mm(a, b, out=out)
+            for _ in range(5):
+                start = time.perf_counter()
+                for _ in range(calls):
+                    for a, b, out in triples:
+                        th.mm(a, b, out=out)
+                best = min(best, (time.perf_counter() - start) / calls)
+    finally:
+        th.set_num_threads(threads)
+    return best * 1e3
 
 
 def cpu_model() -> str:
@@ -179,6 +228,7 @@ def main() -> None:
         models = {"sb3": make_model("sb3", args, arch), "ours": make_model(args.impl, args, arch)}
         env = models["sb3"].env
         obs_dim, action_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
+        products = update_products(obs_dim, action_dim, arch, args.batch_size)
         flops = update_flops(obs_dim, action_dim, arch, args.batch_size)
         speeds: dict[str, list[float]] = {"sb3": [], "ours": []}
         update_ms: dict[str, list[float]] = {"sb3": [], "ours": []}
@@ -210,6 +260,14 @@ def main() -> None:
             print(
                 f"[{spec}] update alone (median): SB3 {med['sb3']:.2f} ms, ours {med['ours']:.2f} ms, ratio "
                 f"{update_ratio:.2f}; the rest of an env step: SB3 {rest['sb3']:.2f} ms, ours {rest['ours']:.2f} ms",
+                flush=True,
+            )
+            # The ceiling: an update that did nothing but its matmuls (at their best), with our rest of a step
+            alone_ms = matmuls_alone_ms(products, args.update_calls)
+            ceiling = 1e3 / statistics.median(speeds["sb3"]) / (alone_ms * updates_per_step + rest["ours"])
+            print(
+                f"[{spec}] the update's {len(products)} matmuls alone: {alone_ms:.2f} ms "
+                f"({flops / alone_ms / 1e6:.1f} GFLOP/s); with our rest of an env step, at most {ceiling:.2f}x SB3",
                 flush=True,
             )
         rate = max(rates)

@@ -24,6 +24,15 @@ def test_throughput_prints_pairs_update_times_and_table():
     assert [spec for spec, _ in pairs] == ["8", "8", "8,8", "8,8"]
     assert all(float(ratio) > 0 for _, ratio in pairs)
     assert len(re.findall(r"update alone \(median\): SB3 [\d.]+ ms, ours [\d.]+ ms, ratio [\d.]+", out)) == 2
+    ceilings = re.findall(
+        r"^\[(8|8,8)\] the update's (\d+) matmuls alone: ([\d.]+) ms \([\d.]+ GFLOP/s\); with our rest of an env "
+        r"step, at most ([\d.]+)x SB3",
+        out,
+        re.M,
+    )
+    # with L layers per net: 2L products for the target, 3L - 1 for the critic's step, 5L - 1 for the actor's
+    assert [(spec, int(count)) for spec, count, _, _ in ceilings] == [("8", 18), ("8,8", 28)]
+    assert all(float(ms) > 0 and float(ceiling) > 0 for _, _, ms, ceiling in ceilings)
     table = out[out.index("net_arch | SB3 steps/s") :].splitlines()
     assert [row.split(" | ")[0] for row in table[1:]] == ["8", "8,8"]
     assert all(len(row.split(" | ")) == 9 for row in table)
