@@ -45,6 +45,11 @@ class UnsupportedActionSpaceError(ValueError, AssertionError):
     """
 
 
+def _check_train_impl(train_impl: object) -> None:
+    if train_impl not in TRAIN_IMPLS:
+        raise ValueError(f"train_impl must be one of {TRAIN_IMPLS}, got {train_impl!r}")
+
+
 def _check_learning_rate(name: str, value: float | Schedule | None) -> None:
     """Reject a negative (or non-numeric) learning rate, constant or at the start and end of a schedule."""
     if value is None:
@@ -219,8 +224,7 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_weight_decay = critic_weight_decay
         self.max_grad_norm = max_grad_norm
         self.critic_loss = critic_loss
-        if train_impl not in TRAIN_IMPLS:
-            raise ValueError(f"train_impl must be one of {TRAIN_IMPLS}, got {train_impl!r}")
+        _check_train_impl(train_impl)
         self.train_impl = train_impl
         # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise)
         self.exploration = ExplorationController(noise_schedule, param_noise)
@@ -311,6 +315,13 @@ class DDPG(OffPolicyAlgorithm):
         # Built by the first fast train() call for these modules (sb3_ddpg_ext.fast_update), never saved
         self._fast_update: FastMLPUpdate | None = None
         self.fast_path_fallback: str | None = None
+        # DDPG.load(path, **kwargs) sets its keyword arguments as attributes before calling this: check train_impl,
+        # and give the two the exploration controller holds to it (else they would be attributes nothing reads)
+        _check_train_impl(self.train_impl)
+        if "noise_schedule" in self.__dict__:
+            self.exploration.set_noise_schedule(self.__dict__.pop("noise_schedule"))
+        if "param_noise" in self.__dict__:
+            self.exploration.set_param_noise(self.__dict__.pop("param_noise"))
         # Check and size the action noise, seed it from ``seed`` (a loaded noise keeps its generator's state)
         self.exploration.setup(self)
 

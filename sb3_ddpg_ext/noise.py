@@ -691,7 +691,24 @@ class ExplorationController:
         noise_schedule: "float | str | Schedule | Callable[[float], float] | None" = None,
         param_noise: "AdaptiveParamNoise | float | None" = None,
     ):
+        self.set_noise_schedule(noise_schedule)
+        self.set_param_noise(param_noise)
+
+    def set_noise_schedule(self, noise_schedule: "float | str | Schedule | Callable[[float], float] | None") -> None:
+        """
+        Replace the noise schedule (``DDPG.load(path, noise_schedule=...)`` comes here too).
+
+        :param noise_schedule: as for the constructor
+        """
         self.schedule = None if noise_schedule is None else parse_schedule(noise_schedule)
+        self.scale = 1.0 if self.schedule is None else self._scheduled(1.0)
+
+    def set_param_noise(self, param_noise: "AdaptiveParamNoise | float | None") -> None:
+        """
+        Replace the parameter noise (``DDPG.load(path, param_noise=...)`` comes here too).
+
+        :param param_noise: as for the constructor
+        """
         if param_noise is None or isinstance(param_noise, AdaptiveParamNoise):
             self.param_noise = param_noise
         elif isinstance(param_noise, (int, float)) and not isinstance(param_noise, bool):
@@ -700,7 +717,6 @@ class ExplorationController:
             raise TypeError(
                 f"param_noise must be an AdaptiveParamNoise, a target action std (number) or None, got {param_noise!r}"
             )
-        self.scale = 1.0 if self.schedule is None else self._scheduled(1.0)
 
     def _scheduled(self, progress_remaining: float) -> float:
         assert self.schedule is not None

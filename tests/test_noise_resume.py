@@ -176,3 +176,32 @@ def test_param_noise_state_is_saved(tmp_path):
         np.testing.assert_array_equal(value.numpy(), saved_weights[name].numpy())
     loaded.learn(20, reset_num_timesteps=False)  # and it keeps working
     assert loaded.exploration.param_noise.std != saved.std
+
+
+def test_load_arguments_reach_the_exploration(tmp_path):
+    """DDPG.load(path, noise_schedule=..., param_noise=...) replaces them, as the constructor would set them."""
+    model = make_model(RecordingGaussianNoise)  # scheduled lin_1_0.1
+    model.save(tmp_path / "model.zip")
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=0.25)
+    assert "noise_schedule" not in vars(loaded)
+    loaded.learn(30)
+    assert {scale for scale, _ in loaded.action_noise.record} == {0.25}
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=None, param_noise=0.2)
+    assert loaded.exploration.schedule is None
+    assert loaded.exploration.param_noise.target_action_std == 0.2
+    loaded.learn(30)  # the new parameter noise is bound to the loaded actor and runs
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, words",
+    [
+        (dict(noise_schedule="lin_x"), ValueError, "lin_x"),
+        (dict(noise_schedule=-0.5), ValueError, "non-negative"),
+        (dict(param_noise="big"), TypeError, "param_noise"),
+        (dict(train_impl="compiled"), ValueError, "train_impl"),
+    ],
+)
+def test_load_rejects_bad_arguments(tmp_path, kwargs, error, words):
+    make_model(RecordingGaussianNoise).save(tmp_path / "model.zip")
+    with pytest.raises(error, match=words):
+        DDPG.load(tmp_path / "model.zip", env=make_env(), **kwargs)
