@@ -86,10 +86,15 @@ def matmuls_alone_ms(products: list[tuple[int, int, int]], calls: int) -> float:
     """
     Milliseconds per update for the update's matrix products and nothing else, at their shapes and in their order.
 
-    Operands and outputs are allocated once per shape and reused, so they stay in cache, and the best of one thread
-    and the current thread count counts (small products run faster on one): this is the least time these products
-    take on this machine, a tighter bound than the FLOP count over the rate of one large GEMM (narrow products such as
-    a first layer's, with 3 inputs, are bound by writing their output, not by FLOPs).
+    Operands and outputs are allocated once per shape and reused, so they stay in cache, and the products are timed
+    on one thread and on the current thread count, the faster counting (small products run faster on one): this is
+    the least time these products take on this machine, a tighter bound than the FLOP count over the rate of one
+    large GEMM (narrow products such as a first layer's, with 3 inputs, are bound by writing their output, not by
+    FLOPs).
+
+    :param products: the ``(m, k, n)`` of each product, from :func:`update_products`
+    :param calls: updates' worth of products per timing (the best of 5 timings counts)
+    :return: milliseconds per update
     """
     operands: dict[tuple[int, int], th.Tensor] = {}
 
