@@ -77,9 +77,10 @@ def update_products(obs_dim: int, action_dim: int, arch: list[int], batch_size: 
     return target + critic_step + actor_step
 
 
-def update_flops(obs_dim: int, action_dim: int, arch: list[int], batch_size: int) -> float:
-    """Matmul FLOPs of one DDPG gradient step (see :func:`update_products`; a multiply-add counts 2)."""
-    return sum(2.0 * m * k * n for m, k, n in update_products(obs_dim, action_dim, arch, batch_size))
+def update_flops(products: list[tuple[int, int, int]]) -> float:
+    """Matmul FLOPs of one DDPG gradient step made of ``products`` (from :func:`update_products`; a multiply-add
+    counts 2)."""
+    return sum(2.0 * m * k * n for m, k, n in products)
 
 
 def matmuls_alone_ms(products: list[tuple[int, int, int]], calls: int) -> float:
@@ -234,7 +235,7 @@ def main() -> None:
         env = models["sb3"].env
         obs_dim, action_dim = int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape))
         products = update_products(obs_dim, action_dim, arch, args.batch_size)
-        flops = update_flops(obs_dim, action_dim, arch, args.batch_size)
+        flops = update_flops(products)
         speeds: dict[str, list[float]] = {"sb3": [], "ours": []}
         update_ms: dict[str, list[float]] = {"sb3": [], "ours": []}
         rates = []

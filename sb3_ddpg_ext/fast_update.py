@@ -312,7 +312,7 @@ class _FlatNet:
                 exp_avg_sqs[i].copy_(old["exp_avg_sq"])
                 self.steps[i] = float(old["step"])
             optimizer.state[p] = {"step": self.steps[i], "exp_avg": exp_avgs[i], "exp_avg_sq": exp_avg_sqs[i]}
-        self.state, self.exp_avgs, self.exp_avg_sqs = optimizer.state, exp_avgs, exp_avg_sqs
+        self.state = optimizer.state
         # The state's entries in its own order, for in_sync (which then needs no lookups keyed by tensors)
         self.entries = list(optimizer.state.values())
         self.entry_exp_avgs = list(map(_EXP_AVG, self.entries))
