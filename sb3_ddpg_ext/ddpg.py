@@ -1,6 +1,7 @@
 """Deep Deterministic Policy Gradient on SB3's off-policy base."""
 
 import warnings
+from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -26,14 +27,15 @@ try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
-from sb3_ddpg_ext.fast_update import FastMLPUpdate, get_fast_update
-from sb3_ddpg_ext.noise import AdaptiveParamNoise, ExplorationController
+# CRITIC_LOSSES and TRAIN_IMPLS stay importable from here, where release 0.1.0 defined them
+from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.exploration import ExplorationController
+from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
+from sb3_ddpg_ext.noise import AdaptiveParamNoise
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
+from sb3_ddpg_ext.validation import check_choice, check_float, check_int, check_learning_rate
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
-
-CRITIC_LOSSES = ("mse", "huber")
-TRAIN_IMPLS = ("fast", "reference")
 
 
 class UnsupportedActionSpaceError(ValueError, AssertionError):
@@ -43,26 +45,6 @@ class UnsupportedActionSpaceError(ValueError, AssertionError):
     A ``ValueError`` with a message naming the space; also an ``AssertionError``, the type SB3 raises for an
     unsupported space, so that code (and SB3's own tests) written for SB3's DDPG catch it as before.
     """
-
-
-def _check_train_impl(train_impl: object) -> None:
-    if train_impl not in TRAIN_IMPLS:
-        raise ValueError(f"train_impl must be one of {TRAIN_IMPLS}, got {train_impl!r}")
-
-
-def _check_learning_rate(name: str, value: float | Schedule | None) -> None:
-    """Reject a negative (or non-numeric) learning rate, constant or at the start and end of a schedule."""
-    if value is None:
-        return
-    if callable(value):
-        checks = {"at progress_remaining=1": value(1.0), "at progress_remaining=0": value(0.0)}
-    else:
-        checks = {"": value}
-    for where, lr in checks.items():
-        if isinstance(lr, bool) or not isinstance(lr, (int, float, np.floating, np.integer)):
-            raise TypeError(f"{name} must be a float or a schedule returning floats, got {lr!r} {where}".rstrip())
-        if not np.isfinite(lr) or lr < 0:
-            raise ValueError(f"{name} must be a finite, non-negative number, got {lr} {where}".rstrip())
 
 
 class DDPG(OffPolicyAlgorithm):
@@ -122,7 +104,7 @@ class DDPG(OffPolicyAlgorithm):
         :class:`sb3_ddpg_ext.noise.GaussianNoise` (SB3's noise classes work, unscheduled). See ``docs/noise.rst``.
     :param param_noise: adaptive parameter-space noise (Plappert et al. 2018): an
         :class:`sb3_ddpg_ext.noise.AdaptiveParamNoise`, or a number, its target action std; None for none
-    :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast_update` (same
+    :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast` (same
         algorithm, the same numbers to float tolerance, several times faster) whenever the model fits it, else the
         reference path; ``"reference"``: always the plain, autograd-based ``_train_reference``. See
         ``docs/performance.rst``.
@@ -173,39 +155,43 @@ class DDPG(OffPolicyAlgorithm):
         param_noise: AdaptiveParamNoise | float | None = None,
         train_impl: str = "fast",
     ):
-        self._check_arguments(
-            learning_rate=learning_rate,
-            actor_learning_rate=actor_learning_rate,
-            critic_learning_rate=critic_learning_rate,
-            buffer_size=buffer_size,
-            learning_starts=learning_starts,
-            batch_size=batch_size,
-            tau=tau,
-            gamma=gamma,
-            gradient_steps=gradient_steps,
-            n_steps=n_steps,
-            critic_weight_decay=critic_weight_decay,
-            max_grad_norm=max_grad_norm,
-            critic_loss=critic_loss,
+        # NumPy scalars come back as Python numbers, which SB3 gets instead (it refuses some NumPy scalars)
+        args = self._check_arguments(
+            dict(
+                learning_rate=learning_rate,
+                actor_learning_rate=actor_learning_rate,
+                critic_learning_rate=critic_learning_rate,
+                buffer_size=buffer_size,
+                learning_starts=learning_starts,
+                batch_size=batch_size,
+                tau=tau,
+                gamma=gamma,
+                gradient_steps=gradient_steps,
+                n_steps=n_steps,
+                critic_weight_decay=critic_weight_decay,
+                max_grad_norm=max_grad_norm,
+                critic_loss=critic_loss,
+                train_impl=train_impl,
+            )
         )
         if env is not None and not isinstance(env, str):  # before SB3's own assertions on the space
             self._check_action_space(env.action_space)
         super().__init__(
             policy,
             env,
-            learning_rate,
-            buffer_size,
-            learning_starts,
-            batch_size,
-            tau,
-            gamma,
+            args["learning_rate"],
+            args["buffer_size"],
+            args["learning_starts"],
+            args["batch_size"],
+            args["tau"],
+            args["gamma"],
             train_freq,
-            gradient_steps,
+            args["gradient_steps"],
             action_noise=action_noise,
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
-            n_steps=n_steps,
+            n_steps=args["n_steps"],
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -219,63 +205,53 @@ class DDPG(OffPolicyAlgorithm):
         )
         if isinstance(env, str):  # an env object was checked above; ``DDPG.load`` passes env=None
             self._check_action_space(self.action_space)
-        self.actor_learning_rate = actor_learning_rate
-        self.critic_learning_rate = critic_learning_rate
-        self.critic_weight_decay = critic_weight_decay
-        self.max_grad_norm = max_grad_norm
-        self.critic_loss = critic_loss
-        _check_train_impl(train_impl)
-        self.train_impl = train_impl
-        # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise)
+        self.actor_learning_rate = args["actor_learning_rate"]
+        self.critic_learning_rate = args["critic_learning_rate"]
+        self.critic_weight_decay = args["critic_weight_decay"]
+        self.max_grad_norm = args["max_grad_norm"]
+        self.critic_loss = args["critic_loss"]
+        self.train_impl = args["train_impl"]
+        # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.exploration)
         self.exploration = ExplorationController(noise_schedule, param_noise)
 
         if _init_setup_model:
             self._setup_model()
 
     @staticmethod
-    def _check_arguments(**kwargs: Any) -> None:
-        """Raise a clear error for each argument out of its range, before anything is built."""
-        for name in ("learning_rate", "actor_learning_rate", "critic_learning_rate"):
-            _check_learning_rate(name, kwargs[name])
-        for name in ("buffer_size", "batch_size", "learning_starts", "gradient_steps", "n_steps"):
-            value = kwargs[name]
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise TypeError(f"{name} must be an integer, got {value!r}")
-        if kwargs["buffer_size"] < 1:
-            raise ValueError(f"buffer_size must be at least 1, got {kwargs['buffer_size']}")
-        if kwargs["batch_size"] < 1:
-            raise ValueError(f"batch_size must be at least 1, got {kwargs['batch_size']}")
-        if kwargs["batch_size"] > kwargs["buffer_size"]:
-            # Not an error: SB3's buffers sample with replacement, and SB3's own test suite builds such models
-            # (buffer_size=100 with the default batch of 256), which a drop-in must accept.
-            warnings.warn(
-                f"batch_size={kwargs['batch_size']} is larger than buffer_size={kwargs['buffer_size']}: every batch "
-                "repeats transitions (the buffer samples with replacement); check that this is what you want",
-                UserWarning,
-                stacklevel=3,
-            )
-        if kwargs["learning_starts"] < 0:
-            raise ValueError(f"learning_starts must be non-negative, got {kwargs['learning_starts']}")
-        if kwargs["gradient_steps"] < -1:
-            raise ValueError(
-                f"gradient_steps must be -1 (as many as env steps) or >= 0, got {kwargs['gradient_steps']}"
-            )
-        if kwargs["n_steps"] < 1:
-            raise ValueError(f"n_steps must be at least 1, got {kwargs['n_steps']}")
-        tau, gamma = kwargs["tau"], kwargs["gamma"]
-        if not isinstance(tau, (int, float)) or not 0.0 < tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {tau!r}")
-        if not isinstance(gamma, (int, float)) or not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
-        if not isinstance(kwargs["critic_weight_decay"], (int, float)) or kwargs["critic_weight_decay"] < 0:
-            raise ValueError(
-                f"critic_weight_decay must be a non-negative number, got {kwargs['critic_weight_decay']!r}"
-            )
-        max_grad_norm = kwargs["max_grad_norm"]
-        if max_grad_norm is not None and (not isinstance(max_grad_norm, (int, float)) or max_grad_norm <= 0):
-            raise ValueError(f"max_grad_norm must be a positive number or None, got {max_grad_norm!r}")
-        if kwargs["critic_loss"] not in CRITIC_LOSSES:
-            raise ValueError(f"critic_loss must be one of {CRITIC_LOSSES}, got {kwargs['critic_loss']!r}")
+    def _check_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
+        """
+        Check the type and range of each argument DDPG constrains (:mod:`sb3_ddpg_ext.validation`'s rules).
+
+        :param values: the arguments by name: the constructor's, or the attributes of the model being set up
+        :return: the checked arguments by name, NumPy scalars converted to Python numbers
+        :raises TypeError: for a value of the wrong type (a boolean where a number is meant included)
+        :raises ValueError: for a value out of its range
+        """
+        v = values
+        return {
+            "learning_rate": check_learning_rate("learning_rate", v["learning_rate"]),
+            "actor_learning_rate": check_learning_rate(
+                "actor_learning_rate", v["actor_learning_rate"], allow_none=True
+            ),
+            "critic_learning_rate": check_learning_rate(
+                "critic_learning_rate", v["critic_learning_rate"], allow_none=True
+            ),
+            "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1),
+            "learning_starts": check_int("learning_starts", v["learning_starts"], minimum=0),
+            "batch_size": check_int("batch_size", v["batch_size"], minimum=1),
+            "tau": check_float("tau", v["tau"], low=0.0, high=1.0, low_open=True),
+            "gamma": check_float("gamma", v["gamma"], low=0.0, high=1.0),
+            "gradient_steps": check_int("gradient_steps", v["gradient_steps"], minimum=-1),  # -1: as many as env steps
+            "n_steps": check_int("n_steps", v["n_steps"], minimum=1),
+            "critic_weight_decay": check_float("critic_weight_decay", v["critic_weight_decay"], low=0.0),
+            "max_grad_norm": (
+                None
+                if v["max_grad_norm"] is None
+                else check_float("max_grad_norm", v["max_grad_norm"], low=0.0, low_open=True)
+            ),
+            "critic_loss": check_choice("critic_loss", v["critic_loss"], CRITIC_LOSSES),
+            "train_impl": check_choice("train_impl", v["train_impl"], TRAIN_IMPLS),
+        }
 
     @staticmethod
     def _check_action_space(action_space: spaces.Space) -> None:
@@ -291,6 +267,18 @@ class DDPG(OffPolicyAlgorithm):
             )
 
     def _setup_model(self) -> None:
+        # The constructor's checks again, on the attributes: DDPG.load sets them from the saved data and its keyword
+        # arguments without calling the constructor with them
+        self.__dict__.update(self._check_arguments(vars(self)))
+        if self.batch_size > self.buffer_size:
+            # Not an error: SB3's buffers sample with replacement, and SB3's own test suite builds such models
+            # (buffer_size=100 with the default batch of 256), which a drop-in must accept.
+            warnings.warn(
+                f"batch_size={self.batch_size} is larger than buffer_size={self.buffer_size}: every batch repeats "
+                "transitions (the buffer samples with replacement); check that this is what you want",
+                UserWarning,
+                stacklevel=3,
+            )
         super()._setup_model()
         self._create_aliases()
         self.actor_lr_schedule = _as_schedule(
@@ -312,12 +300,11 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.actor_batch_norm_stats_target = get_parameters_by_name(self.actor_target, ["running_"])
         self.critic_batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
-        # Built by the first fast train() call for these modules (sb3_ddpg_ext.fast_update), never saved
+        # Built by the first fast train() call for these modules (sb3_ddpg_ext.fast), never saved
         self._fast_update: FastMLPUpdate | None = None
         self.fast_path_fallback: str | None = None
-        # DDPG.load(path, **kwargs) sets its keyword arguments as attributes before calling this: check train_impl,
-        # and give the two the exploration controller holds to it (else they would be attributes nothing reads)
-        _check_train_impl(self.train_impl)
+        # DDPG.load(path, **kwargs) sets its keyword arguments as attributes before calling this: give the two the
+        # exploration controller holds to it (else they would be attributes nothing reads)
         if "noise_schedule" in self.__dict__:
             self.exploration.set_noise_schedule(self.__dict__.pop("noise_schedule"))
         if "param_noise" in self.__dict__:
@@ -370,8 +357,8 @@ class DDPG(OffPolicyAlgorithm):
         """
         Run ``gradient_steps`` DDPG updates on minibatches from the replay buffer.
 
-        With ``train_impl="fast"`` the updates run in :class:`sb3_ddpg_ext.fast_update.FastMLPUpdate` when the model
-        fits it (MLP networks, Adam; see :func:`sb3_ddpg_ext.fast_update.unsupported_reason`), otherwise, and with
+        With ``train_impl="fast"`` the updates run in :class:`sb3_ddpg_ext.fast.FastMLPUpdate` when the model fits it
+        (MLP networks, Adam; see :func:`sb3_ddpg_ext.fast.unsupported_reason`), otherwise, and with
         ``train_impl="reference"``, in :meth:`_train_reference`. Both compute the same update and log the same keys;
         ``fast_path_fallback`` holds why the last call could not use the fast path (None if it could or was not asked).
 
@@ -380,14 +367,25 @@ class DDPG(OffPolicyAlgorithm):
         """
         fast = None
         if self.train_impl == "fast" and gradient_steps > 0:
-            self._fast_update, self.fast_path_fallback = get_fast_update(self, self._fast_update)
-            fast = self._fast_update
+            # The fast update of the last call if it still backs the policy, else a new one, else why none applies
+            fast, reason = get_fast_update(self.policy, self._fast_update)
+            if reason is not None and reason != self.fast_path_fallback and self.verbose >= 1:
+                print(f"DDPG trains with the reference update (train_impl='fast' does not apply: {reason})")
+            self._fast_update, self.fast_path_fallback = fast, reason
         if fast is None:
             self._train_reference(gradient_steps, batch_size)
             return
+
+        # The update of _train_reference, step for step, on flat buffers without autograd (sb3_ddpg_ext.fast)
         self.policy.set_training_mode(True)
         self._update_learning_rate()
-        critic_loss, actor_loss, q_mean = fast.train(gradient_steps, batch_size)
+        assert self.replay_buffer is not None
+        settings = UpdateSettings(
+            gamma=self.gamma, tau=self.tau, max_grad_norm=self.max_grad_norm, huber=self.critic_loss == "huber"
+        )
+        critic_loss, actor_loss, q_mean = fast.train(
+            self.replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env=self._vec_normalize_env
+        )
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/actor_loss", actor_loss)
@@ -480,14 +478,18 @@ class DDPG(OffPolicyAlgorithm):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        # The schedule sets the noise scale; with parameter noise the perturbed actor acts (sb3_ddpg_ext.noise)
+        # The schedule sets the noise scale; with parameter noise the perturbed actor acts (sb3_ddpg_ext.exploration)
         self.exploration.before_action(self, learning_starts)
         if self.exploration.uses_perturbed_actor(self, learning_starts):
             return self.exploration.perturbed_action(self, action_noise, n_envs)
-        # The fast path's actor forward (same actions, without predict()'s overhead) where it applies
+        # Once learning has started, the fast path's actor forward (same actions, without predict()'s overhead)
+        # where it applies; before that, and where it does not, SB3's
         fast = self._fast_update if self.train_impl == "fast" else None
-        sampled = fast.sample_action(learning_starts, action_noise, n_envs) if fast is not None else None
-        return sampled if sampled is not None else super()._sample_action(learning_starts, action_noise, n_envs)
+        if fast is not None and self.num_timesteps >= learning_starts:
+            sampled = fast.sample_action(self.policy, self._last_obs, action_noise, n_envs)
+            if sampled is not None:
+                return sampled
+        return super()._sample_action(learning_starts, action_noise, n_envs)
 
     def dump_logs(self) -> None:
         self.exploration.record(self)  # rollout/noise_std, rollout/noise_scale, rollout/param_noise_*

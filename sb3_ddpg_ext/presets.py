@@ -12,6 +12,8 @@ name            algorithm           settings
                                     [-3e-3, 3e-3], Ornstein-Uhlenbeck noise theta 0.15 sigma 0.2
 ``td3``         SB3 ``TD3``         SB3's TD3 defaults with the TD3 paper's Gaussian exploration noise, std 0.1
 ``sac``         SB3 ``SAC``         SB3's SAC defaults (lr 3e-4, [256, 256], automatic entropy coefficient)
+``sb3-ddpg``    SB3 ``DDPG``        ``stable_baselines3.DDPG`` itself with its defaults (the ``ddpg`` preset's
+                                    settings on SB3's implementation): the baseline our DDPG is compared to
 ==============  ==================  ==========================================================================
 
 Each preset is written in the form of a YAML entry (the keys of ``hyperparams/ddpg_ext.yml``, without the env's
@@ -32,7 +34,6 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_ddpg_ext.config import ZooConfig, parse_entry
-from sb3_ddpg_ext.ddpg import DDPG
 
 __all__ = ["PRESETS", "Preset", "apply_preset", "get_preset", "list_presets"]
 
@@ -60,7 +61,7 @@ class Preset:
     A named configuration.
 
     :param name: the preset's name
-    :param algo: the algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``)
+    :param algo: the algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``)
     :param summary: one line on what it is
     :param reference: where the settings come from
     :param hyperparams: the settings, as keys of a YAML entry (``noise_type``/``noise_std``, strings for
@@ -151,6 +152,21 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 ent_coef="auto",
                 policy_kwargs={"net_arch": [256, 256]},
             ),
+            _preset(
+                "sb3-ddpg",
+                "sb3-ddpg",
+                "stable_baselines3.DDPG with its defaults (no action noise): the baseline",
+                "stable_baselines3.DDPG's constructor defaults, SB3 2.x (the same values as the 'ddpg' preset)",
+                learning_rate=1e-3,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                tau=0.005,
+                gamma=0.99,
+                train_freq=1,
+                gradient_steps=1,
+                policy_kwargs={"net_arch": [400, 300]},
+            ),
         )
     }
 )
@@ -192,15 +208,18 @@ def get_preset(
     """
     The algorithm class and constructor arguments of a preset: ``algo_class(env=env, **kwargs)`` builds it.
 
-    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``)
+    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``)
     :param action_space: the env's action space, needed by the presets with action noise (the noise is sized to it)
     :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
     :param n_envs: number of envs the noise is for
-    :param seed: seed of the action noise of the SB3 algorithms (``td3``); :class:`sb3_ddpg_ext.DDPG` seeds its
-        noise from the model's seed
+    :param seed: the seed the model will be built with: the SB3 algorithms' (``td3``) action noise is seeded from it
+        by the rule of :class:`sb3_ddpg_ext.build.Seeds` (:class:`sb3_ddpg_ext.DDPG` seeds its noise from the
+        model's seed by the same rule)
     :return: ``(algorithm class, kwargs)``
     :raises ValueError: for an unknown name, or a preset with noise and no action space
     """
+    from sb3_ddpg_ext.build import Seeds, make_action_noise  # the build path builds on the presets
+
     config = preset_config(name, policy=policy)
     kwargs = dict(config.model_kwargs)
     if config.noise_type is not None:
@@ -209,8 +228,8 @@ def get_preset(
                 f"preset {name!r} uses {config.noise_type} action noise, sized to the action space: "
                 "pass action_space=env.action_space"
             )
-        noise_seed = None if issubclass(config.algo_class, DDPG) else seed
-        kwargs["action_noise"] = config.make_action_noise(action_space, n_envs=n_envs, seed=noise_seed)
+        noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
+        kwargs["action_noise"] = make_action_noise(config, action_space, n_envs=n_envs, seed=noise_seed)
     return config.algo_class, kwargs
 
 

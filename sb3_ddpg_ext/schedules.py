@@ -28,9 +28,11 @@ As exploration-noise schedules (:class:`sb3_ddpg_ext.DDPG`'s ``noise_schedule``)
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+
+from sb3_ddpg_ext.validation import check_float, is_number
 
 __all__ = [
     "ConstantSchedule",
@@ -49,14 +51,8 @@ def _fmt(value: float) -> str:
 
 
 def _as_number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    if value < 0:
-        raise ValueError(f"{name} must be non-negative, got {value}")
-    return value
+    """A finite, non-negative number (NumPy scalars accepted, booleans refused) as a Python float."""
+    return check_float(name, value, low=0.0)
 
 
 def _clip_progress(progress_remaining: float) -> float:
@@ -137,11 +133,7 @@ class _DecaySchedule(Schedule):
         self.floor = _as_number("floor", floor)
         if self.floor > self.start:
             raise ValueError(f"floor={self.floor} is above the start value {self.start}: a schedule decays")
-        if isinstance(end_fraction, bool) or not isinstance(end_fraction, (int, float, np.integer, np.floating)):
-            raise TypeError(f"end_fraction must be a number in (0, 1], got {end_fraction!r}")
-        if not 0.0 < float(end_fraction) <= 1.0:
-            raise ValueError(f"end_fraction must be in (0, 1], got {end_fraction}")
-        self.end_fraction = float(end_fraction)
+        self.end_fraction = check_float("end_fraction", end_fraction, low=0.0, high=1.0, low_open=True)
 
     def _elapsed(self, progress_remaining: float) -> float:
         """Fraction of the decay done, in [0, 1]."""
@@ -238,15 +230,15 @@ class PiecewiseLinearSchedule(Schedule):
 
     def __init__(self, points: Sequence[tuple[float, float]], floor: float = 0.0):
         try:
-            pairs = [(float(p), float(v)) for p, v in points]
+            given = [(p, v) for p, v in points]
         except (TypeError, ValueError) as error:
             raise TypeError(f"points must be (progress_remaining, value) pairs, got {points!r}") from error
-        if not pairs:
+        if not given:
             raise ValueError("a piecewise-linear schedule needs at least one (progress_remaining, value) point")
-        for p, v in pairs:
-            if not 0.0 <= p <= 1.0:
-                raise ValueError(f"progress_remaining of a point must be in [0, 1], got {p} (point {(p, v)})")
-            _as_number(f"value at progress_remaining={p}", v)
+        pairs = []
+        for p, v in given:
+            progress = check_float(f"progress_remaining of the point {(p, v)}", p, low=0.0, high=1.0)
+            pairs.append((progress, _as_number(f"value at progress_remaining={progress:g}", v)))
         pairs.sort(key=lambda pv: pv[0])
         progresses = [p for p, _ in pairs]
         if len(set(progresses)) != len(progresses):
@@ -332,8 +324,8 @@ def parse_schedule(value: "float | str | Schedule | Callable[[float], float]") -
         return value
     if isinstance(value, str):
         return _parse_string(value)
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
-        return ConstantSchedule(value)
+    if is_number(value):
+        return ConstantSchedule(cast(float, value))
     if callable(value):
         return value
     raise TypeError(f"a schedule must be a number, a string such as 'lin_0.3', or a callable; got {value!r}")

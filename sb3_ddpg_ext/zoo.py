@@ -29,13 +29,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.noise import (
-    ActionNoise,
-    NormalActionNoise,
-    OrnsteinUhlenbeckActionNoise,
-    VectorizedActionNoise,
-)
-
 from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
     HyperparamsError,
@@ -44,7 +37,7 @@ from sb3_ddpg_ext.config import (
     safe_eval,
 )
 from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.noise import ExplorationController, GaussianNoise, OUNoise, make_action_noise
+from sb3_ddpg_ext.noise import from_sb3_noise, make_action_noise
 from sb3_ddpg_ext.schedules import parse_schedule
 
 __all__ = [
@@ -60,18 +53,6 @@ __all__ = [
 ALGO_KEY = "ddpg_ext"
 
 _SCHEDULE_KEYS = ("actor_learning_rate", "critic_learning_rate", "noise_schedule")
-_MISSING = object()
-
-
-def _to_package_noise(noise: ActionNoise | None) -> ActionNoise | None:
-    """SB3's Gaussian and OU noise (as the Zoo builds them) as the package's equivalents; others as given."""
-    if type(noise) is VectorizedActionNoise:  # (the package's noises are virtual subclasses of it)
-        noise = noise.base_noise
-    if type(noise) is NormalActionNoise:
-        return GaussianNoise(noise._mu, noise._sigma)
-    if type(noise) is OrnsteinUhlenbeckActionNoise:
-        return OUNoise(noise._mu, noise._sigma, theta=noise._theta, dt=noise._dt, initial_noise=noise.initial_noise)
-    return noise
 
 
 def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -88,7 +69,9 @@ def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
             except ValueError as error:
                 raise HyperparamsError(str(error), key=key) from None
     if "action_noise" in kwargs:
-        kwargs["action_noise"] = _to_package_noise(kwargs["action_noise"])
+        # The Zoo builds SB3's noise from noise_type/noise_std: ours has the same parameters, and a scale the
+        # schedule sets, and is seeded from the model's seed by the build path's rule (sb3_ddpg_ext.build.Seeds)
+        kwargs["action_noise"] = from_sb3_noise(kwargs["action_noise"])
     return kwargs
 
 
@@ -118,15 +101,11 @@ class ZooDDPG(DDPG):
         **kwargs: Any,
     ) -> "ZooDDPG":
         """
-        ``DDPG.load``, reading the Zoo's keyword arguments as the constructor does.
+        ``DDPG.load``, with the Zoo's keyword arguments read as the constructor reads them (schedule strings).
 
-        SB3's ``load`` sets keyword arguments as attributes; ``noise_schedule`` and ``param_noise`` are constructor
-        arguments of the exploration (saved with the model), so a value that differs from the saved one rebuilds
-        the exploration with it (the Zoo's ``--trained-agent`` passes the YAML's values).
+        ``noise_schedule`` and ``param_noise`` (the Zoo's ``--trained-agent`` passes the YAML's values) reach the
+        exploration controller through ``DDPG.load`` itself, exactly as for a plain ``DDPG.load`` call.
         """
-        kwargs = _zoo_kwargs(kwargs)
-        schedule = kwargs.pop("noise_schedule", _MISSING)
-        param_noise = kwargs.pop("param_noise", _MISSING)
         model = super().load(
             path,
             env=env,
@@ -134,30 +113,9 @@ class ZooDDPG(DDPG):
             custom_objects=custom_objects,
             print_system_info=print_system_info,
             force_reset=force_reset,
-            **kwargs,
+            **_zoo_kwargs(kwargs),
         )
-        _update_exploration(model, schedule, param_noise)
         return model  # type: ignore[return-value]
-
-
-def _update_exploration(model: DDPG, schedule: Any, param_noise: Any) -> None:
-    exploration = getattr(model, "exploration", None)
-    if exploration is None or (schedule is _MISSING and param_noise is _MISSING):
-        return
-    saved_param = exploration.param_noise
-    new_schedule = (
-        exploration.schedule if schedule is _MISSING else (None if schedule is None else parse_schedule(schedule))
-    )
-    if param_noise is _MISSING or (
-        param_noise is not None and saved_param is not None and param_noise == saved_param.target_action_std
-    ):
-        new_param = saved_param
-    else:
-        new_param = param_noise
-    if new_schedule == exploration.schedule and new_param is saved_param:
-        return
-    model.exploration = ExplorationController(new_schedule, new_param)
-    model.exploration.setup(model)
 
 
 # ---------------------------------------------------------------------------------------------------------------------

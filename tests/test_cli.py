@@ -12,6 +12,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.build import make_env
 from sb3_ddpg_ext.cli import build_parser, main, next_run_dir
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, read_hyperparams
 
@@ -75,7 +76,7 @@ def test_train_writes_a_model_that_loads_and_evaluates_as_reported(tmp_path, tin
     assert model.critic.optimizer.param_groups[0]["weight_decay"] == pytest.approx(1e-4)
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert model.num_timesteps == 300
-    eval_env = config.make_env(n_envs=1, seed=final["eval_seed"], eval_env=True)
+    eval_env = make_env(config, n_envs=1, seed=final["eval_seed"], eval_env=True)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=3, deterministic=True)
     assert mean == pytest.approx(final["mean_return"], abs=1e-6)
     assert std == pytest.approx(final["std_return"], abs=1e-6)

@@ -11,6 +11,7 @@ from stable_baselines3 import HerReplayBuffer
 from torch import nn
 
 from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.build import make_env, make_model
 from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
     HyperparamsError,
@@ -171,17 +172,18 @@ def test_python_files_are_not_read(tmp_path):
     ("key", "value", "message"),
     [
         ("learning_rat", "!!float 1e-3", "unknown key for DDPG.*did you mean 'learning_rate'"),
-        ("batch_size", "'256'", "expected an integer, got '256'"),
+        ("batch_size", "'256'", r"batch_size must be an integer, got '256' \(YAML reads '256' as a string"),
         ("batch_size", "0", "must be at least 1"),
-        ("gamma", "1.5", "must be <= 1.0"),
-        ("tau", "0", "must be > 0.0"),
+        ("gamma", "1.5", r"gamma must be in \[0, 1\], got 1.5"),
+        ("tau", "0", r"tau must be in \(0, 1\], got 0"),
+        ("tau", "true", r"tau must be a number \(in \(0, 1\]\), got True"),
         ("learning_rate", "1e-3", "YAML reads '1e-3' as a string"),
         ("learning_rate", "'exp_1e-3_1e-5'", "expected a number or 'lin_<value>'"),
         ("learning_rate", "'lambda p: p'", "expected a number or 'lin_<value>'"),
         ("actor_learning_rate", "'lin_fast'", "bad schedule 'lin_fast'"),
         ("noise_schedule", "'sin_1'", "unknown schedule 'sin_1'"),
         ("train_freq", "[1, 'epoch']", r"\[n, 'step' \| 'episode'\]"),
-        ("noise_type", "'gauss'", "expected one of \\['normal', 'ornstein-uhlenbeck'\\]"),
+        ("noise_type", "'gauss'", "noise_type must be one of 'normal', 'ornstein-uhlenbeck', got 'gauss'"),
         ("noise_std", "0.1", "given without noise_type"),
         ("policy", "'LstmPolicy'", "expected one of \\['CnnPolicy', 'MlpPolicy', 'MultiInputPolicy'\\]"),
         ("policy", "'os.path.join'", "not under an allowed package"),
@@ -197,8 +199,11 @@ def test_python_files_are_not_read(tmp_path):
         ("env_wrapper", "'gymnasium.wrappers.NoSuchWrapper'", "is not a gymnasium wrapper class"),
         ("callback", "'stable_baselines3.common.callbacks.EvalCallbak'", "is not an SB3 callback class"),
         ("monitor_kwargs", "'dict(info_keyword=(1,))'", "unknown argument 'info_keyword'"),
-        ("critic_loss", "'l1'", "expected 'mse' or 'huber'"),
-        ("max_grad_norm", "-1", "must be > 0.0"),
+        ("critic_loss", "'l1'", "critic_loss must be one of 'mse', 'huber', got 'l1'"),
+        ("train_impl", "bogus", "train_impl must be one of 'fast', 'reference', got 'bogus'"),
+        ("optimize_memory_usage", "1", "optimize_memory_usage must be True or False, got 1"),
+        ("n_envs", "1.5", "n_envs must be an integer, got 1.5"),
+        ("max_grad_norm", "-1", "max_grad_norm must be positive, got -1"),
         ("seed", "3", "not allowed in a hyperparameter file: give it on the command line"),
         ("action_noise", "'NormalActionNoise'", "write noise_type"),
         ("n_timesteps", "1e6", "YAML reads '1e6' as a string"),
@@ -211,6 +216,73 @@ def test_bad_values_name_file_entry_and_key(tmp_path, key, value, message):
     with pytest.raises(HyperparamsError, match=message) as info:
         read_hyperparams("Pendulum-v1", path)
     assert (info.value.file, info.value.entry, info.value.key) == (str(path), "Pendulum-v1", key)
+
+
+@pytest.mark.parametrize(
+    ("key", "yaml_value", "value"),
+    [
+        ("tau", "2.0", 2.0),
+        ("tau", "true", True),
+        ("gamma", "1.5", 1.5),
+        ("batch_size", "0", 0),
+        ("critic_loss", "'l1'", "l1"),
+        ("train_impl", "bogus", "bogus"),
+    ],
+)
+def test_file_and_constructor_share_the_rules_and_messages(tmp_path, key, yaml_value, value):
+    """One copy of the checks (sb3_ddpg_ext.validation): a file's value fails as the same constructor argument does."""
+    path = write_yaml(tmp_path, f"Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  {key}: {yaml_value}\n")
+    with pytest.raises(HyperparamsError) as from_file:
+        read_hyperparams("Pendulum-v1", path)
+    assert (from_file.value.file, from_file.value.entry, from_file.value.key) == (str(path), "Pendulum-v1", key)
+    with pytest.raises((TypeError, ValueError)) as from_constructor:
+        DDPG("MlpPolicy", "Pendulum-v1", **{key: value})
+    assert from_file.value.message == str(from_constructor.value)
+    assert str(from_file.value) == f"{path}, entry 'Pendulum-v1', key '{key}': {from_constructor.value}"
+
+
+def test_integral_floats_are_integers_but_booleans_are_not_numbers():
+    config = parse_entry({**TINY, "n_timesteps": 2e4, "batch_size": 256.0, "learning_starts": 0}, "Pendulum-v1")
+    assert config.n_timesteps == 20_000 and type(config.n_timesteps) is int
+    assert config.model_kwargs["batch_size"] == 256 and type(config.model_kwargs["batch_size"]) is int
+    with pytest.raises(HyperparamsError, match=r"batch_size must be an integer, got 256\.5"):
+        parse_entry({**TINY, "batch_size": 256.5}, "Pendulum-v1")
+    for key in ("batch_size", "gamma", "noise_std", "learning_rate"):
+        entry = {**TINY, "noise_type": "normal", "noise_std": 0.1, key: True}
+        with pytest.raises(HyperparamsError, match=f"key '{key}'"):
+            parse_entry(entry, "Pendulum-v1")
+
+
+def test_config_modules_import_only_downwards():
+    """errors and constants import nothing of the package; each config module only the modules below it."""
+    import ast
+
+    below = {
+        "errors": set(),
+        "constants": set(),
+        "config/whitelist": {"schedules"},
+        "config/safe_eval": {"config.whitelist"},
+        "config/yaml_io": {"errors"},
+        "config/envs": {"errors"},
+        "config/fields": {"errors", "constants", "validation", "schedules", "config.safe_eval"},
+        "config/entry": {"errors", "constants", "config.envs", "config.fields", "config.safe_eval"},
+        "config/reader": {"errors", "config.entry", "config.envs", "config.safe_eval", "config.yaml_io"},
+    }
+    lazy_allowed = {"config/entry": {"ddpg", "noise"}}
+    for name, allowed in below.items():
+        tree = ast.parse((REPO / "sb3_ddpg_ext" / f"{name}.py").read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                assert not any(alias.name.startswith("sb3_ddpg_ext") for alias in node.names), name
+            if not (isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_ddpg_ext")):
+                continue
+            modules = (
+                {alias.name for alias in node.names}
+                if node.module == "sb3_ddpg_ext"
+                else {node.module.removeprefix("sb3_ddpg_ext.")}
+            )
+            permitted = allowed | (lazy_allowed.get(name, set()) if node.col_offset > 0 else set())
+            assert modules <= permitted, f"sb3_ddpg_ext/{name}.py imports {modules - permitted}"
 
 
 def test_missing_keys(tmp_path):
@@ -318,8 +390,8 @@ Pendulum-v1:
     assert config.model_kwargs["train_freq"] == (4, "step")
     assert config.normalize == {"norm_obs": True, "norm_reward": False, "gamma": 0.95}
     assert config.env_wrappers[0][1] == {"max_episode_steps": 50}
-    env = config.make_env(seed=0)
-    model = config.make_model(env, seed=0)
+    env = make_env(config, seed=0)
+    model = make_model(config, env, seed=0)
     assert isinstance(model.action_noise, OUNoise) and model.action_noise.n_envs == 2
     assert model.exploration.schedule == LinearSchedule(1, 0.1)
     assert model.policy.critic_action_layer == 1 and model.policy.activation_fn is nn.Tanh
@@ -350,7 +422,7 @@ def test_model_built_from_entry_uses_the_new_keys():
         "policy_kwargs": "dict(net_arch=[16, 16], output_layer_init=3e-3)",
     }
     config = parse_entry(entry, "Pendulum-v1")
-    model = config.make_model(config.make_env(seed=0), seed=0)
+    model = make_model(config, make_env(config, seed=0), seed=0)
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(3e-3)
     assert model.critic.optimizer.param_groups[0]["weight_decay"] == pytest.approx(1e-2)

@@ -1,12 +1,16 @@
-"""The fast training path (sb3_ddpg_ext.fast_update): the reference path's numbers to float tolerance, and fallbacks."""
+"""The fast training path (sb3_ddpg_ext.fast): the reference path's numbers to float tolerance, and fallbacks."""
 
+import ast
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from conftest import SMALL
 from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import BitFlippingEnv, FakeImageEnv
 from stable_baselines3.common.logger import configure
@@ -15,10 +19,12 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
-from sb3_ddpg_ext import DDPG, fast_update
-from sb3_ddpg_ext.fast_update import FastMLPUpdate
+from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings
+from sb3_ddpg_ext.fast import flat as flat_module
+from sb3_ddpg_ext.fast import update as update_module
+from sb3_ddpg_ext.fast.sampler import DirectSampler, sample_batch
 
-SMALL = dict(net_arch=[16, 16])
 LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/q_mean", "train/n_updates")
 
 
@@ -128,7 +134,7 @@ def test_fast_and_reference_paths_give_the_same_numbers(case):
 
 def test_single_tensor_adam_formula_where_the_fused_kernel_is_missing(monkeypatch):
     """torch < 2.4 has no fused Adam on CPU: the flat buffers then take the single-tensor formula, same numbers."""
-    monkeypatch.setattr(fast_update, "_fused_adam_on_cpu", lambda: False)
+    monkeypatch.setattr(flat_module, "fused_adam_on_cpu", lambda: False)
     for kwargs in ({}, EQUIVALENCE_CASES["paper options"], EQUIVALENCE_CASES["tanh, AdamW, shared extractor"]):
         models = {impl: filled_model(impl, **kwargs) for impl in ("reference", "fast")}
         logs = {impl: run_updates(model) for impl, model in models.items()}
@@ -137,7 +143,7 @@ def test_single_tensor_adam_formula_where_the_fused_kernel_is_missing(monkeypatc
 
 
 def test_fused_adam_probe():
-    assert fast_update._fused_adam_on_cpu() is (tuple(int(v) for v in th.__version__.split(".")[:2]) >= (2, 4))
+    assert flat_module.fused_adam_on_cpu() is (tuple(int(v) for v in th.__version__.split(".")[:2]) >= (2, 4))
 
 
 def learned(impl: str) -> DDPG:
@@ -243,7 +249,7 @@ def test_small_nets_train_on_one_thread(monkeypatch):
         model = filled_model("fast")  # [16, 16], batch 32: far below the threshold
         model.train(gradient_steps=1, batch_size=32)
         assert th.get_num_threads() == 2
-        monkeypatch.setattr(fast_update, "SINGLE_THREAD_MFLOP", 0.0)  # every net counts as large
+        monkeypatch.setattr(update_module, "SINGLE_THREAD_MFLOP", 0.0)  # every net counts as large
         model.train(gradient_steps=1, batch_size=32)
         assert seen == [1, 2] and th.get_num_threads() == 2
     finally:
@@ -255,13 +261,23 @@ def test_sample_action_is_sb3s():
     model.train(gradient_steps=2, batch_size=32)
     model._last_obs = np.random.randn(1, 3).astype(np.float32)
     np.random.seed(5)
-    fast = model._fast_update.sample_action(0, model.action_noise, 1)
+    fast = model._fast_update.sample_action(model.policy, model._last_obs, model.action_noise, 1)
     np.random.seed(5)
     sb3 = OffPolicyAlgorithm._sample_action(model, 0, model.action_noise, 1)
     assert fast is not None
     for a, b in zip(fast, sb3):  # the same up to the rounding of SB3's unscale/scale round trip
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
-    assert model._fast_update.sample_action(10**9, None, 1) is None  # warm-up: SB3's uniform actions
+    # DDPG._sample_action takes it once learning has started...
+    np.random.seed(5)
+    for a, b in zip(model._sample_action(0, model.action_noise, 1), fast):
+        np.testing.assert_array_equal(a, b)
+    # ...but not during the warm-up (SB3's uniform actions), nor for a policy it was not built for
+    model._fast_update.sample_action = lambda *args: pytest.fail("the actor acted during the warm-up")
+    action, _ = model._sample_action(10**9, None, 1)
+    assert model.action_space.contains(action[0])
+    del model._fast_update.sample_action
+    other = DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=SMALL, seed=0)
+    assert model._fast_update.sample_action(other.policy, model._last_obs, None, 1) is None
 
 
 def test_sample_action_with_asymmetric_bounds_and_two_envs():
@@ -273,7 +289,7 @@ def test_sample_action_with_asymmetric_bounds_and_two_envs():
     model = filled_model("fast", env=env)
     model.train(gradient_steps=1, batch_size=32)
     model._last_obs = np.random.randn(2, 3).astype(np.float32)
-    fast = model._fast_update.sample_action(0, None, 2)
+    fast = model._fast_update.sample_action(model.policy, model._last_obs, None, 2)
     sb3 = OffPolicyAlgorithm._sample_action(model, 0, None, 2)
     assert fast is not None and fast[0].shape == (2, 1)
     for a, b in zip(fast, sb3):
@@ -325,25 +341,25 @@ def test_fast_path_rebuilds_after_state_changes():
     first = model._fast_update
     model.critic.optimizer.zero_grad()  # grads set to None: the flat views are gone
     model.train(gradient_steps=1, batch_size=32)
-    assert model._fast_update is not first and model._fast_update.in_sync()
+    assert model._fast_update is not first and model._fast_update.in_sync(model.policy)
     state = model.critic.optimizer.state_dict()
     model.critic.optimizer.load_state_dict(state)  # new state tensors
-    assert not model._fast_update.in_sync()
+    assert not model._fast_update.in_sync(model.policy)
     model.train(gradient_steps=1, batch_size=32)
-    assert model._fast_update.in_sync()
+    assert model._fast_update.in_sync(model.policy)
     # One entry's moments, or one whole entry, replaced by hand
     param = model.actor.optimizer.param_groups[0]["params"][1]
     entry = model.actor.optimizer.state[param]
     entry["exp_avg"] = entry["exp_avg"].clone()
-    assert not model._fast_update.in_sync()
+    assert not model._fast_update.in_sync(model.policy)
     model.train(gradient_steps=1, batch_size=32)
-    assert model._fast_update.in_sync()
+    assert model._fast_update.in_sync(model.policy)
     model.actor.optimizer.state[param] = {
         key: value.clone() for key, value in model.actor.optimizer.state[param].items()
     }
-    assert not model._fast_update.in_sync()
+    assert not model._fast_update.in_sync(model.policy)
     del model.actor.optimizer.state[param]["exp_avg"]
-    assert not model._fast_update.in_sync()  # no KeyError either
+    assert not model._fast_update.in_sync(model.policy)  # no KeyError either
 
 
 FALLBACK_CASES = {
@@ -429,9 +445,81 @@ def test_gym_env_with_float64_observations():
         def observation(self, obs):
             return obs.astype(np.float64)
 
-    logs = {}
+    logs, models = {}, {}
     for impl in ("reference", "fast"):
-        model = filled_model(impl, env=Float64Obs(gym.make("Pendulum-v1")))
+        models[impl] = model = filled_model(impl, env=Float64Obs(gym.make("Pendulum-v1")))
         logs[impl] = run_updates(model, calls=3)
         assert model.replay_buffer.observations.dtype == np.float64
+    assert models["fast"]._fast_update.sampler is not None  # the direct sampler's cast, not the buffer's sample()
     assert_same_logs(logs["fast"], logs["reference"])
+    assert_same_model(models["fast"], models["reference"])
+
+
+@pytest.mark.parametrize("optimize_memory_usage, n_envs", [(False, 1), (False, 3), (True, 1), (True, 2)])
+def test_direct_sampler_is_replay_buffer_sample(optimize_memory_usage, n_envs):
+    """Same indices, same values as ReplayBuffer.sample, terminal and truncated transitions included, full or not."""
+    obs_space, act_space = gym.spaces.Box(-5, 5, (3,), np.float32), gym.spaces.Box(-1, 1, (2,), np.float32)
+    buffer = ReplayBuffer(
+        20, obs_space, act_space, n_envs=n_envs, optimize_memory_usage=optimize_memory_usage,
+        handle_timeout_termination=not optimize_memory_usage,
+    )  # fmt: skip
+    rng = np.random.default_rng(0)
+    gamma = 0.9
+    for fill in (13, 20):  # part-filled, then wrapped around
+        while buffer.pos < fill and not (buffer.full and fill == 20 and buffer.pos >= 7):
+            obs, next_obs = rng.normal(size=(2, n_envs, 3)).astype(np.float32)
+            done = rng.random(n_envs) < 0.3
+            infos = [{"TimeLimit.truncated": bool(rng.random() < 0.5)} for _ in range(n_envs)]
+            buffer.add(obs, next_obs, rng.uniform(-1, 1, (n_envs, 2)), rng.normal(size=n_envs), done, infos)
+        assert buffer.dones.any() and (optimize_memory_usage or buffer.timeouts.any())
+        sampler = DirectSampler(buffer, 64, gamma)
+        for seed in range(3):
+            np.random.seed(seed)
+            ours = sampler.sample()
+            np.random.seed(seed)
+            data = buffer.sample(64)
+            th.testing.assert_close(ours.features, data.observations, rtol=0, atol=0)
+            th.testing.assert_close(ours.next_features, data.next_observations, rtol=0, atol=0)
+            th.testing.assert_close(ours.actions, data.actions, rtol=0, atol=0)
+            th.testing.assert_close(ours.rewards, data.rewards, rtol=0, atol=0)
+            th.testing.assert_close(ours.bootstrap, (1 - data.dones) * gamma, rtol=0, atol=0)
+            assert 0 < int((ours.bootstrap == 0).sum()) < 64  # some transitions end an episode, some do not
+    assert buffer.full
+    # sample_batch keeps the sampler while it reads the same buffer at the same settings, and drops it otherwise
+    assert sample_batch(buffer, 64, gamma, None, None, sampler)[1] is sampler
+    assert sample_batch(buffer, 64, 0.5, None, None, sampler)[1] is not sampler
+
+
+def test_the_update_reads_its_settings_not_the_model():
+    """FastMLPUpdate trains from a policy, a buffer and explicit settings: values differing from the model's count."""
+    settings = dict(gamma=0.9, tau=0.1, max_grad_norm=0.5, critic_loss="huber")
+    expected = filled_model("fast", **settings)
+    np.random.seed(0)
+    expected.train(gradient_steps=3, batch_size=32)
+    model = filled_model("fast")  # SB3's defaults: gamma 0.99, tau 0.005, no clipping, MSE
+    update = FastMLPUpdate(model.policy)
+    explicit = UpdateSettings(gamma=0.9, tau=0.1, max_grad_norm=0.5, huber=True)
+    np.random.seed(0)
+    critic_loss, _, _ = update.train(model.replay_buffer, 3, 32, explicit)
+    assert critic_loss == pytest.approx(expected.logger.name_to_value["train/critic_loss"], rel=LOG_RTOL)
+    assert_same_model(model, expected)
+    with pytest.raises(AttributeError):
+        explicit.gamma = 0.5  # frozen
+
+
+def test_fast_package_does_not_import_the_algorithm():
+    """sb3_ddpg_ext.fast depends on the policy and explicit values, never on sb3_ddpg_ext.ddpg."""
+    package = Path(__file__).resolve().parents[1] / "sb3_ddpg_ext" / "fast"
+    for path in package.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [alias.name for alias in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] + [f"{node.module}.{alias.name}" for alias in node.names]
+            assert not any(name.startswith("sb3_ddpg_ext.ddpg") for name in names), (path.name, names)
+
+
+def test_old_import_path():
+    from sb3_ddpg_ext import fast, fast_update
+
+    for name in fast.__all__:
+        assert getattr(fast_update, name) is getattr(fast, name)

@@ -7,13 +7,27 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import TD3
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise, VectorizedActionNoise
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+    VectorizedActionNoise,
+)
 from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.noise import AdaptiveParamNoise, GaussianNoise, OUNoise, make_action_noise, noise_std
+from sb3_ddpg_ext.noise import (
+    AdaptiveParamNoise,
+    GaussianNoise,
+    OUNoise,
+    from_sb3_noise,
+    make_action_noise,
+    noise_std,
+)
 
 SMALL = dict(net_arch=[16, 16])
 
@@ -46,6 +60,13 @@ class RecordingOUNoise(OUNoise):
         super().reset(indices)
         if hasattr(self, "resets"):
             self.resets.append((self.calls, None if indices is None else list(indices), self.state))
+
+
+class SpikyNoise(ActionNoise):
+    """An action noise of neither SB3's nor ours: it has no scale."""
+
+    def __call__(self) -> np.ndarray:
+        return np.full(1, 0.1, dtype=np.float32)
 
 
 # --- statistics -----------------------------------------------------------------------------------------------------
@@ -233,19 +254,33 @@ def test_noise_is_seeded_from_the_model_and_not_from_numpy():
 @pytest.mark.parametrize(
     "build, error, match",
     [
-        (lambda: OUNoise(np.zeros(1), -0.1), ValueError, r"sigma must be finite and non-negative, got sigma=\[-0.1\]"),
-        (lambda: OUNoise(np.zeros(1), 0.1, theta=-0.15), ValueError, "theta=-0.15"),
-        (lambda: OUNoise(np.zeros(1), 0.1, dt=0.0), ValueError, "dt=0.0"),
+        (lambda: OUNoise(np.zeros(1), -0.1), ValueError, r"sigma must be non-negative, got -0.1"),
+        (
+            lambda: OUNoise(np.zeros(1), [-0.1]),
+            ValueError,
+            r"sigma must be finite and non-negative, got sigma=\[-0.1\]",
+        ),
+        (lambda: OUNoise(np.zeros(1), 0.1, theta=-0.15), ValueError, "theta must be non-negative, got -0.15"),
+        (lambda: OUNoise(np.zeros(1), 0.1, dt=0.0), ValueError, "dt must be positive, got 0"),
         (lambda: OUNoise(np.zeros(1), 0.1, theta=3.0, dt=1.0), ValueError, r"theta \* dt must be below 2"),
         (lambda: OUNoise(np.zeros(2), [0.1, 0.2, 0.3]), ValueError, r"sigma of shape \(3,\) does not match"),
         (lambda: OUNoise(0.0, 0.1), ValueError, "mean must be an array"),
         (lambda: OUNoise(np.zeros(1), 0.1, initial_noise=[1, 2]), ValueError, "initial_noise of shape"),
-        (lambda: GaussianNoise(np.zeros(1), -1.0), ValueError, "sigma=.*-1"),
-        (lambda: GaussianNoise(np.zeros(1), 0.1, n_envs=0), ValueError, "n_envs must be a positive integer, got 0"),
-        (lambda: GaussianNoise(np.zeros(1), 0.1, seed=-3), TypeError, "seed must be"),
+        (lambda: GaussianNoise(np.zeros(1), -1.0), ValueError, "sigma must be non-negative, got -1"),
+        (lambda: GaussianNoise(np.zeros(1), 0.1, n_envs=0), ValueError, "n_envs must be at least 1, got 0"),
+        (lambda: GaussianNoise(np.zeros(1), 0.1, n_envs=1.5), TypeError, "n_envs must be an integer, got 1.5"),
+        (lambda: GaussianNoise(np.zeros(1), 0.1, seed=-3), ValueError, "seed must be at least 0, got -3"),
+        (lambda: GaussianNoise(np.zeros(1), 0.1, seed=1.0), TypeError, "seed must be a non-negative integer"),
         (lambda: make_action_noise("uniform", 0.1, 1), ValueError, "unknown noise_type 'uniform'"),
-        (lambda: AdaptiveParamNoise(initial_std=-0.1), ValueError, "initial_std=-0.1"),
-        (lambda: AdaptiveParamNoise(adaptation_coefficient=0.9), ValueError, "above 1, got 0.9"),
+        (lambda: AdaptiveParamNoise(initial_std=-0.1), ValueError, "initial_std must be positive, got -0.1"),
+        (
+            lambda: AdaptiveParamNoise(adaptation_coefficient=0.9),
+            ValueError,
+            "adaptation_coefficient must be > 1, got 0.9",
+        ),
+        (lambda: AdaptiveParamNoise(adaptation_interval=0), ValueError, "adaptation_interval must be at least 1"),
+        (lambda: AdaptiveParamNoise(batch_size=-2), ValueError, "batch_size must be at least 1, got -2"),
+        (lambda: OUNoise.from_stationary_std(np.zeros(1), 0.2, dt=-1), ValueError, "dt must be positive, got -1"),
     ],
 )
 def test_bad_noise_arguments_name_the_value(build, error, match):
@@ -264,8 +299,8 @@ def test_bad_scale():
 def test_bad_noise_for_the_model():
     with pytest.raises(ValueError, match=r"shape \(2,\).*action space.*shape \(1,\)"):
         small_model(action_noise=OUNoise(np.zeros(2), 0.1))
-    with pytest.raises(TypeError, match=r"noise_schedule needs an action noise with a scale.*NormalActionNoise"):
-        small_model(action_noise=NormalActionNoise(np.zeros(1), np.ones(1)), noise_schedule="lin_1")
+    with pytest.raises(TypeError, match=r"noise_schedule needs an action noise with a scale.*SpikyNoise"):
+        small_model(action_noise=SpikyNoise(), noise_schedule="lin_1")
     with pytest.raises(ValueError, match="no noise to scale"):
         small_model(noise_schedule="lin_1")
     with pytest.raises(ValueError, match="unknown schedule 'lin-1'"):
@@ -375,3 +410,174 @@ def test_param_noise_as_a_number_with_action_noise_and_schedule():
     model.learn(60)
     assert model.exploration.param_noise.target_action_std == 0.1
     assert model.exploration.param_noise.target == pytest.approx(0.1 * (1 - 0.5 * 59 / 60))
+
+
+# --- argument types: NumPy scalars accepted, booleans refused (sb3_ddpg_ext.validation) ----------------------------
+
+
+def test_numpy_scalars_are_accepted_where_numbers_are():
+    param = AdaptiveParamNoise(
+        initial_std=np.float32(0.1),
+        target_action_std=np.float64(0.3),
+        adaptation_coefficient=np.float32(1.5),
+        adaptation_interval=np.int64(5),
+        batch_size=np.int32(8),
+        seed=np.uint32(3),
+    )
+    assert param.initial_std == pytest.approx(0.1) and type(param.initial_std) is float
+    assert (param.adaptation_interval, param.batch_size) == (5, 8) and type(param.adaptation_interval) is int
+    ou = OUNoise(
+        np.zeros(1), np.float32(0.2), theta=np.float32(0.2), dt=np.float64(0.05), n_envs=np.int64(2), seed=np.int8(1)
+    )
+    assert (ou.theta, ou.n_envs) == (pytest.approx(0.2), 2) and type(ou.theta) is float and type(ou.n_envs) is int
+    gaussian = GaussianNoise(np.zeros(2), np.float16(0.5), seed=np.uint64(4))
+    assert gaussian.sigma == pytest.approx([0.5, 0.5])
+    gaussian.scale = np.float32(0.25)
+    assert gaussian.scale == 0.25 and type(gaussian.scale) is float
+    assert OUNoise.from_stationary_std(np.zeros(1), np.float32(0.3), theta=np.float64(0.15)).stationary_std == (
+        pytest.approx([0.3])
+    )
+    # arrays work as before
+    assert GaussianNoise(np.zeros(2), [0.1, 0.2]).sigma == pytest.approx([0.1, 0.2])
+    assert OUNoise(np.zeros(2), np.array([0.1, 0.2], dtype=np.float32)).sigma == pytest.approx([0.1, 0.2])
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: AdaptiveParamNoise(initial_std=True),
+        lambda: AdaptiveParamNoise(target_action_std=np.True_),
+        lambda: AdaptiveParamNoise(adaptation_coefficient=True),
+        lambda: AdaptiveParamNoise(adaptation_interval=True),
+        lambda: AdaptiveParamNoise(batch_size=True),
+        lambda: AdaptiveParamNoise(seed=True),
+        lambda: GaussianNoise(np.zeros(1), True),
+        lambda: GaussianNoise(np.zeros(1), [True]),
+        lambda: GaussianNoise(np.zeros(1), 0.1, n_envs=True),
+        lambda: OUNoise(np.zeros(1), 0.1, theta=True),
+        lambda: OUNoise(np.zeros(1), 0.1, dt=True),
+        lambda: OUNoise(np.zeros(1), "0.1"),
+        lambda: OUNoise(np.zeros(1), ["a"]),
+    ],
+)
+def test_booleans_and_strings_are_refused_where_numbers_are_meant(build):
+    with pytest.raises(TypeError, match="must be"):
+        build()
+
+
+def test_scale_refuses_booleans():
+    noise = GaussianNoise(np.zeros(1), 0.1)
+    with pytest.raises(TypeError, match=r"noise scale must be a number.*True"):
+        noise.scale = True
+
+
+# --- SB3's noise classes with a schedule: converted to ours ---------------------------------------------------------
+
+
+def test_from_sb3_noise_keeps_the_parameters():
+    normal = from_sb3_noise(NormalActionNoise(np.array([0.1, -0.1]), np.array([0.2, 0.3]), dtype=np.float64))
+    assert isinstance(normal, GaussianNoise) and not normal.seeded and normal.n_envs == 1
+    np.testing.assert_array_equal(normal.mean, [0.1, -0.1])
+    np.testing.assert_array_equal(normal.sigma, [0.2, 0.3])
+    assert normal().dtype == np.float64
+
+    sb3_ou = OrnsteinUhlenbeckActionNoise(np.zeros(2), 0.3 * np.ones(2), theta=0.2, dt=0.05, initial_noise=[0.1, 0.2])
+    sb3_ou.noise_prev = np.array([0.5, -0.5])  # mid-episode
+    ou = from_sb3_noise(sb3_ou)
+    assert isinstance(ou, OUNoise) and (ou.theta, ou.dt) == (0.2, 0.05)
+    np.testing.assert_array_equal(ou.sigma, [0.3, 0.3])
+    np.testing.assert_array_equal(ou.initial_noise, [0.1, 0.2])
+    np.testing.assert_array_equal(ou.state, [[0.5, -0.5]])  # the process goes on where it was
+    ou.reset()
+    np.testing.assert_array_equal(ou.state, [[0.1, 0.2]])
+    # SB3 resets its OU process to 0, not to the mean, without initial_noise: so does the converted one
+    shifted = from_sb3_noise(OrnsteinUhlenbeckActionNoise(np.ones(1), 0.3 * np.ones(1)))
+    shifted.reset()
+    np.testing.assert_array_equal(shifted.state, [[0.0]])
+    # a scalar mean (which SB3 accepts) gets the action's shape when it is known
+    assert from_sb3_noise(NormalActionNoise(0.0, 0.1), action_shape=(3,)).shape == (3,)
+
+
+def test_from_sb3_noise_unwraps_sb3_vectorized_noise():
+    wrapped = VectorizedActionNoise(OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.3 * np.ones(1)), n_envs=3)
+    for i, member in enumerate(wrapped.noises):
+        member.noise_prev = np.array([0.1 * i])
+    ou = from_sb3_noise(wrapped)
+    assert isinstance(ou, OUNoise) and ou.n_envs == 3 and ou().shape == (3, 1)
+    np.testing.assert_allclose(ou.state[:, 0], [0.0, 0.1, 0.2], atol=0.2)  # the states, advanced one step
+    gaussian = from_sb3_noise(VectorizedActionNoise(NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)), n_envs=2))
+    assert isinstance(gaussian, GaussianNoise) and gaussian.n_envs == 2
+
+
+def test_from_sb3_noise_returns_other_noises_as_given():
+    class SubclassedNormal(NormalActionNoise):
+        pass
+
+    ours = GaussianNoise(np.zeros(1), 0.1)
+    others = [None, ours, SpikyNoise(), SubclassedNormal(np.zeros(1), np.ones(1))]
+    others.append(VectorizedActionNoise(SpikyNoise(), n_envs=2))
+    for noise in others:
+        assert from_sb3_noise(noise) is noise
+
+
+class ScaleRecorder(BaseCallback):
+    """Records (num_timesteps before the step, the action noise's scale) at every step."""
+
+    def __init__(self):
+        super().__init__()
+        self.record: list[tuple[int, float]] = []
+
+    def _on_step(self) -> bool:
+        self.record.append((self.num_timesteps - self.training_env.num_envs, self.model.action_noise.scale))
+        return True
+
+
+def sb3_noise(kind: str) -> ActionNoise:
+    if kind == "normal":
+        return NormalActionNoise(np.zeros(1), 0.2 * np.ones(1))
+    return OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.2 * np.ones(1), theta=0.3, dt=0.1)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+@pytest.mark.parametrize("kind", ["normal", "ornstein-uhlenbeck"])
+def test_sb3_noise_with_a_schedule_becomes_ours_and_follows_it(kind: str, n_envs: int):
+    env = make_vec_env("Pendulum-v1", n_envs=n_envs, seed=0)
+    model = small_model(env, action_noise=sb3_noise(kind), noise_schedule="lin_1_0.1")
+    noise = model.action_noise
+    assert type(noise) is (GaussianNoise if kind == "normal" else OUNoise)
+    np.testing.assert_array_equal(noise.sigma, [0.2])
+    if kind == "ornstein-uhlenbeck":
+        assert (noise.theta, noise.dt) == (0.3, 0.1)
+    assert noise.n_envs == n_envs and noise.seeded  # sized to the envs, seeded from the model's seed
+    recorder = ScaleRecorder()
+    total = 60
+    model.learn(total, callback=recorder)
+    assert model.action_noise is noise  # not wrapped by SB3 at learn
+    assert len(recorder.record) == total // n_envs
+    for before, scale in recorder.record:
+        assert scale == pytest.approx(1 - 0.9 * before / total)
+    assert recorder.record[-1][1] < 0.2
+    assert noise_std(noise) == pytest.approx(noise.current_std[0])
+
+
+def test_scheduled_sb3_noise_is_seeded_from_the_model():
+    def draws(seed: int) -> np.ndarray:
+        model = small_model(action_noise=sb3_noise("normal"), noise_schedule="lin_1", seed=seed)
+        np.random.seed(0)  # the global generator, which SB3's noise draws from, does not matter any more
+        return np.array([model.action_noise() for _ in range(10)])
+
+    np.testing.assert_array_equal(draws(1), draws(1))
+    assert not np.allclose(draws(1), draws(2))
+
+
+def test_loading_with_a_schedule_converts_sb3_noise(tmp_path):
+    """Trained unscheduled (SB3 wraps its noise for 2 envs), loaded with a schedule: converted, for 2 envs."""
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
+    model = small_model(env, action_noise=sb3_noise("ornstein-uhlenbeck"))
+    model.learn(20)
+    assert type(model.action_noise) is VectorizedActionNoise  # SB3's own wrapping, untouched without a schedule
+    model.save(tmp_path / "model.zip")
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_vec_env("Pendulum-v1", n_envs=2), noise_schedule="lin_0.5")
+    assert isinstance(loaded.action_noise, OUNoise) and loaded.action_noise.n_envs == 2
+    loaded.learn(20, reset_num_timesteps=False)
+    assert loaded.action_noise.scale < 0.5

@@ -4,12 +4,18 @@ The env, the replay buffer (not saved by ``model.save``) and the policy also sha
 compare what the noise itself produces: the scale and the value of every draw, recorded by the noise.
 """
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_ddpg_ext import DDPG, AdaptiveParamNoise, GaussianNoise, OUNoise
+import sb3_ddpg_ext.noise
+from sb3_ddpg_ext import DDPG, AdaptiveParamNoise, GaussianNoise, LinearSchedule, OUNoise
+from sb3_ddpg_ext.exploration import ExplorationController
+
+DATA = Path(__file__).parent / "data"
 
 EPISODE = 20  # steps per episode
 
@@ -205,3 +211,19 @@ def test_load_rejects_bad_arguments(tmp_path, kwargs, error, words):
     make_model(RecordingGaussianNoise).save(tmp_path / "model.zip")
     with pytest.raises(error, match=words):
         DDPG.load(tmp_path / "model.zip", env=make_env(), **kwargs)
+
+
+def test_model_saved_by_release_010_loads_with_its_exploration():
+    """Release 0.1.0 pickled ``sb3_ddpg_ext.noise.ExplorationController`` and ``sb3_ddpg_ext.noise.OUNoise``."""
+    assert sb3_ddpg_ext.noise.ExplorationController is ExplorationController  # the old path, re-exported lazily
+    model = DDPG.load(DATA / "ddpg_v010.zip", env=make_env())
+    assert type(model.exploration) is ExplorationController
+    assert model.exploration.schedule == LinearSchedule(1.0, floor=0.1)
+    assert type(model.action_noise) is OUNoise and model.action_noise.n_envs == 1
+    expected = np.load(DATA / "ddpg_v010_expected.npz")
+    assert model.action_noise.scale == expected["noise_scale"]
+    assert model.exploration.scale == expected["noise_scale"]
+    # the saved generator and OU state continue where release 0.1.0 left them
+    np.testing.assert_array_equal(np.stack([model.action_noise() for _ in range(5)]), expected["noise"])
+    model.learn(20, reset_num_timesteps=False)  # and the controller drives it
+    assert model.action_noise.scale < expected["noise_scale"]

@@ -6,6 +6,7 @@ import pytest
 from stable_baselines3 import SAC, TD3
 
 from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.build import make_env, make_model
 from sb3_ddpg_ext.config import parse_entry
 from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
 from sb3_ddpg_ext.presets import PRESETS, apply_preset, get_preset, list_presets, preset_config
@@ -109,7 +110,20 @@ def test_apply_preset_keeps_the_env_setup():
     assert config.n_timesteps == 123 and config.env_kwargs == {"g": 9.81} and config.normalize is not None
     assert config.model_kwargs["learning_rate"] == 1e-3  # the preset's, not the entry's
     assert config.noise_std == 0.1
-    model = config.make_model(config.make_env(seed=0), seed=0)
+    model = make_model(config, make_env(config, seed=0), seed=0)
     assert isinstance(model, TD3)
     sac = apply_preset(config, "sac")
     assert sac.noise_type is None and sac.algo_class is SAC
+
+
+def test_sb3_ddpg_is_stable_baselines3s_ddpg_with_its_defaults(env):
+    import stable_baselines3
+
+    algo_class, kwargs = get_preset("sb3-ddpg", env.action_space)
+    assert algo_class is stable_baselines3.DDPG
+    preset, default = algo_class(env=env, **kwargs), stable_baselines3.DDPG("MlpPolicy", env)
+    for attribute in ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma"):
+        assert getattr(preset, attribute) == getattr(default, attribute), attribute
+    assert preset.action_noise is None and preset.policy.net_arch == default.policy.net_arch
+    # the same settings as the 'ddpg' preset, on SB3's implementation
+    assert dict(PRESETS["sb3-ddpg"].hyperparams) == dict(PRESETS["ddpg"].hyperparams)

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from sb3_ddpg_ext.schedules import (
@@ -126,7 +127,8 @@ def test_bad_strings_name_the_value(text: str, match: str):
         (lambda: LinearSchedule(0.1, floor=0.5), "floor=0.5 is above the start value 0.1"),
         (lambda: ExponentialSchedule(0.1, 0.2), "floor=0.2 is above"),
         (lambda: CosineSchedule(-0.1), "start must be non-negative, got -0.1"),
-        (lambda: LinearSchedule(float("nan")), "start must be finite"),
+        (lambda: LinearSchedule(float("nan")), "start must be a finite number"),
+        (lambda: PiecewiseLinearSchedule([(1, 0.3), (-0.5, 0.1)]), r"point \(-0.5, 0.1\) must be in \[0, 1\]"),
         (lambda: LinearSchedule(1.0, end_fraction=1.5), "end_fraction must be in"),
         (lambda: PiecewiseLinearSchedule([]), "at least one"),
         (lambda: PiecewiseLinearSchedule([(1, -0.1)]), "non-negative"),
@@ -154,3 +156,28 @@ def test_schedules_are_hashable_and_compare_by_value():
     assert {LinearSchedule(0.3), parse_schedule("lin_0.3")} == {LinearSchedule(0.3)}
     assert LinearSchedule(0.3) != CosineSchedule(0.3)
     assert LinearSchedule(0.3) != "lin_0.3"
+
+
+def test_numpy_scalars_are_accepted():
+    assert LinearSchedule(np.float32(1.0), np.float64(0.25), np.float32(0.5)) == LinearSchedule(1.0, 0.25, 0.5)
+    assert type(LinearSchedule(np.float32(0.5)).start) is float
+    assert parse_schedule(np.float64(0.3)) == ConstantSchedule(0.3)
+    assert parse_schedule(np.int64(1)) == ConstantSchedule(1.0)
+    assert ExponentialSchedule(np.int32(1), np.float16(0.5)) == ExponentialSchedule(1.0, 0.5)
+    points = PiecewiseLinearSchedule([(np.float64(1), np.float32(0.5)), (np.int64(0), np.float64(0.1))])
+    assert points == PiecewiseLinearSchedule([(1, 0.5), (0, 0.1)])
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: ConstantSchedule(True),
+        lambda: LinearSchedule(1.0, floor=False),
+        lambda: CosineSchedule(1.0, end_fraction=True),
+        lambda: PiecewiseLinearSchedule([(True, 0.3)]),
+        lambda: PiecewiseLinearSchedule([(1, np.True_)]),
+    ],
+)
+def test_booleans_are_refused(build):
+    with pytest.raises(TypeError, match="must be a number"):
+        build()

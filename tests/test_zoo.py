@@ -22,6 +22,7 @@ from rl_zoo3.utils import ALGOS  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from sb3_ddpg_ext import DDPG, zoo  # noqa: E402
+from sb3_ddpg_ext.build import make_env, make_model  # noqa: E402
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, load_hyperparams_file, missing_env_dependency, parse_entry  # noqa: E402
 from sb3_ddpg_ext.noise import GaussianNoise, OUNoise  # noqa: E402
 from sb3_ddpg_ext.schedules import LinearSchedule  # noqa: E402
@@ -324,8 +325,8 @@ def test_every_entry_builds(entry, tmp_path):
         hyperparams["buffer_size"] = 10_000
     # Our reader
     config = parse_entry(hyperparams, env_id, file=DEFAULT_HYPERPARAMS, entry=entry)
-    env = config.make_env(seed=0)
-    model = config.make_model(env, seed=0, device="cpu")
+    env = make_env(config, seed=0)
+    model = make_model(config, env, seed=0, device="cpu")
     assert isinstance(model, DDPG)
     for key in ("actor_learning_rate", "critic_learning_rate"):
         if key in hyperparams:

@@ -1,0 +1,303 @@
+"""
+The one path from configuration to a runnable run: ``(algorithm or preset, env, entry, overrides, seed) -> envs,
+model, callbacks``.
+
+Every command of the package builds here: ``sb3-ddpg-ext train``, the presets (:func:`sb3_ddpg_ext.presets.get_preset`),
+the Zoo hand-over (as far as the Zoo lets it: :class:`sb3_ddpg_ext.zoo.ZooDDPG` checks what the Zoo passes with the
+same reader), tuning and comparison. The same entry and seed therefore give the same model everywhere.
+
+**The seeding rule** (:class:`Seeds`), one for every algorithm:
+
+* the model: ``seed`` (SB3 seeds its torch, NumPy and Python generators and the training env's action space);
+* the training envs: ``seed``, ``seed + 1``, ... (SB3's ``make_vec_env``);
+* the evaluation env: ``seed + EVAL_SEED_OFFSET``, so that it never replays a training episode;
+* the action noise: its own generator, seeded from ``seed`` on a stream of its own
+  (:meth:`Seeds.action_noise`): :class:`sb3_ddpg_ext.DDPG` derives it from the model's seed itself,
+  and the SB3 algorithms (TD3) get the same seed from here, so the same seed gives the same noise whatever the
+  algorithm or the entry point.
+"""
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
+
+from sb3_ddpg_ext import noise
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, read_hyperparams
+from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.noise.base import _ACTION_NOISE_STREAM, _seed_sequence
+
+__all__ = [
+    "EVAL_SEED_OFFSET",
+    "BuiltRun",
+    "Seeds",
+    "build_run",
+    "make_action_noise",
+    "make_callbacks",
+    "make_env",
+    "make_model",
+    "resolve_config",
+]
+
+#: The evaluation env is seeded with the run's seed plus this (apart from the training envs' seeds).
+EVAL_SEED_OFFSET = 10_000
+
+
+@dataclass(frozen=True)
+class Seeds:
+    """
+    The seeds of one run, all derived from one number (see the module's documentation).
+
+    :param seed: the run's seed
+    """
+
+    seed: int
+
+    @property
+    def model(self) -> int:
+        """Seed of the algorithm (torch, NumPy, Python, the action space)."""
+        return self.seed
+
+    @property
+    def train_env(self) -> int:
+        """Seed of the first training env (the others get the next ones)."""
+        return self.seed
+
+    @property
+    def eval_env(self) -> int:
+        """Seed of the evaluation env."""
+        return self.seed + EVAL_SEED_OFFSET
+
+    def action_noise(self, algo_class: type[BaseAlgorithm]) -> Any:
+        """
+        Seed to build the action noise with: None for :class:`sb3_ddpg_ext.DDPG`, which seeds it from the model's seed
+        itself (and again on load), the same value computed here for the other algorithms.
+
+        :param algo_class: the algorithm
+        :return: the seed (a NumPy ``SeedSequence``) or None
+        """
+        if issubclass(algo_class, DDPG):
+            return None
+        # The stream DDPG's exploration controller seeds its action noise from (sb3_ddpg_ext.exploration)
+        return _seed_sequence(self.seed, _ACTION_NOISE_STREAM)
+
+
+def resolve_config(
+    env_id: str,
+    hyperparams: "str | os.PathLike[str] | None" = None,
+    preset: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    algo: str = "ddpg_ext",
+) -> ZooConfig:
+    """
+    The checked entry a run is built from: the env's entry of a Zoo-format file (or its ``default``), a preset's
+    algorithm settings in place of the entry's (the env's setup stays), then overrides.
+
+    :param env_id: the Gymnasium id
+    :param hyperparams: the YAML file (default: the package's ``hyperparams/ddpg_ext.yml``)
+    :param preset: a preset's name (:data:`sb3_ddpg_ext.presets.PRESETS`), or None
+    :param overrides: keys replacing the entry's, in the file's form (None removes a key); applied last, and
+        checked by the same reader as the file
+    :param algo: the algorithm the file is for (without a preset)
+    :return: the config
+    :raises HyperparamsError: for anything the reader refuses (the message names the source and the key)
+    """
+    from sb3_ddpg_ext.presets import apply_preset  # presets build on this module
+
+    config = read_hyperparams(env_id, hyperparams, algo=algo)
+    if preset is not None:
+        config = apply_preset(config, preset)
+    if overrides:
+        config = config.with_overrides(overrides)
+    return config
+
+
+def make_env(
+    config: ZooConfig,
+    n_envs: int | None = None,
+    seed: int | None = None,
+    monitor_dir: str | None = None,
+    eval_env: bool = False,
+) -> VecEnv:
+    """
+    The vectorised env of an entry: ``env_kwargs``, Monitor, wrappers, ``VecNormalize`` and frame stacking.
+
+    :param config: the entry
+    :param n_envs: number of envs (default: the entry's ``n_envs``)
+    :param seed: seed of the first env (the others get ``seed + i``)
+    :param monitor_dir: where Monitor writes its csv files (None: not written)
+    :param eval_env: an env for evaluation: ``VecNormalize`` neither updates its statistics nor normalises rewards
+    :return: the env
+    :raises HyperparamsError: when the env refuses the entry's ``env_kwargs`` (the message names the key)
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+
+    ensure_env_registered(config.env_id)
+    wrappers = config.env_wrappers
+
+    def wrap(env: gym.Env) -> gym.Env:
+        for wrapper_class, kwargs in wrappers:
+            env = wrapper_class(env, **kwargs)
+        return env
+
+    try:
+        env = make_vec_env(
+            config.env_id,
+            n_envs=config.n_envs if n_envs is None else n_envs,
+            seed=seed,
+            env_kwargs=config.env_kwargs,
+            monitor_dir=monitor_dir,
+            wrapper_class=wrap if wrappers else None,
+            monitor_kwargs=config.monitor_kwargs or None,
+        )
+    except TypeError as error:  # an env_kwargs key the env's constructor does not take
+        if not config.env_kwargs:
+            raise
+        raise HyperparamsError(
+            f"{config.env_id} refuses these keyword arguments: {error}", config.file, config.entry, "env_kwargs"
+        ) from None
+    for wrapper_class, kwargs in config.vec_env_wrappers:
+        env = wrapper_class(env, **kwargs)
+    if config.normalize is not None:
+        kwargs = dict(config.normalize)
+        if eval_env:
+            kwargs.update(training=False, norm_reward=False)
+        env = VecNormalize(env, **kwargs)
+    if config.frame_stack is not None:
+        env = VecFrameStack(env, config.frame_stack)
+    return env
+
+
+def make_action_noise(
+    config: ZooConfig, action_space: spaces.Space, n_envs: int = 1, seed: Any = None
+) -> ActionNoise | None:
+    """
+    The action noise of ``noise_type`` and ``noise_std``, sized to the action space (the package's seeded, per-env,
+    schedulable noise, for every algorithm).
+
+    :param config: the entry
+    :param action_space: the env's (Box) action space
+    :param n_envs: number of envs (each gets its own noise state)
+    :param seed: seed of the noise's generator (see :meth:`Seeds.action_noise`)
+    :return: the noise, or None without ``noise_type``
+    """
+    if config.noise_type is None:
+        return None
+    if not isinstance(action_space, spaces.Box):
+        raise HyperparamsError(
+            f"action noise needs a Box action space, got {action_space}", config.file, config.entry, "noise_type"
+        )
+    return noise.make_action_noise(config.noise_type, config.noise_std, action_space, n_envs=n_envs, seed=seed)
+
+
+def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
+    """
+    The algorithm, built from the entry for ``env``, seeded by the rule of :class:`Seeds`.
+
+    :param config: the entry
+    :param env: the training env (see :func:`make_env`)
+    :param seed: the run's seed
+    :param kwargs: further constructor arguments (``verbose``, ``tensorboard_log``, ``device``), which override the
+        entry's
+    :return: the model
+    """
+    n_envs = env.num_envs if isinstance(env, VecEnv) else 1
+    noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
+    action_noise = make_action_noise(config, env.action_space, n_envs=n_envs, seed=noise_seed)
+    arguments = {**config.model_kwargs, **kwargs}
+    if action_noise is not None:
+        arguments["action_noise"] = action_noise
+    return config.algo_class(env=env, seed=seed, **arguments)
+
+
+def make_callbacks(config: ZooConfig, run_dir: "str | os.PathLike[str] | None" = None) -> list[BaseCallback]:
+    """
+    The entry's callbacks, built. A relative ``save_path``/``log_path``/``best_model_save_path`` of a callback is
+    resolved inside ``run_dir``.
+
+    :param config: the entry
+    :param run_dir: the run's folder (None: paths as written)
+    :return: the callbacks
+    """
+    callbacks = []
+    for callback_class, kwargs in config.callbacks:
+        kwargs = dict(kwargs)
+        if run_dir is not None:
+            for key in ("save_path", "log_path", "best_model_save_path"):
+                if isinstance(kwargs.get(key), str) and not os.path.isabs(kwargs[key]):
+                    kwargs[key] = str(Path(run_dir) / kwargs[key])
+        callbacks.append(callback_class(**kwargs))
+    return callbacks
+
+
+@dataclass
+class BuiltRun:
+    """
+    What :func:`build_run` made.
+
+    :param config: the entry it was built from
+    :param seeds: the run's seeds
+    :param env: the training env
+    :param model: the algorithm, with ``env``
+    :param callbacks: the entry's callbacks (pass them to ``learn``)
+    :param eval_env: the evaluation env (None if not asked for)
+    """
+
+    config: ZooConfig
+    seeds: Seeds
+    env: VecEnv
+    model: BaseAlgorithm
+    callbacks: list[BaseCallback] = field(default_factory=list)
+    eval_env: VecEnv | None = None
+
+    def close(self) -> None:
+        """Close the envs."""
+        self.env.close()
+        if self.eval_env is not None:
+            self.eval_env.close()
+
+
+def build_run(
+    config: ZooConfig,
+    seed: int = 0,
+    run_dir: "str | os.PathLike[str] | None" = None,
+    with_eval_env: bool = True,
+    extra_callbacks: Sequence[BaseCallback] = (),
+    **model_kwargs: Any,
+) -> BuiltRun:
+    """
+    Build the envs, the model and the callbacks of one run.
+
+    :param config: the entry (see :func:`resolve_config`)
+    :param seed: the run's seed (see :class:`Seeds`)
+    :param run_dir: the run's folder: the training envs' Monitor files and the callbacks' paths go there (None: no
+        Monitor files)
+    :param with_eval_env: also build the evaluation env (seeded ``seed + EVAL_SEED_OFFSET``)
+    :param extra_callbacks: callbacks to run after the entry's
+    :param model_kwargs: further constructor arguments (``verbose``, ``device``, ...)
+    :return: the run
+    """
+    seeds = Seeds(seed)
+    env = make_env(config, seed=seeds.train_env, monitor_dir=None if run_dir is None else str(run_dir))
+    try:
+        model = make_model(config, env, seed=seeds.model, **model_kwargs)
+        eval_env = make_env(config, n_envs=1, seed=seeds.eval_env, eval_env=True) if with_eval_env else None
+    except BaseException:
+        env.close()
+        raise
+    return BuiltRun(
+        config=config,
+        seeds=seeds,
+        env=env,
+        model=model,
+        callbacks=[*make_callbacks(config, run_dir), *extra_callbacks],
+        eval_env=eval_env,
+    )

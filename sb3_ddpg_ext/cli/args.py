@@ -1,0 +1,73 @@
+"""Argument types shared by the commands: each refuses a bad value with argparse's one-line error (exit 2)."""
+
+import argparse
+import os
+
+__all__ = ["device", "non_negative_int", "num_threads", "positive_int"]
+
+
+def positive_int(text: str) -> int:
+    """:return: an integer >= 1"""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """:return: an integer >= 0"""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def num_threads(text: str) -> int:
+    """:return: a number of PyTorch threads, >= 1, or -1 for PyTorch's default"""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer or -1, got {text!r}") from None
+    if value < 1 and value != -1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer or -1 (PyTorch's default), got {value}")
+    return value
+
+
+def device(text: str) -> str:
+    """
+    :return: a PyTorch device that exists here: ``auto``, ``cpu``, ``cuda``, ``cuda:N`` (N below the number of GPUs)
+        or ``mps``; a device that does not exist is an error, never a silent fall-back to the CPU
+    """
+    import torch as th
+
+    if text == "auto":
+        return text
+    try:
+        parsed = th.device(text)
+    except (RuntimeError, ValueError):
+        raise argparse.ArgumentTypeError(f"unknown device {text!r}: expected auto, cpu, cuda, cuda:N or mps") from None
+    if parsed.type == "cuda":
+        count = th.cuda.device_count() if th.cuda.is_available() else 0
+        if count == 0:
+            raise argparse.ArgumentTypeError(f"device {text!r}: no CUDA GPU is available here")
+        if parsed.index is not None and parsed.index >= count:
+            raise argparse.ArgumentTypeError(f"device {text!r}: there are only {count} CUDA GPUs (cuda:0..{count - 1})")
+    elif parsed.type == "mps":
+        if not (hasattr(th.backends, "mps") and th.backends.mps.is_available()):
+            raise argparse.ArgumentTypeError(f"device {text!r}: MPS is not available here")
+    elif parsed.type != "cpu":
+        raise argparse.ArgumentTypeError(f"unsupported device {text!r}: expected auto, cpu, cuda, cuda:N or mps")
+    return text
+
+
+def existing_file(text: str) -> str:
+    """:return: the path of a readable file"""
+    if not os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    return text

@@ -1,0 +1,105 @@
+"""
+``sb3-ddpg-ext train --env Pendulum-v1``: train from the env's entry of ``hyperparams/ddpg_ext.yml`` (read by the
+safe reader, :mod:`sb3_ddpg_ext.config`), with a progress bar, logs to TensorBoard and csv, save the model with its
+resolved hyperparameters into a run folder (:mod:`sb3_ddpg_ext.runs`) and print the final evaluation.
+"""
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_ddpg_ext.build import resolve_config
+from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
+from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
+from sb3_ddpg_ext.presets import list_presets
+from sb3_ddpg_ext.runs import RunFolder
+from sb3_ddpg_ext.training import train_and_save
+
+
+def set_num_threads(n: int) -> None:
+    """:param n: PyTorch CPU threads (-1: PyTorch's default, unchanged)"""
+    import torch as th
+
+    if n > 0:
+        th.set_num_threads(n)
+
+
+def _train(args: argparse.Namespace) -> int:
+    set_num_threads(args.num_threads)
+    overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
+    # Everything that can be refused is checked before the run folder exists: a refused start leaves nothing behind
+    config = resolve_config(args.env, args.hyperparams, preset=args.preset, overrides=overrides)
+    folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), args.env)
+    print(
+        f"Training {config.algo_class.__name__} on {args.env} for {config.n_timesteps} steps "
+        f"({config.file}, entry {config.entry!r}) in {folder.path}"
+    )
+    try:
+        result = train_and_save(
+            config,
+            folder,
+            seed=args.seed,
+            eval_freq=args.eval_freq,
+            n_eval_episodes=args.n_eval_episodes,
+            verbose=args.verbose,
+            device=args.device,
+            progress_bar=not args.no_progress_bar,
+            extra_info={"preset": args.preset, "num_threads": args.num_threads},
+        )
+    except HyperparamsError:
+        # A bad input found while building (an env refusing its env_kwargs...): no half-made run folder is left
+        shutil.rmtree(folder.path, ignore_errors=True)
+        raise
+    except Exception as error:  # the run itself failed: run.yml says so, with the error
+        print(f"error: the run failed ({type(error).__name__}: {error}); see {folder.run_file}", file=sys.stderr)
+        return 1
+    print(f"Saved model to {result.model_path} (hyperparameters: {result.run_dir / 'hyperparams.yml'})")
+    print(
+        f"Evaluation over {result.n_eval_episodes} episodes: mean return {result.mean_return:.1f} "
+        f"+/- {result.std_return:.1f}"
+    )
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """:param sub: the ``sb3-ddpg-ext`` subparsers"""
+    train = sub.add_parser(
+        "train",
+        help="train on an env from its hyperparameter entry, save the model and print its evaluation",
+        description="Train from the env's entry of a Zoo-format YAML file (or its 'default' entry), log to "
+        "TensorBoard and csv, save the model with its resolved hyperparameters and evaluate it.",
+    )
+    train.add_argument("--env", default="Pendulum-v1", help="Gymnasium environment id (default: Pendulum-v1)")
+    train.add_argument(
+        "--hyperparams", default=None, metavar="FILE", help=f"Zoo-format YAML file (default: {DEFAULT_HYPERPARAMS})"
+    )
+    train.add_argument(
+        "--preset",
+        choices=list_presets(),
+        default=None,
+        help="use a preset's algorithm settings instead of the entry's (the env's setup still comes from the entry)",
+    )
+    train.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the model, the envs and the noise (default: 0)"
+    )
+    train.add_argument("--n-timesteps", type=positive_int, default=None, help="training steps (default: the entry's)")
+    train.add_argument(
+        "--eval-freq", type=int, default=-1, help="evaluate every N steps during training (default: only at the end)"
+    )
+    train.add_argument(
+        "--n-eval-episodes", "--eval-episodes", type=positive_int, default=10, help="episodes per evaluation"
+    )
+    train.add_argument("--log-folder", default="logs", help="runs go to LOG_FOLDER/ddpg_ext/ENV_N (default: logs)")
+    train.add_argument("--device", type=device, default="auto", help="PyTorch device (default: auto)")
+    train.add_argument(
+        "--num-threads",
+        type=num_threads,
+        default=1,
+        help="PyTorch CPU threads (default: 1, the fastest for small networks, by far on a busy machine; "
+        "-1: PyTorch's default)",
+    )
+    train.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="1: also log to stdout")
+    train.add_argument("--no-progress-bar", action="store_true", help="do not show the progress bar")
+    train.set_defaults(func=_train)

@@ -1,0 +1,267 @@
+"""
+The checked entry (:class:`ZooConfig`) and :func:`parse_entry`, which checks every key of an entry and parses its
+strings safely.
+
+Every key is checked: an unknown key, a value of the wrong type or out of range are errors naming where they are (the
+ranges and messages are the constructor's, from :mod:`sb3_ddpg_ext.validation`). A :class:`ZooConfig` builds the
+envs, the action noise and the model the same way for every entry point of the package (``train``, ``compare``,
+``tune``, the Zoo hand-over).
+"""
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+from sb3_ddpg_ext.config.fields import (
+    _REJECTED,
+    ENV_KEYS,
+    _accepted_keywords,
+    _check_keywords,
+    _check_model_key,
+    _check_policy_kwargs,
+    _choice,
+    _class_list,
+    _class_value,
+    _float,
+    _int,
+    _literal_mapping,
+    _policy_class,
+    _Where,
+)
+from sb3_ddpg_ext.config.safe_eval import _suggest
+from sb3_ddpg_ext.constants import NOISE_TYPES
+
+__all__ = ["ZooConfig", "parse_entry"]
+
+
+@dataclass
+class ZooConfig:
+    """
+    A checked entry of a Zoo-format hyperparameter file, with what is needed to build envs and a model.
+
+    Build it with :func:`read_hyperparams` (from a file) or :func:`parse_entry` (from a mapping).
+
+    :param env_id: the Gymnasium id
+    :param algo_class: the algorithm class the entry is for
+    :param hyperparams: the entry as written (strings unparsed), with overrides applied: what is saved next to
+        models, and what :meth:`to_yaml` writes back
+    :param file: where the entry comes from (a path, or e.g. ``"preset 'td3'"``)
+    :param entry: the entry's name in the file (the env id, or ``default``)
+    :param n_timesteps: the training budget
+    :param n_envs: the number of training envs
+    :param model_kwargs: the algorithm's constructor arguments (parsed; action noise excluded)
+    :param noise_type: ``"normal"``, ``"ornstein-uhlenbeck"`` or None
+    :param noise_std: the noise's standard deviation (``sigma``)
+    :param normalize: ``VecNormalize`` keyword arguments, or None for no normalisation
+    :param env_kwargs: keyword arguments of the env's constructor
+    :param monitor_kwargs: keyword arguments of SB3's ``Monitor``
+    :param env_wrappers: ``(wrapper class, kwargs)`` applied to each env, in order
+    :param vec_env_wrappers: ``(VecEnvWrapper class, kwargs)`` applied to the vectorised env, in order
+    :param frame_stack: number of stacked frames, or None
+    :param callbacks: ``(callback class, kwargs)`` passed to ``learn``
+    """
+
+    env_id: str
+    algo_class: type[BaseAlgorithm]
+    hyperparams: dict[str, Any]
+    file: str | None
+    entry: str | None
+    n_timesteps: int
+    n_envs: int = 1
+    model_kwargs: dict[str, Any] = field(default_factory=dict)
+    noise_type: str | None = None
+    noise_std: float = 0.0
+    normalize: dict[str, Any] | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    monitor_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_wrappers: list[tuple[type, dict[str, Any]]] = field(default_factory=list)
+    vec_env_wrappers: list[tuple[type, dict[str, Any]]] = field(default_factory=list)
+    frame_stack: int | None = None
+    callbacks: list[tuple[type, dict[str, Any]]] = field(default_factory=list)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "ZooConfig":
+        """
+        The same entry with some keys replaced (a value of None removes the key), checked again.
+
+        :param overrides: keys and values in the file's form
+        :return: a new config
+        """
+        hyperparams = dict(self.hyperparams)
+        for key, value in overrides.items():
+            if value is None:
+                hyperparams.pop(key, None)
+            else:
+                hyperparams[key] = value
+        return parse_entry(hyperparams, self.env_id, algo=self.algo_class, file=self.file, entry=self.entry)
+
+    def to_yaml(self) -> str:
+        """:return: the entry in the Zoo's format, ``{env_id: hyperparams}``, readable by :func:`read_hyperparams`"""
+        return yaml.safe_dump({self.env_id: _plain(self.hyperparams)}, sort_keys=False, default_flow_style=False)
+
+
+def _plain(value: Any) -> Any:
+    """Values as YAML can write them safely (tuples as lists)."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    return value
+
+
+def _algo_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
+    if isinstance(algo, type):
+        return algo
+    if algo in ("ddpg_ext", "ddpg"):
+        from sb3_ddpg_ext.ddpg import DDPG
+
+        return DDPG
+    if algo in ("td3", "sac", "sb3-ddpg", "sb3_ddpg"):
+        import stable_baselines3
+
+        return getattr(stable_baselines3, algo.removeprefix("sb3-").removeprefix("sb3_").upper())
+    raise ValueError(
+        f"unknown algorithm {algo!r}: expected 'ddpg_ext', 'td3', 'sac', 'sb3-ddpg' (stable_baselines3.DDPG) "
+        "or an algorithm class"
+    )
+
+
+def parse_entry(
+    hyperparams: Mapping[str, Any],
+    env_id: str,
+    algo: "str | type[BaseAlgorithm]" = "ddpg_ext",
+    file: "str | os.PathLike[str] | None" = None,
+    entry: str | None = None,
+) -> ZooConfig:
+    """
+    Check an entry's keys and values and parse its strings safely.
+
+    :param hyperparams: the entry, as read from YAML
+    :param env_id: the env it is for
+    :param algo: the algorithm (``"ddpg_ext"``, ``"td3"``, ``"sac"`` or a class): its constructor's arguments are
+        the allowed keys, besides :data:`ENV_KEYS`
+    :param file: named in errors
+    :param entry: named in errors (default: ``env_id``)
+    :return: the config
+    :raises HyperparamsError: naming the file, the entry and the key, for unknown keys, wrong types or values and
+        strings the safe parser rejects
+    """
+    algo_class = _algo_class(algo)
+    where = _Where(None if file is None else str(file), env_id if entry is None else entry)
+    raw = dict(hyperparams)
+    allowed = [name for name in _accepted_keywords(algo_class) or [] if name not in ("self", "env")]
+    for key in raw:
+        if not isinstance(key, str):
+            raise where.error(None, f"keys must be strings, got {key!r}")
+        if key in _REJECTED:
+            raise where.error(key, f"not allowed in a hyperparameter file: {_REJECTED[key]}")
+        if key not in allowed and key not in ENV_KEYS:
+            known = [*ENV_KEYS, *(name for name in allowed if name not in _REJECTED)]
+            raise where.error(key, f"unknown key for {algo_class.__name__}{_suggest(key, known)}")
+
+    if "n_timesteps" not in raw:
+        raise where.error("n_timesteps", "missing: every entry gives its training budget")
+    if "policy" not in raw:
+        raise where.error("policy", f"missing: give one of {sorted(getattr(algo_class, 'policy_aliases', {}))}")
+    n_timesteps = _int(where, "n_timesteps", raw["n_timesteps"], minimum=1)
+    n_envs = _int(where, "n_envs", raw.get("n_envs", 1), minimum=1)
+    frame_stack = None if raw.get("frame_stack") is None else _int(where, "frame_stack", raw["frame_stack"], minimum=1)
+
+    noise_type = raw.get("noise_type")
+    noise_std = 0.0
+    if noise_type is not None:
+        _choice(where, "noise_type", noise_type, NOISE_TYPES)
+        if "noise_std" not in raw:
+            raise where.error("noise_std", f"missing: noise_type {noise_type!r} needs noise_std")
+        noise_std = _float(where, "noise_std", raw["noise_std"], low=0.0)
+    elif raw.get("noise_std") is not None:
+        raise where.error("noise_std", "given without noise_type ('normal' or 'ornstein-uhlenbeck')")
+
+    normalize: dict[str, Any] | None = None
+    if "normalize" in raw:
+        value = raw["normalize"]
+        if isinstance(value, bool):
+            normalize = {} if value else None
+        else:
+            normalize = _literal_mapping(where, "normalize", value)
+            _check_keywords(where, "normalize", normalize, VecNormalize, exclude=("venv",))
+        if normalize is not None and "gamma" in raw:
+            normalize["gamma"] = _float(where, "gamma", raw["gamma"], low=0.0, high=1.0)  # as the Zoo does
+
+    from stable_baselines3.common.monitor import Monitor
+
+    env_kwargs: dict[str, Any] = {}
+    if raw.get("env_kwargs") is not None:
+        if not isinstance(raw["env_kwargs"], dict):  # the Zoo passes it on as written: no strings
+            raise where.error(
+                "env_kwargs", f"expected a mapping of the env's keyword arguments, got {raw['env_kwargs']!r}"
+            )
+        env_kwargs = _literal_mapping(where, "env_kwargs", raw["env_kwargs"])
+    monitor_kwargs = {}
+    if raw.get("monitor_kwargs") is not None:
+        monitor_kwargs = _literal_mapping(where, "monitor_kwargs", raw["monitor_kwargs"])
+        _check_keywords(where, "monitor_kwargs", monitor_kwargs, Monitor, exclude=("env", "filename"))
+    env_wrappers = _class_list(where, "env_wrapper", raw.get("env_wrapper"), gym.Wrapper, "a gymnasium wrapper class")
+    vec_env_wrappers = _class_list(
+        where, "vec_env_wrapper", raw.get("vec_env_wrapper"), VecEnvWrapper, "a VecEnvWrapper class"
+    )
+    callbacks = _class_list(where, "callback", raw.get("callback"), BaseCallback, "an SB3 callback class")
+
+    model_kwargs: dict[str, Any] = {}
+    policy_class = _policy_class(where, algo_class, raw["policy"])
+    model_kwargs["policy"] = raw["policy"] if "." not in raw["policy"] else policy_class
+    for key, value in raw.items():
+        if key in ENV_KEYS or key == "policy":
+            continue
+        if key == "policy_kwargs":
+            model_kwargs[key] = _check_policy_kwargs(where, policy_class, value)
+        elif key == "replay_buffer_class":
+            from stable_baselines3.common.buffers import ReplayBuffer
+
+            model_kwargs[key] = _class_value(
+                where, key, value, ReplayBuffer, "a replay buffer class such as HerReplayBuffer"
+            )
+        elif key == "replay_buffer_kwargs":
+            model_kwargs[key] = _literal_mapping(where, key, value)
+        else:
+            model_kwargs[key] = _check_model_key(where, key, value)
+    if "replay_buffer_kwargs" in model_kwargs:
+        from stable_baselines3.common.buffers import ReplayBuffer
+
+        buffer_class = model_kwargs.get("replay_buffer_class", ReplayBuffer)
+        _check_keywords(
+            where,
+            "replay_buffer_kwargs",
+            model_kwargs["replay_buffer_kwargs"],
+            buffer_class,
+            exclude=("buffer_size", "observation_space", "action_space", "device", "n_envs", "env"),
+        )
+
+    return ZooConfig(
+        env_id=env_id,
+        algo_class=algo_class,
+        hyperparams=raw,
+        file=where.file,
+        entry=where.entry,
+        n_timesteps=n_timesteps,
+        n_envs=n_envs,
+        model_kwargs=model_kwargs,
+        noise_type=noise_type,
+        noise_std=noise_std,
+        normalize=normalize,
+        env_kwargs=env_kwargs,
+        monitor_kwargs=monitor_kwargs,
+        env_wrappers=env_wrappers,
+        vec_env_wrappers=vec_env_wrappers,
+        frame_stack=frame_stack,
+        callbacks=callbacks,
+    )

@@ -1,0 +1,128 @@
+"""
+Safe reading of Zoo-format YAML files: PyYAML's safe loader (YAML tags that build Python objects, ``!!python/...``,
+are rejected), no duplicate keys, bounded size and alias expansion. Only a file's shape is checked here; the keys and
+values of its entries are checked by :func:`sb3_ddpg_ext.config.parse_entry`.
+"""
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_ddpg_ext.errors import HyperparamsError
+
+__all__ = [
+    "DEFAULT_HYPERPARAMS",
+    "HYPERPARAMS_DIR",
+    "MAX_FILE_BYTES",
+    "MAX_YAML_NODES",
+    "default_hyperparams_path",
+    "load_hyperparams_file",
+]
+
+#: Directory of the hyperparameter files shipped with the package (``hyperparams/ddpg_ext.yml`` at the top of the
+#: repository is a link to the file here).
+HYPERPARAMS_DIR = Path(__file__).parent.parent / "hyperparams"
+#: The default file: DDPG (``ddpg_ext``) hyperparameters per environment.
+DEFAULT_HYPERPARAMS = HYPERPARAMS_DIR / "ddpg_ext.yml"
+
+MAX_FILE_BYTES = 1 << 20  # hyperparameter files are small; refuse anything larger before parsing it
+MAX_YAML_NODES = 100_000  # bounds the work on YAML alias expansion ("billion laughs")
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no Python objects), also rejecting duplicate keys within a mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:  # type: ignore[override]
+        seen: set = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            if isinstance(key_node, yaml.ScalarNode):
+                key = self.construct_scalar(key_node)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping",
+                        node.start_mark,
+                        f"found duplicate key {key!r}",
+                        key_node.start_mark,
+                    )
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _count_nodes(value: Any, limit: int = MAX_YAML_NODES) -> None:
+    """Walk the loaded YAML (aliases counted each time they appear) and stop past ``limit`` nodes."""
+    stack, count = [value], 0
+    while stack:
+        item = stack.pop()
+        count += 1
+        if count > limit:
+            raise ValueError(f"the file expands to more than {limit} values (YAML aliases?)")
+        if isinstance(item, dict):
+            stack.extend(item.keys())
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+
+
+def default_hyperparams_path(algo: str = "ddpg_ext") -> Path:
+    """
+    The hyperparameter file shipped with the package for an algorithm key.
+
+    :param algo: the algorithm key (``ddpg_ext``)
+    :return: the path (``sb3_ddpg_ext/hyperparams/<algo>.yml``)
+    """
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def load_hyperparams_file(path: "str | os.PathLike[str]") -> dict[str, dict[str, Any]]:
+    """
+    Read a Zoo-format YAML file safely: a mapping of env ids (or ``default``) to mappings of hyperparameters.
+
+    Only the file's shape is checked here; :func:`parse_entry` checks an entry's keys and values.
+
+    :param path: the YAML file
+    :return: the entries, in the file's order
+    :raises HyperparamsError: for a missing, oversized or malformed file, Python tags, duplicate keys or entries that
+        are not mappings (the message names the file)
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise HyperparamsError("no such hyperparameter file", file=path)
+    if path.suffix not in (".yml", ".yaml"):
+        raise HyperparamsError(
+            "hyperparameter files must be YAML (.yml or .yaml); Python files are not read", file=path
+        )
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise HyperparamsError(f"the file is larger than {MAX_FILE_BYTES} bytes", file=path)
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = yaml.load(text, Loader=_SafeLoader)
+    except yaml.constructor.ConstructorError as error:
+        hint = " (YAML tags that build Python objects are not allowed)" if "python/" in str(error) else ""
+        raise HyperparamsError(f"not a safe YAML file{hint}: {error}", file=path) from None
+    except yaml.YAMLError as error:
+        raise HyperparamsError(f"not a valid YAML file: {error}", file=path) from None
+    try:
+        _count_nodes(data)
+    except ValueError as error:
+        raise HyperparamsError(str(error), file=path) from None
+    if data is None:
+        raise HyperparamsError("the file is empty", file=path)
+    if not isinstance(data, dict):
+        raise HyperparamsError(
+            f"expected a mapping of env ids to hyperparameters, got {type(data).__name__}", file=path
+        )
+    for entry, hyperparams in data.items():
+        if not isinstance(entry, str):
+            raise HyperparamsError(f"env ids must be strings, got {entry!r}", file=path)
+        if not isinstance(hyperparams, dict):
+            raise HyperparamsError(
+                f"expected a mapping of hyperparameters, got {hyperparams!r}", file=path, entry=entry
+            )
+        for key in hyperparams:
+            if not isinstance(key, str):
+                raise HyperparamsError(f"keys must be strings, got {key!r}", file=path, entry=entry)
+    return data

@@ -1,0 +1,13 @@
+"""
+Choices shared by the algorithm, the noise and the configuration reader, in a module that imports nothing, so that
+each of them can name the same tuple without importing the others.
+"""
+
+__all__ = ["CRITIC_LOSSES", "NOISE_TYPES", "TRAIN_IMPLS"]
+
+#: Values of ``DDPG(critic_loss=...)``.
+CRITIC_LOSSES = ("mse", "huber")
+#: Values of ``DDPG(train_impl=...)``: the fast update (:mod:`sb3_ddpg_ext.fast_update`) or the reference one.
+TRAIN_IMPLS = ("fast", "reference")
+#: Values of ``noise_type`` in hyperparameter files and of :func:`sb3_ddpg_ext.noise.make_action_noise`.
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")

@@ -1,0 +1,227 @@
+"""
+The distributed engine of tuning and comparison: Optuna's storage, given as a URL, and worker processes that share
+the machine's cores.
+
+* **Storage.** No URL: an embedded SQLite file in the output folder (``study.db``), nothing to set up. Many
+  machines: ``postgresql://user@host:5432/db`` or ``mysql://user@host:3306/db`` on each, one study shared through
+  the server. Both are Optuna's ``RDBStorage`` with its heartbeat: a worker killed mid-trial stops beating, and
+  after ``grace_period`` seconds the next worker to start a trial marks it FAILED and Optuna's
+  ``RetryFailedTrialCallback`` queues its parameters again. (Optuna's journal file storage has no heartbeat, which
+  is why the embedded default is SQLite rather than a journal file.)
+* **Workers.** :func:`run_workers` starts ``n_jobs`` processes on this machine; each sets its PyTorch threads to
+  :func:`threads_per_worker` so that workers x threads fits the cores (two threads with the other core busy ran DDPG
+  at 10-24 env steps/s against 86-158 on a quiet machine, so oversubscription costs far more than it gains).
+"""
+
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+__all__ = [
+    "DEFAULT_STORAGE_FILE",
+    "StorageError",
+    "open_storage",
+    "run_workers",
+    "set_worker_threads",
+    "storage_url",
+    "threads_per_worker",
+]
+
+#: The embedded storage's file, in the output folder.
+DEFAULT_STORAGE_FILE = "study.db"
+#: Seconds between two heartbeats of a running trial, and without one after which it counts as dead.
+HEARTBEAT_INTERVAL = 10
+GRACE_PERIOD = 30
+
+
+class StorageError(RuntimeError):
+    """The storage cannot be used: unreachable server, missing driver, malformed URL. The message is one line."""
+
+
+#: Drivers for the URL schemes without one, tried in order (SQLAlchemy's default for ``postgresql://`` is psycopg 3,
+#: which the ``tune`` extra does not install: psycopg2 is the one we test with).
+_DRIVERS = {"postgresql": ("psycopg2", "psycopg"), "postgres": ("psycopg2", "psycopg"), "mysql": ("pymysql", "MySQLdb")}
+
+
+def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
+    """
+    The SQLAlchemy URL of a storage.
+
+    :param url: ``None`` (the embedded file in ``output_dir``), ``sqlite:///path``, ``postgresql://...`` or
+        ``mysql://...`` (a driver is chosen among those installed when the URL names none)
+    :param output_dir: the output folder (for the embedded file)
+    :return: the URL
+    :raises StorageError: for a scheme that is not a database, or no installed driver
+    """
+    if url is None:
+        return f"sqlite:///{Path(output_dir).resolve() / DEFAULT_STORAGE_FILE}"
+    scheme = urlsplit(url).scheme
+    dialect, _, driver = scheme.partition("+")
+    if dialect not in ("sqlite", "postgresql", "postgres", "mysql"):
+        raise StorageError(
+            f"unsupported storage URL {_redacted(url)!r}: expected sqlite:///FILE, postgresql://USER@HOST:PORT/DB "
+            "or mysql://USER@HOST:PORT/DB"
+        )
+    if dialect == "postgres":  # SQLAlchemy knows only the long name
+        url = "postgresql" + url[len("postgres") :]
+        dialect = "postgresql"
+    if driver or dialect == "sqlite":
+        return url
+    import importlib.util
+
+    for module in _DRIVERS[dialect]:
+        if importlib.util.find_spec(module) is not None:
+            return f"{dialect}+{module.lower()}{url[len(scheme) :]}"
+    raise StorageError(
+        f"no {dialect} driver is installed for {_redacted(url)!r}: pip install "
+        f"{'psycopg2-binary' if dialect == 'postgresql' else 'pymysql'} (or sb3-ddpg-ext[tune])"
+    )
+
+
+def _redacted(url: str) -> str:
+    """The URL without its password."""
+    parts = urlsplit(url)
+    if parts.password is None:
+        return url
+    return url.replace(f":{parts.password}@", ":***@", 1)
+
+
+def _where(url: str) -> str:
+    parts = urlsplit(url)
+    if parts.scheme.startswith("sqlite"):
+        return f"the SQLite file {parts.path.lstrip('/') or ':memory:'}"
+    return f"{parts.hostname or 'localhost'}:{parts.port or 'default port'}"
+
+
+def open_storage(
+    url: str | None,
+    output_dir: "str | os.PathLike[str]",
+    heartbeat_interval: int = HEARTBEAT_INTERVAL,
+    grace_period: int = GRACE_PERIOD,
+    max_retry: int | None = 2,
+) -> Any:
+    """
+    Open an Optuna storage with heartbeats and retries of killed trials.
+
+    :param url: see :func:`storage_url`
+    :param output_dir: the output folder (created; the embedded file goes there)
+    :param heartbeat_interval: seconds between heartbeats of a running trial
+    :param grace_period: seconds without a heartbeat after which a running trial is marked FAILED
+    :param max_retry: how many times a killed trial's parameters are queued again (None: without limit)
+    :return: the ``optuna.storages.RDBStorage``
+    :raises StorageError: when the database cannot be reached (host and port in the message) or the URL is bad
+    """
+    import warnings
+
+    import optuna
+    import sqlalchemy.exc
+
+    Path(output_dir).mkdir(parents=True, exist_ok=True)
+    full_url = storage_url(url, output_dir)
+    engine_kwargs: dict[str, Any] = {}
+    if full_url.startswith("sqlite"):
+        # Several worker processes share the file: wait for its lock instead of failing at once
+        engine_kwargs["connect_args"] = {"timeout": 120}
+    else:
+        engine_kwargs["pool_pre_ping"] = True
+    try:
+        with warnings.catch_warnings():  # the heartbeat arguments are "experimental" in Optuna 4 and 5
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback"):  # Optuna >= 4.9
+                retry: dict[str, Any] = {
+                    "heartbeat_stale_trial_callback": optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry)
+                }
+            else:  # pragma: no cover - older Optuna
+                retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=max_retry)}
+            return optuna.storages.RDBStorage(
+                full_url,
+                engine_kwargs=engine_kwargs,
+                heartbeat_interval=heartbeat_interval,
+                grace_period=grace_period,
+                **retry,
+            )
+    except sqlalchemy.exc.OperationalError as error:
+        reason = str(error.orig).strip().splitlines()[0] if error.orig is not None else str(error).splitlines()[0]
+        raise StorageError(f"cannot reach the database at {_where(full_url)}: {reason}") from None
+    except sqlalchemy.exc.ArgumentError as error:
+        raise StorageError(f"bad storage URL {_redacted(url or full_url)!r}: {error}") from None
+    except ImportError as error:
+        raise StorageError(f"cannot open {_redacted(full_url)!r}: {error}") from None
+
+
+def threads_per_worker(n_jobs: int, n_cpus: int | None = None) -> int:
+    """
+    :param n_jobs: worker processes on this machine
+    :param n_cpus: cores available (default: those this process may run on)
+    :return: PyTorch threads per worker so that workers x threads fits the cores (at least 1)
+    """
+    if n_cpus is None:
+        n_cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, n_cpus // max(1, n_jobs))
+
+
+def set_worker_threads(n_jobs: int, worker: int = 0, log: Callable[[str], None] | None = None) -> int:
+    """
+    Set this process's PyTorch threads for ``n_jobs`` workers on the machine, and say so.
+
+    :param n_jobs: worker processes on this machine
+    :param worker: this worker's index (for the message)
+    :param log: where the message goes (default: stderr)
+    :return: the threads set
+    """
+    import torch as th
+
+    n_threads = threads_per_worker(n_jobs)
+    th.set_num_threads(n_threads)
+    cores = threads_per_worker(1)
+    message = (
+        f"worker {worker}: {n_jobs} worker(s) on {cores} core(s), {n_threads} PyTorch thread(s) each "
+        f"(pid {os.getpid()})"
+    )
+    if log is None:
+        print(message, file=sys.stderr, flush=True)
+    else:
+        log(message)
+    return n_threads
+
+
+def _worker_main(target: Callable[..., Any], worker: int, n_jobs: int, kwargs: dict[str, Any]) -> None:
+    set_worker_threads(n_jobs, worker)
+    target(worker=worker, **kwargs)
+
+
+def run_workers(n_jobs: int, target: Callable[..., Any], **kwargs: Any) -> list[int]:
+    """
+    Run ``target(worker=i, **kwargs)`` in ``n_jobs`` processes (in this process when ``n_jobs`` is 1), each with its
+    PyTorch threads set by :func:`set_worker_threads`, and wait for them.
+
+    :param n_jobs: number of workers, at least 1
+    :param target: a module-level function (it is started with multiprocessing's ``spawn``)
+    :param kwargs: its keyword arguments (picklable)
+    :return: the workers' exit codes (0: finished; negative: killed by that signal)
+    """
+    if n_jobs < 1:
+        raise ValueError(f"n_jobs must be at least 1, got {n_jobs}")
+    if n_jobs == 1:
+        _worker_main(target, 0, 1, kwargs)
+        return [0]
+    # spawn, not fork: torch's thread pools and open database connections do not survive a fork
+    context = multiprocessing.get_context("spawn")
+    processes = [
+        context.Process(target=_worker_main, args=(target, worker, n_jobs, kwargs), name=f"worker-{worker}")
+        for worker in range(n_jobs)
+    ]
+    for process in processes:
+        process.start()
+    try:
+        for process in processes:
+            process.join()
+    except KeyboardInterrupt:
+        for process in processes:
+            process.terminate()
+        raise
+    return [int(process.exitcode or 0) for process in processes]

@@ -1,0 +1,205 @@
+"""
+What the action noise and the parameter noise share: seeding from the model's seed, the checks of their array
+arguments, and :class:`BaseNoise`, the base class of the action noises (own generator, one state per env, a scale).
+
+The scalar checks are :mod:`sb3_ddpg_ext.validation`'s (NumPy scalars accepted, booleans refused).
+"""
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
+from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
+
+from sb3_ddpg_ext.validation import check_float, check_int, check_seed, is_integer
+
+__all__ = ["BaseNoise", "SeedLike"]
+
+# Distinct streams derived from the model's seed, so that the action noise and the parameter noise do not draw
+# the same numbers (and neither draws NumPy's global ones).
+_ACTION_NOISE_STREAM = 0x0A17
+_PARAM_NOISE_STREAM = 0x9A2A
+
+SeedLike = int | np.random.SeedSequence | None
+
+
+def _seed_sequence(model_seed: int, stream: int) -> np.random.SeedSequence:
+    """The seed of one noise stream, derived from the model's seed."""
+    return np.random.SeedSequence(entropy=abs(int(model_seed)), spawn_key=(stream,))
+
+
+def _check_seed(seed: Any) -> SeedLike:
+    """A noise's seed: a non-negative integer (Python or NumPy), a numpy ``SeedSequence``, or None."""
+    if seed is None or isinstance(seed, np.random.SeedSequence):
+        return seed
+    if not is_integer(seed):
+        raise TypeError(f"seed must be a non-negative integer, a numpy SeedSequence or None, got {seed!r}")
+    return check_seed("seed", seed)
+
+
+def _positive_int(name: str, value: Any) -> int:
+    """An integer >= 1 (Python or NumPy, not a boolean)."""
+    return check_int(name, value, minimum=1)
+
+
+def _as_array(name: str, value: Any, low: float | None = None) -> np.ndarray:
+    """
+    A number or an array of numbers as a float64 array, finite and at least ``low``.
+
+    A scalar goes through :func:`~sb3_ddpg_ext.validation.check_float` (NumPy scalars accepted, booleans refused);
+    an array (or a list) must hold finite numbers, not booleans.
+    """
+    if not isinstance(value, np.ndarray) and np.ndim(value) == 0:
+        return np.array(check_float(name, value, low=low), dtype=np.float64)
+    if np.asarray(value).dtype.kind == "b":
+        raise TypeError(f"{name} must be a number or an array of numbers, got the booleans {value!r}")
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be a number or an array of numbers, got {value!r}") from error
+    if not np.all(np.isfinite(array)) or (low is not None and np.any(array < low)):
+        what = "finite" if low is None else ("finite and non-negative" if low == 0 else f"finite and >= {low:g}")
+        raise ValueError(f"{name} must be {what}, got {name}={array}")
+    return array
+
+
+class BaseNoise(ActionNoise):
+    """
+    Base class of the action noises: own generator, one state per env, a ``scale``.
+
+    :param mean: mean of the noise, an array of the action's shape (one value per action dimension)
+    :param n_envs: number of parallel envs, each with its own state; with 1 the noise has the action's shape, with
+        more it has shape ``(n_envs, *action_shape)``
+    :param seed: seed of the noise's generator; ``None`` leaves it to be seeded from the model's seed (or from fresh
+        entropy if the model has no seed)
+    :param dtype: type of the output noise
+    """
+
+    def __init__(self, mean: ArrayLike, n_envs: int = 1, seed: SeedLike = None, dtype: DTypeLike = np.float32):
+        super().__init__()
+        mean_array = _as_array("mean", mean)
+        if mean_array.ndim == 0:
+            raise ValueError(
+                f"mean must be an array with one value per action dimension, got the scalar {mean!r}; "
+                "write e.g. np.zeros(env.action_space.shape)"
+            )
+        self._mu = mean_array
+        self._n_envs = _positive_int("n_envs", n_envs)
+        self._dtype = dtype
+        self._seed = _check_seed(seed)
+        self._rng = np.random.default_rng(self._seed)
+        # Seeded explicitly (here or by ``seed()``, e.g. from the model's seed): the model then leaves it alone
+        self.seeded = self._seed is not None
+        # Set to True when DDPG resized the noise to its number of envs (it may resize it again on load)
+        self._n_envs_from_model = False
+        self._scale = 1.0
+
+    def _broadcast(self, name: str, value: ArrayLike, low: float | None = None) -> np.ndarray:
+        array = _as_array(name, value, low=low)
+        try:
+            return np.broadcast_to(array, self._mu.shape).copy()
+        except ValueError as error:
+            raise ValueError(
+                f"{name} of shape {array.shape} does not match mean of shape {self._mu.shape}: {name}={value!r}"
+            ) from error
+
+    # ----- properties
+    @property
+    def mean(self) -> np.ndarray:
+        """Mean of the noise, of the action's shape."""
+        return self._mu.copy()
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of the action the noise is for (the shape of ``mean``)."""
+        return self._mu.shape
+
+    @property
+    def n_envs(self) -> int:
+        """Number of envs, each with its own noise state."""
+        return self._n_envs
+
+    @property
+    def scale(self) -> float:
+        """Multiplier of the noise around its mean, set by the noise schedule (1: the noise as built)."""
+        return self._scale
+
+    @scale.setter
+    def scale(self, value: float) -> None:
+        self._scale = check_float("noise scale", value, low=0.0)
+
+    @property
+    def stationary_std(self) -> np.ndarray:
+        """Std of the noise (per action dimension) at ``scale`` 1, once the process is stationary."""
+        raise NotImplementedError
+
+    @property
+    def current_std(self) -> np.ndarray:
+        """Std of the noise (per action dimension) at the current ``scale``: ``scale * stationary_std``."""
+        return self._scale * self.stationary_std
+
+    @property
+    def generator(self) -> np.random.Generator:
+        """The noise's own random generator."""
+        return self._rng
+
+    # ----- seeding, resizing, resetting
+    def seed(self, seed: SeedLike = None) -> None:
+        """
+        Reseed the noise's generator (and reset the noise).
+
+        :param seed: an integer, a numpy ``SeedSequence``, or ``None`` for fresh entropy
+        """
+        self._seed = _check_seed(seed)
+        self._rng = np.random.default_rng(self._seed)
+        self.seeded = True
+        self.reset()
+
+    def set_n_envs(self, n_envs: int) -> None:
+        """
+        Change the number of envs (each gets a fresh state, as after ``reset()``).
+
+        :param n_envs: the new number of envs
+        """
+        self._n_envs = _positive_int("n_envs", n_envs)
+        self._resize()
+        self.reset()
+
+    def _resize(self) -> None:
+        """Reallocate the per-env state for ``self._n_envs`` envs."""
+
+    def _env_indices(self, indices: Iterable[int] | None) -> list[int]:
+        if indices is None:
+            return list(range(self._n_envs))
+        chosen = [int(i) for i in indices]
+        bad = [i for i in chosen if not 0 <= i < self._n_envs]
+        if bad:
+            raise ValueError(
+                f"reset(indices={chosen}) names envs {bad}, but this noise has n_envs={self._n_envs}: "
+                f"build it with n_envs=env.num_envs (or let sb3_ddpg_ext.DDPG size it)"
+            )
+        return chosen
+
+    def reset(self, indices: Iterable[int] | None = None) -> None:
+        """
+        Reset the noise state of the listed envs (all envs when ``indices`` is None) to its initial value.
+
+        :param indices: the envs whose episode ended
+        """
+        self._reset(self._env_indices(indices))
+
+    def _reset(self, indices: list[int]) -> None:
+        """Reset the state of the given envs (nothing to do for a memoryless noise)."""
+
+    def _standard_normal(self) -> np.ndarray:
+        return self._rng.standard_normal((self._n_envs, *self._mu.shape))
+
+    def _output(self, per_env: np.ndarray) -> np.ndarray:
+        out = per_env[0] if self._n_envs == 1 else per_env
+        return out.astype(self._dtype)
+
+
+# SB3 wraps any noise that is not a VectorizedActionNoise when there are several envs, deep-copying it once per env.
+# Ours already keeps one state per env, and a deep copy would copy its generator too (every env the same noise).
+VectorizedActionNoise.register(BaseNoise)  # type: ignore[type-abstract]

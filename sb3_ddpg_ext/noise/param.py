@@ -1,0 +1,202 @@
+"""
+Adaptive parameter-space noise (Plappert et al. 2018): a perturbed copy of the actor explores, and the size of the
+perturbation adapts to a target distance between the perturbed and the unperturbed actions.
+
+This is the torch part of :mod:`sb3_ddpg_ext.noise`; the NumPy action noises are in :mod:`sb3_ddpg_ext.noise.action`.
+"""
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+import torch as th
+from torch import nn
+
+from sb3_ddpg_ext.noise.base import SeedLike, _check_seed, _positive_int
+from sb3_ddpg_ext.validation import check_float
+
+__all__ = ["AdaptiveParamNoise"]
+
+
+def _perturbable(actor: nn.Module) -> set[str]:
+    """Names of the parameters parameter noise perturbs: all but those of normalisation layers (as in Baselines)."""
+    norm_types = (nn.LayerNorm, nn.GroupNorm, nn.modules.batchnorm._BatchNorm)
+    skip = {
+        f"{module_name}.{param_name}" if module_name else param_name
+        for module_name, module in actor.named_modules()
+        if isinstance(module, norm_types)
+        for param_name, _ in module.named_parameters(recurse=False)
+    }
+    return {name for name, _ in actor.named_parameters() if name not in skip}
+
+
+class AdaptiveParamNoise:
+    """
+    Adaptive parameter-space noise (Plappert et al. 2018, https://arxiv.org/abs/1706.01905), as in OpenAI Baselines.
+
+    The env is explored with a copy of the actor whose weights carry Gaussian noise of std ``std``, resampled at the
+    start of each episode. Every ``adaptation_interval`` steps a fresh perturbation is measured on a batch from the
+    replay buffer: the distance ``d = sqrt(mean((mu(s) - mu_perturbed(s))**2))`` between the actions, in the
+    actor's [-1, 1] scale. If ``d`` is above the target the std is divided by ``adaptation_coefficient``, otherwise
+    multiplied by it, so that ``d`` stays near ``target_action_std``. Normalisation layers are not perturbed (the
+    paper recommends layer normalisation in the actor: ``policy_kwargs=dict(layer_norm=True)``). With several envs,
+    one perturbed actor acts for all of them and is resampled whenever any episode ends.
+
+    :param initial_std: std of the weight perturbation at the start, > 0
+    :param target_action_std: distance between perturbed and unperturbed actions to aim for, > 0 (Baselines'
+        ``desired_action_stddev``); a noise schedule multiplies it
+    :param adaptation_coefficient: factor by which the std changes at each adaptation, > 1
+    :param adaptation_interval: env steps between two adaptations (Baselines: 50 training steps)
+    :param batch_size: observations the distance is measured on (None: the model's ``batch_size``)
+    :param seed: seed of the perturbations' generator (``None``: seeded from the model's seed)
+    """
+
+    def __init__(
+        self,
+        initial_std: float = 0.1,
+        target_action_std: float = 0.2,
+        adaptation_coefficient: float = 1.01,
+        adaptation_interval: int = 50,
+        batch_size: int | None = None,
+        seed: SeedLike = None,
+    ):
+        self.initial_std = check_float("initial_std", initial_std, low=0.0, low_open=True)
+        self.target_action_std = check_float("target_action_std", target_action_std, low=0.0, low_open=True)
+        self.adaptation_coefficient = check_float("adaptation_coefficient", adaptation_coefficient, 1.0, low_open=True)
+        self.adaptation_interval = _positive_int("adaptation_interval", adaptation_interval)
+        self.batch_size = None if batch_size is None else _positive_int("batch_size", batch_size)
+        self.std = self.initial_std
+        self.target = self.target_action_std
+        self.last_distance = math.nan
+        self._seed = _check_seed(seed)
+        self._rng = np.random.default_rng(self._seed)
+        self.seeded = self._seed is not None
+        self._last_adaptation: int | None = None
+        self._episode_seen: int | None = None
+        self._perturb_pending = True
+        self._perturbed_weights: dict[str, np.ndarray] | None = None
+        self.perturbed_actor: nn.Module | None = None
+        self._measure_actor: nn.Module | None = None
+
+    def seed(self, seed: SeedLike = None) -> None:
+        """
+        Reseed the perturbations' generator.
+
+        :param seed: an integer, a numpy ``SeedSequence``, or ``None`` for fresh entropy
+        """
+        self._seed = _check_seed(seed)
+        self._rng = np.random.default_rng(self._seed)
+        self.seeded = True
+
+    @property
+    def generator(self) -> np.random.Generator:
+        """The perturbations' own random generator."""
+        return self._rng
+
+    def bind(self, actor: nn.Module) -> None:
+        """
+        Make the perturbed copies of ``actor`` (after loading, put back the saved perturbed weights).
+
+        :param actor: the model's actor
+        """
+        # The copies need no optimiser: leave the actor's out of the deep copy
+        memo: dict[int, Any] = {}
+        if getattr(actor, "optimizer", None) is not None:
+            memo[id(actor.optimizer)] = None
+        self.perturbed_actor = copy.deepcopy(actor, memo)
+        self._measure_actor = copy.deepcopy(actor, dict(memo))
+        for module in (self.perturbed_actor, self._measure_actor):
+            module.requires_grad_(False)
+            module.train(False)
+        if self._perturbed_weights is not None:
+            state = {name: th.as_tensor(value) for name, value in self._perturbed_weights.items()}
+            self.perturbed_actor.load_state_dict(state)
+            self._perturbed_weights = None
+        else:
+            self._perturb_pending = True
+
+    def _perturb(self, actor: nn.Module, target: nn.Module, std: float) -> None:
+        target.load_state_dict(actor.state_dict())
+        perturbable = _perturbable(target)
+        with th.no_grad():
+            for name, param in target.named_parameters():
+                if name in perturbable:
+                    noise = self._rng.standard_normal(tuple(param.shape))
+                    param.add_(th.as_tensor(noise, dtype=param.dtype, device=param.device), alpha=std)
+
+    def perturb(self, actor: nn.Module) -> None:
+        """
+        Resample the exploring actor: the actor's weights plus noise of std :attr:`std`.
+
+        :param actor: the model's actor
+        """
+        assert self.perturbed_actor is not None, "bind() the parameter noise to the actor first"
+        self._perturb(actor, self.perturbed_actor, self.std)
+        self._perturb_pending = False
+
+    def request_perturbation(self) -> None:
+        """Resample the exploring actor before the next action (a new episode starts for every env)."""
+        self._perturb_pending = True
+
+    def adapt(self, distance: float) -> None:
+        """
+        Move the std towards the target: divide it by the coefficient if ``distance`` is above the target, else
+        multiply it.
+
+        :param distance: measured distance between perturbed and unperturbed actions
+        """
+        self.last_distance = float(distance)
+        if distance > self.target:
+            self.std /= self.adaptation_coefficient
+        else:
+            self.std *= self.adaptation_coefficient
+
+    def measure(self, actor: nn.Module, observations: th.Tensor) -> float:
+        """
+        Perturb a copy of ``actor`` with the current std and return the action distance on ``observations``.
+
+        :param actor: the model's actor
+        :param observations: a batch of observations
+        :return: ``sqrt(mean((mu(s) - mu_perturbed(s))**2))``
+        """
+        assert self._measure_actor is not None, "bind() the parameter noise to the actor first"
+        self._perturb(actor, self._measure_actor, self.std)
+        with th.no_grad():
+            return float(th.sqrt(th.mean((actor(observations) - self._measure_actor(observations)) ** 2)).item())
+
+    def before_action(self, model: Any, target_scale: float) -> None:
+        """
+        Adapt the std when due and resample the perturbation at episode starts (called before each action).
+
+        :param model: the DDPG model
+        :param target_scale: multiplier of :attr:`target_action_std` (the noise schedule's value)
+        """
+        self.target = self.target_action_std * target_scale
+        buffer = model.replay_buffer
+        due = self._last_adaptation is None or model.num_timesteps - self._last_adaptation >= self.adaptation_interval
+        if due and buffer is not None and buffer.size() > 0:
+            self._last_adaptation = model.num_timesteps
+            batch_size = min(self.batch_size or model.batch_size, buffer.size())
+            data = buffer.sample(batch_size, env=model._vec_normalize_env)
+            self.adapt(self.measure(model.actor, data.observations))
+        if self._perturb_pending or self._episode_seen != model._episode_num:
+            self._episode_seen = model._episode_num
+            self.perturb(model.actor)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The torch copies are not pickled: the perturbed weights are, as arrays, and bind() rebuilds the copies
+        state = self.__dict__.copy()
+        if self.perturbed_actor is not None:
+            state["_perturbed_weights"] = {
+                name: value.detach().cpu().numpy().copy() for name, value in self.perturbed_actor.state_dict().items()
+            }
+        state["perturbed_actor"] = None
+        state["_measure_actor"] = None
+        return state
+
+    def __repr__(self) -> str:
+        return (
+            f"AdaptiveParamNoise(std={self.std:.4g}, target_action_std={self.target_action_std}, "
+            f"adaptation_coefficient={self.adaptation_coefficient}, adaptation_interval={self.adaptation_interval})"
+        )

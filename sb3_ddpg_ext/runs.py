@@ -1,0 +1,270 @@
+"""
+Run folders: one layout, written by this module only, read by every command.
+
+A run folder (``LOG_FOLDER/<algo or preset>/<env_id>_<n>``, the RL Zoo's naming so that its plotting scripts find our
+runs) holds:
+
+=====================  =================================================================================
+``run.yml``            what the run is and where it stands: ``status`` (``running``, ``completed``, ``failed``),
+                       algorithm, env, entry and its file, seed and seeds, budget, command, versions,
+                       start and end times, ``results`` (the final evaluation) and ``error`` when it failed
+``hyperparams.yml``    the resolved entry in the Zoo's format (``--hyperparams RUN/hyperparams.yml`` trains it
+                       again; the Zoo reads it too)
+``model.zip``          the trained model (written at the end)
+``vecnormalize.pkl``   ``VecNormalize`` statistics, with normalisation
+``checkpoints/``       periodic checkpoints, when asked for
+``0.monitor.csv``      SB3's Monitor of each training env; ``progress.csv`` and TensorBoard event files: SB3's
+                       logger; ``evaluations.npz`` and ``best_model.zip``: periodic evaluation
+=====================  =================================================================================
+
+Files are written atomically (to a temporary name in the same folder, then renamed), so a run killed at any point
+leaves each file whole or absent, and ``run.yml`` says whether the run finished.
+"""
+
+import datetime
+import glob
+import os
+import platform
+import sys
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "RUN_FILE",
+    "STATUSES",
+    "RunFolder",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "next_run_dir",
+    "versions",
+]
+
+RUN_FILE = "run.yml"
+HYPERPARAMS_FILE = "hyperparams.yml"
+MODEL_FILE = "model.zip"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+CHECKPOINT_DIR = "checkpoints"
+STATUSES = ("running", "completed", "failed")
+
+
+def atomic_write_bytes(path: "str | os.PathLike[str]", data: bytes) -> None:
+    """
+    Write a file so that it is either whole or absent: to a temporary file in the same folder, flushed to disk, then
+    renamed over the target (``os.replace`` is atomic within a file system).
+
+    :param path: the file
+    :param data: its content
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as file:
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: "str | os.PathLike[str]", text: str) -> None:
+    """:func:`atomic_write_bytes` for text (UTF-8)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
+    """
+    ``folder/<env_id>_<n>`` with ``n`` one more than the largest there, the RL Zoo's naming.
+
+    :param folder: the algorithm's log folder, e.g. ``logs/ddpg_ext``
+    :param env_id: the env
+    :return: the new run's folder (not created; :meth:`RunFolder.create` creates it without a race)
+    """
+    largest = 0
+    for path in glob.glob(os.path.join(glob.escape(str(folder)), glob.escape(env_id) + "_[0-9]*")):
+        suffix = path.rsplit("_", 1)[-1]
+        if suffix.isdigit() and path[: -len(suffix) - 1].endswith(env_id):
+            largest = max(largest, int(suffix))
+    return Path(folder) / f"{env_id}_{largest + 1}"
+
+
+def versions() -> dict[str, str]:
+    """:return: the versions that matter to reproduce a run"""
+    import gymnasium
+    import numpy
+    import stable_baselines3
+    import torch
+
+    from sb3_ddpg_ext import __version__
+
+    return {
+        "sb3_ddpg_ext": __version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "gymnasium": gymnasium.__version__,
+        "torch": str(torch.__version__),
+        "numpy": numpy.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+class RunFolder:
+    """
+    One run's folder (see the module's documentation for the layout).
+
+    :param path: the folder
+    """
+
+    def __init__(self, path: "str | os.PathLike[str]"):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    @classmethod
+    def create(cls, folder: "str | os.PathLike[str]", env_id: str) -> "RunFolder":
+        """
+        Create the next numbered run folder under ``folder`` (``<env_id>_<n>``), safe against another process
+        creating one at the same time.
+
+        :param folder: the algorithm's log folder
+        :param env_id: the env
+        :return: the new run folder
+        :raises OSError: when ``folder`` cannot be created or written (the message names it)
+        """
+        folder = Path(folder)
+        if folder.exists() and not folder.is_dir():
+            raise NotADirectoryError(f"the log folder {str(folder)!r} is a file, not a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise PermissionError(f"the log folder {str(folder)!r} is not writable")
+        for _ in range(100):
+            path = next_run_dir(folder, env_id)
+            try:
+                path.mkdir()
+            except FileExistsError:  # another process took this number: take the next
+                continue
+            return cls(path)
+        raise FileExistsError(f"could not create a new run folder under {str(folder)!r}")
+
+    # ----- paths
+    @property
+    def run_file(self) -> Path:
+        """``run.yml``"""
+        return self.path / RUN_FILE
+
+    @property
+    def hyperparams_file(self) -> Path:
+        """``hyperparams.yml``"""
+        return self.path / HYPERPARAMS_FILE
+
+    @property
+    def model_file(self) -> Path:
+        """``model.zip``"""
+        return self.path / MODEL_FILE
+
+    @property
+    def vecnormalize_file(self) -> Path:
+        """``vecnormalize.pkl``"""
+        return self.path / VECNORMALIZE_FILE
+
+    @property
+    def checkpoint_dir(self) -> Path:
+        """``checkpoints/``"""
+        return self.path / CHECKPOINT_DIR
+
+    # ----- run.yml
+    def read_info(self) -> dict[str, Any]:
+        """
+        :return: ``run.yml``, read safely
+        :raises FileNotFoundError: when the folder has none (not a run folder)
+        :raises ValueError: when it is not a mapping
+        """
+        if not self.run_file.is_file():
+            raise FileNotFoundError(f"{str(self.path)!r} is not a run folder: it has no {RUN_FILE}")
+        info = yaml.safe_load(self.run_file.read_text(encoding="utf-8"))
+        if not isinstance(info, dict):
+            raise ValueError(f"{self.run_file} is not a mapping")
+        return info
+
+    def write_info(self, info: Mapping[str, Any]) -> None:
+        """:param info: the whole of ``run.yml`` (written atomically)"""
+        atomic_write_text(self.run_file, yaml.safe_dump(_plain(dict(info)), sort_keys=False))
+
+    def update_info(self, **changes: Any) -> dict[str, Any]:
+        """
+        Change some keys of ``run.yml``.
+
+        :param changes: the keys and their new values
+        :return: the new content
+        """
+        info = self.read_info() if self.run_file.is_file() else {}
+        info.update(changes)
+        self.write_info(info)
+        return info
+
+    def start(self, **info: Any) -> None:
+        """
+        Write ``run.yml`` at the start of a run: ``status: running``, the versions, the command and ``info``.
+
+        :param info: what the run is (algorithm, env, seed, ...)
+        """
+        self.write_info(
+            {
+                "status": "running",
+                **info,
+                "command": " ".join(sys.argv),
+                "started": _now(),
+                "versions": versions(),
+            }
+        )
+
+    def complete(self, **results: Any) -> None:
+        """:param results: the run's results (written under ``results``), with ``status: completed``"""
+        self.update_info(status="completed", finished=_now(), results=results)
+
+    def fail(self, error: BaseException | str) -> None:
+        """:param error: why the run failed (written under ``error``), with ``status: failed``"""
+        message = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
+        self.update_info(status="failed", finished=_now(), error=message)
+
+    @property
+    def status(self) -> str | None:
+        """``running``, ``completed``, ``failed``, or None without ``run.yml``."""
+        try:
+            return self.read_info().get("status")
+        except (FileNotFoundError, ValueError):
+            return None
+
+    # ----- hyperparams.yml
+    def write_hyperparams(self, text: str) -> None:
+        """:param text: the resolved entry in the Zoo's format (:meth:`ZooConfig.to_yaml`)"""
+        atomic_write_text(self.hyperparams_file, text)
+
+
+def _plain(value: Any) -> Any:
+    """Values as YAML's safe dumper writes them (tuples as lists, NumPy scalars as Python numbers, paths as str)."""
+    if isinstance(value, Mapping):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", None) == 0:
+        return value.item()
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, str):  # str subclasses (torch's version) as plain str
+        return str(value)
+    if isinstance(value, (int, float)):
+        return value
+    return str(value)

@@ -1,0 +1,154 @@
+"""
+Train one run: build it (:mod:`sb3_ddpg_ext.build`), learn, save and evaluate it into its run folder
+(:mod:`sb3_ddpg_ext.runs`). ``sb3-ddpg-ext train`` is this function behind an argument parser.
+"""
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
+
+from sb3_ddpg_ext.build import BuiltRun, build_run
+from sb3_ddpg_ext.config import ZooConfig
+from sb3_ddpg_ext.runs import RunFolder
+
+__all__ = ["TrainResult", "evaluate", "train_and_save"]
+
+
+@dataclass
+class TrainResult:
+    """
+    What :func:`train_and_save` wrote and measured.
+
+    :param run_dir: the run's folder
+    :param model_path: the saved model (``model.zip``)
+    :param mean_return: mean return of the final evaluation (deterministic actions)
+    :param std_return: its standard deviation over episodes
+    :param n_eval_episodes: episodes of the final evaluation
+    :param eval_seed: seed of the final evaluation's env
+    """
+
+    run_dir: Path
+    model_path: Path
+    mean_return: float
+    std_return: float
+    n_eval_episodes: int
+    eval_seed: int
+
+
+def evaluate(run: BuiltRun, n_eval_episodes: int) -> tuple[float, float]:
+    """
+    Evaluate a run's model with deterministic actions on its evaluation env (normalisation statistics synced from
+    the training env first).
+
+    :param run: the run (built with an evaluation env)
+    :param n_eval_episodes: number of episodes, at least 1
+    :return: mean and std of the episodes' returns
+    """
+    if n_eval_episodes < 1:
+        raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
+    assert run.eval_env is not None
+    train_env = run.model.get_env()
+    if isinstance(run.eval_env, VecNormalize) and train_env is not None:
+        sync_envs_normalization(train_env, run.eval_env)
+    mean, std = cast(
+        tuple[float, float],
+        evaluate_policy(run.model, run.eval_env, n_eval_episodes=n_eval_episodes, deterministic=True),
+    )
+    return float(mean), float(std)
+
+
+def train_and_save(
+    config: ZooConfig,
+    run_dir: "str | os.PathLike[str] | RunFolder",
+    seed: int = 0,
+    eval_freq: int = -1,
+    n_eval_episodes: int = 10,
+    verbose: int = 0,
+    device: str = "auto",
+    progress_bar: bool = True,
+    extra_info: Mapping[str, Any] | None = None,
+    callbacks: Sequence[BaseCallback] = (),
+) -> TrainResult:
+    """
+    Train from a config, save the model and its hyperparameters, evaluate it, in one run folder.
+
+    ``run.yml`` says ``status: running`` from the start, and ``completed`` with the final evaluation under
+    ``results`` at the end; an error on the way marks it ``failed`` with the error, and is raised again.
+
+    :param config: the checked entry (:func:`sb3_ddpg_ext.build.resolve_config`)
+    :param run_dir: the run's folder (created if it does not exist), or a :class:`RunFolder`
+    :param seed: the run's seed (see :class:`sb3_ddpg_ext.build.Seeds`)
+    :param eval_freq: evaluate every this many steps during training (<= 0: only at the end)
+    :param n_eval_episodes: episodes of each evaluation, at least 1
+    :param verbose: SB3's verbosity (1 also logs to stdout)
+    :param device: PyTorch device
+    :param progress_bar: show a progress bar
+    :param extra_info: more to record in ``run.yml``
+    :param callbacks: more callbacks for ``learn``
+    :return: what was written and measured
+    """
+    if n_eval_episodes < 1:
+        raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
+    folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
+    folder.path.mkdir(parents=True, exist_ok=True)
+    folder.write_hyperparams(config.to_yaml())
+    folder.start(
+        env_id=config.env_id,
+        algorithm=f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
+        hyperparams_file=config.file,
+        entry=config.entry,
+        seed=seed,
+        n_timesteps=config.n_timesteps,
+        **dict(extra_info or {}),
+    )
+    run: BuiltRun | None = None
+    try:
+        run = build_run(config, seed=seed, run_dir=folder.path, verbose=verbose, device=device)
+        model = run.model
+        formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
+        model.set_logger(configure(str(folder.path), formats))
+        all_callbacks = [*run.callbacks, *callbacks]
+        if eval_freq > 0:
+            assert run.eval_env is not None
+            all_callbacks.append(
+                EvalCallback(
+                    run.eval_env,
+                    eval_freq=max(eval_freq // config.n_envs, 1),
+                    n_eval_episodes=n_eval_episodes,
+                    log_path=str(folder.path),
+                    best_model_save_path=str(folder.path),
+                    verbose=verbose,
+                )
+            )
+        model.learn(total_timesteps=config.n_timesteps, callback=all_callbacks or None, progress_bar=progress_bar)
+        model.save(folder.model_file)
+        env = model.get_env()
+        if isinstance(env, VecNormalize):
+            env.save(str(folder.vecnormalize_file))
+        mean, std = evaluate(run, n_eval_episodes)
+        if not (math.isfinite(mean) and math.isfinite(std)):
+            raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
+        folder.complete(
+            final_evaluation={
+                "mean_return": mean,
+                "std_return": std,
+                "n_eval_episodes": n_eval_episodes,
+                "deterministic": True,
+                "eval_seed": run.seeds.eval_env,
+            }
+        )
+    except BaseException as error:
+        folder.fail(error)
+        raise
+    finally:
+        if run is not None:
+            run.close()
+    return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
