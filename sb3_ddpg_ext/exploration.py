@@ -53,12 +53,19 @@ class ExplorationController:
 
     def set_param_noise(self, param_noise: "AdaptiveParamNoise | float | None") -> None:
         """
-        Replace the parameter noise (``DDPG.load(path, param_noise=...)`` comes here too).
+        Replace the parameter noise (``DDPG.load(path, param_noise=...)`` comes here too, and through it the Zoo's
+        ``--trained-agent``). A number equal to the target of the parameter noise in place keeps it as it is, with
+        its adapted std; another number starts a new one.
 
         :param param_noise: as for the constructor
         """
+        current = getattr(self, "param_noise", None)
         if param_noise is None or isinstance(param_noise, AdaptiveParamNoise):
             self.param_noise = param_noise
+        elif is_number(param_noise) and current is not None and current.target_action_std == float(param_noise):
+            # The same target as the one in place (the Zoo's --trained-agent passes the YAML's value again):
+            # keep the adapted perturbation std and the generator, so that training goes on where it stopped
+            pass
         elif is_number(param_noise):
             self.param_noise = AdaptiveParamNoise(target_action_std=param_noise)
         else:

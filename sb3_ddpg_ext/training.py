@@ -16,7 +16,9 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
 from sb3_ddpg_ext.build import BuiltRun, build_run
+from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint
 from sb3_ddpg_ext.config import ZooConfig
+from sb3_ddpg_ext.logs import KeptLogs
 from sb3_ddpg_ext.runs import RunFolder
 
 __all__ = ["TrainResult", "evaluate", "train_and_save"]
@@ -76,12 +78,17 @@ def train_and_save(
     progress_bar: bool = True,
     extra_info: Mapping[str, Any] | None = None,
     callbacks: Sequence[BaseCallback] = (),
+    save_freq: int = 0,
+    checkpoint_replay_buffer: bool = True,
+    resume: bool = False,
 ) -> TrainResult:
     """
     Train from a config, save the model and its hyperparameters, evaluate it, in one run folder.
 
     ``run.yml`` says ``status: running`` from the start, and ``completed`` with the final evaluation under
-    ``results`` at the end; an error on the way marks it ``failed`` with the error, and is raised again.
+    ``results`` at the end; an error on the way marks it ``failed`` with the error, and is raised again. With
+    ``save_freq`` a checkpoint (:mod:`sb3_ddpg_ext.checkpoint`) is written every ``save_freq`` steps; ``resume``
+    continues the run of ``run_dir`` from its latest checkpoint, to the same weights as an uninterrupted run.
 
     :param config: the checked entry (:func:`sb3_ddpg_ext.build.resolve_config`)
     :param run_dir: the run's folder (created if it does not exist), or a :class:`RunFolder`
@@ -93,42 +100,85 @@ def train_and_save(
     :param progress_bar: show a progress bar
     :param extra_info: more to record in ``run.yml``
     :param callbacks: more callbacks for ``learn``
+    :param save_freq: env steps between checkpoints (<= 0: none)
+    :param checkpoint_replay_buffer: checkpoints hold the replay buffer (False: smaller, resumed runs not exact)
+    :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it has none)
     :return: what was written and measured
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
     folder.path.mkdir(parents=True, exist_ok=True)
-    folder.write_hyperparams(config.to_yaml())
-    folder.start(
-        env_id=config.env_id,
-        algorithm=f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
-        hyperparams_file=config.file,
-        entry=config.entry,
-        seed=seed,
-        n_timesteps=config.n_timesteps,
-        **dict(extra_info or {}),
-    )
+    checkpoint = latest_checkpoint(folder.checkpoint_dir) if resume else None
+    if resume:
+        info = folder.read_info()
+        folder.update_info(
+            status="running",
+            resumes=int(info.get("resumes", 0)) + 1,
+            resumed_from=None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
+        )
+    else:
+        folder.write_hyperparams(config.to_yaml())
+        folder.start(
+            env_id=config.env_id,
+            algorithm=f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
+            hyperparams_file=config.file,
+            entry=config.entry,
+            seed=seed,
+            n_timesteps=config.n_timesteps,
+            eval_freq=eval_freq,
+            n_eval_episodes=n_eval_episodes,
+            save_freq=save_freq,
+            checkpoint_replay_buffer=checkpoint_replay_buffer,
+            **dict(extra_info or {}),
+        )
     run: BuiltRun | None = None
     try:
+        # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
+        kept = KeptLogs.read(folder.path, checkpoint) if checkpoint is not None else None
         run = build_run(config, seed=seed, run_dir=folder.path, verbose=verbose, device=device)
+        restore: list[BaseCallback] = []
+        if checkpoint is not None:
+            run.model, restore_callback, state = load_checkpoint(
+                checkpoint, config.algo_class, run.env, eval_env=run.eval_env, device=device
+            )
+            restore.append(restore_callback)
+            if not state["exact"]:
+                folder.update_info(resumed_not_exact=state["not_exact_because"])
         model = run.model
         formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
         model.set_logger(configure(str(folder.path), formats))
-        all_callbacks = [*run.callbacks, *callbacks]
-        if eval_freq > 0:
-            assert run.eval_env is not None
+        all_callbacks = [*restore, *run.callbacks, *callbacks]
+        if save_freq > 0:
             all_callbacks.append(
-                EvalCallback(
-                    run.eval_env,
-                    eval_freq=max(eval_freq // config.n_envs, 1),
-                    n_eval_episodes=n_eval_episodes,
-                    log_path=str(folder.path),
-                    best_model_save_path=str(folder.path),
-                    verbose=verbose,
+                CheckpointCallback(
+                    save_freq,
+                    folder.checkpoint_dir,
+                    include_replay_buffer=checkpoint_replay_buffer,
+                    eval_env=run.eval_env,
+                    on_save=lambda path: folder.update_info(last_checkpoint=str(path.relative_to(folder.path))),
                 )
             )
-        model.learn(total_timesteps=config.n_timesteps, callback=all_callbacks or None, progress_bar=progress_bar)
+        eval_callback = None
+        if eval_freq > 0:
+            assert run.eval_env is not None
+            eval_callback = EvalCallback(
+                run.eval_env,
+                eval_freq=max(eval_freq // config.n_envs, 1),
+                n_eval_episodes=n_eval_episodes,
+                log_path=str(folder.path),
+                best_model_save_path=str(folder.path),
+                verbose=verbose,
+            )
+            all_callbacks.append(eval_callback)
+        if kept is not None:
+            kept.restore(model, eval_callback)
+        model.learn(
+            total_timesteps=max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
+            callback=all_callbacks or None,
+            progress_bar=progress_bar,
+            reset_num_timesteps=checkpoint is None,
+        )
         model.save(folder.model_file)
         env = model.get_env()
         if isinstance(env, VecNormalize):
@@ -152,3 +202,4 @@ def train_and_save(
         if run is not None:
             run.close()
     return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
+

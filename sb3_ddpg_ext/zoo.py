@@ -131,51 +131,25 @@ def convert_ddpg_ext_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     of a YAML entry (``noise_type``/``noise_std``, schedule strings), as the Zoo needs when it reloads a trial
     (``--storage ... --study-name ... --trial-id N``).
 
+    The search space is the package's one (:mod:`sb3_ddpg_ext.tuning.space`, also ``sb3-ddpg-ext tune``'s): a
+    stored parameter that is not one of its dimensions, or a value it cannot have (the study's database is input
+    like any file), is refused before the Zoo sees it.
+
     :param sampled_params: the trial's parameters, as :func:`sample_ddpg_ext_params` names them
-    :return: the hyperparameters
+    :return: the hyperparameters (``noise_schedule: None`` for a constant schedule)
+    :raises HyperparamsError: naming the parameter
     """
-    params = dict(sampled_params)
-    hyperparams: dict[str, Any] = {}
-    if "one_minus_gamma" in params:
-        hyperparams["gamma"] = 1 - params.pop("one_minus_gamma")
-    if "batch_size_pow" in params:
-        hyperparams["batch_size"] = 2 ** params.pop("batch_size_pow")
-    if "train_freq" in params:
-        hyperparams["train_freq"] = params.pop("train_freq")
-        hyperparams["gradient_steps"] = hyperparams["train_freq"]  # one gradient step per env step
-    for key in ("actor_learning_rate", "critic_learning_rate", "critic_weight_decay", "tau"):
-        if key in params:
-            hyperparams[key] = params.pop(key)
-    noise_type = params.pop("noise_type", None)
-    noise_std = params.pop("noise_std", None)
-    noise_decay = params.pop("noise_decay", None)
-    # Written even without noise, so that a trial without noise replaces the YAML entry's noise
-    hyperparams["noise_type"] = noise_type
-    hyperparams["noise_std"] = noise_std if noise_type is not None else None
-    hyperparams["noise_schedule"] = (
-        {"linear": "lin_1_0.1", "cosine": "cos_1_0.1"}.get(noise_decay) if noise_type else None
-    )
-    policy_kwargs: dict[str, Any] = {}
-    if "net_arch" in params:
-        policy_kwargs["net_arch"] = _NET_ARCHS[params.pop("net_arch")]
-    if "critic_action_layer" in params:
-        policy_kwargs["critic_action_layer"] = params.pop("critic_action_layer")
-    if policy_kwargs:
-        hyperparams["policy_kwargs"] = policy_kwargs
-    her = {key: params.pop(key) for key in ("n_sampled_goal", "goal_selection_strategy") if key in params}
-    if her:
-        hyperparams["replay_buffer_kwargs"] = her
-    hyperparams.update(params)  # anything else, as sampled
-    return hyperparams
+    from sb3_ddpg_ext.tuning.space import default_space
+
+    her = any(name in sampled_params for name in ("n_sampled_goal", "goal_selection_strategy"))
+    return default_space(her=her).to_overrides(sampled_params)
 
 
 def sample_ddpg_ext_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
     """
-    Optuna search space of ``ddpg_ext`` for the Zoo's ``-optimize`` (the Zoo's TD3 space, with our keys).
-
-    Samples gamma, separate actor and critic learning rates, the critic's weight decay, batch size, tau, the
-    train frequency (with as many gradient steps), the noise (type, std, and whether it decays over training),
-    the network and where the action joins the critic; HER's goal strategy when the entry uses HER.
+    Optuna search space of ``ddpg_ext`` for the Zoo's ``-optimize``: the package's default space
+    (:func:`sb3_ddpg_ext.tuning.space.default_space`, the one ``sb3-ddpg-ext tune`` searches), with HER's goal
+    strategy when the entry uses HER.
 
     :param trial: the Optuna trial
     :param n_actions: the action dimension (for the noise)
@@ -183,26 +157,11 @@ def sample_ddpg_ext_params(trial: Any, n_actions: int, n_envs: int, additional_a
     :param additional_args: the Zoo's extras (``using_her_replay_buffer``, ``her_kwargs``)
     :return: constructor arguments for :class:`ZooDDPG` (noise as an object, as the Zoo's samplers return it)
     """
-    trial.suggest_float("one_minus_gamma", 1e-4, 0.03, log=True)
-    trial.suggest_int("batch_size_pow", 5, 10)
-    trial.suggest_float("actor_learning_rate", 1e-5, 2e-3, log=True)
-    trial.suggest_float("critic_learning_rate", 1e-5, 2e-3, log=True)
-    trial.suggest_categorical("critic_weight_decay", [0.0, 1e-4, 1e-3, 1e-2])
-    trial.suggest_int("train_freq", 1, 10)
-    trial.suggest_float("tau", 1e-3, 0.08, log=True)
-    noise_type = trial.suggest_categorical("noise_type", ["ornstein-uhlenbeck", "normal", None])
-    if noise_type is not None:
-        trial.suggest_float("noise_std", 0.0, 0.5)
-        trial.suggest_categorical("noise_decay", ["none", "linear", "cosine"])
-    trial.suggest_categorical("net_arch", list(_NET_ARCHS))
-    trial.suggest_categorical("critic_action_layer", [0, 1])
-    if additional_args.get("using_her_replay_buffer"):
-        trial.suggest_int("n_sampled_goal", 1, 5)
-        trial.suggest_categorical("goal_selection_strategy", ["final", "episode", "future"])
+    from sb3_ddpg_ext.tuning.space import default_space
 
-    hyperparams = convert_ddpg_ext_params(trial.params)
-    trial.set_user_attr("gamma", hyperparams["gamma"])
-    trial.set_user_attr("batch_size", hyperparams["batch_size"])
+    space = default_space(her=bool(additional_args.get("using_her_replay_buffer")))
+    space.suggest(trial)
+    hyperparams = space.to_overrides(trial.params)
     if "replay_buffer_kwargs" in hyperparams:
         hyperparams["replay_buffer_kwargs"] = {
             **additional_args.get("her_kwargs", {}),
@@ -210,10 +169,7 @@ def sample_ddpg_ext_params(trial: Any, n_actions: int, n_envs: int, additional_a
         }
     noise_type = hyperparams.pop("noise_type")
     noise_std = hyperparams.pop("noise_std")
-    # Always set: a trial without noise must not inherit the YAML entry's
-    hyperparams["action_noise"] = None
-    if noise_type is not None:
-        hyperparams["action_noise"] = make_action_noise(noise_type, noise_std, n_actions)
+    hyperparams["action_noise"] = make_action_noise(noise_type, noise_std, n_actions)
     return hyperparams
 
 

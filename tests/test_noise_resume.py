@@ -227,3 +227,28 @@ def test_model_saved_by_release_010_loads_with_its_exploration():
     np.testing.assert_array_equal(np.stack([model.action_noise() for _ in range(5)]), expected["noise"])
     model.learn(20, reset_num_timesteps=False)  # and the controller drives it
     assert model.action_noise.scale < expected["noise_scale"]
+
+
+def test_loading_with_the_same_param_noise_target_keeps_the_adapted_std(tmp_path):
+    """One rule for DDPG.load and the Zoo's --trained-agent: the same target keeps the adapted noise, another resets."""
+    from sb3_ddpg_ext.zoo import ZooDDPG
+
+    model = DDPG(
+        "MlpPolicy",
+        "Pendulum-v1",
+        param_noise=AdaptiveParamNoise(initial_std=0.05, target_action_std=0.2, adaptation_interval=5),
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
+    model.learn(80)
+    adapted = model.exploration.param_noise.std
+    assert adapted != 0.05
+    model.save(tmp_path / "model.zip")
+    for loader in (DDPG, ZooDDPG):
+        same = loader.load(tmp_path / "model.zip", param_noise=0.2)
+        assert same.exploration.param_noise.std == adapted
+        other = loader.load(tmp_path / "model.zip", param_noise=0.3)
+        assert other.exploration.param_noise.target_action_std == 0.3
+        assert other.exploration.param_noise.std == other.exploration.param_noise.initial_std

@@ -159,7 +159,9 @@ def test_zoo_train_enjoy_and_continue(tmp_path, capsys):
 
 
 def test_zoo_optimisation_runs_two_trials_and_reloads_one(tmp_path, monkeypatch):
-    monkeypatch.setattr(zoo, "_NET_ARCHS", {"small": [16], "medium": [32]})  # keep the sampled networks tiny
+    from sb3_ddpg_ext.tuning import space
+
+    monkeypatch.setattr(space, "DEFAULT_NET_ARCHS", ([16], [32]))  # keep the sampled networks tiny
     storage = str(tmp_path / "study.log")
     status = zoo_train(
         tmp_path,
@@ -212,13 +214,13 @@ def test_zoo_optimisation_runs_two_trials_and_reloads_one(tmp_path, monkeypatch)
     model = DDPG.load(runs[-1])
     trial_params = trials.iloc[1]
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(trial_params["params_critic_learning_rate"])
-    assert model.batch_size == 2 ** int(trial_params["params_batch_size_pow"])
+    assert model.batch_size == int(trial_params["params_batch_size"])
 
 
 def test_converter_output_is_a_valid_entry():
     params = {
-        "one_minus_gamma": 0.01,
-        "batch_size_pow": 7,
+        "gamma": 0.99,
+        "batch_size": 128,
         "actor_learning_rate": 1e-4,
         "critic_learning_rate": 1e-3,
         "critic_weight_decay": 1e-2,
@@ -226,18 +228,23 @@ def test_converter_output_is_a_valid_entry():
         "tau": 0.01,
         "noise_type": "ornstein-uhlenbeck",
         "noise_std": 0.3,
-        "noise_decay": "linear",
-        "net_arch": "big",
-        "critic_action_layer": 1,
+        "noise_schedule": "linear",
+        "noise_floor": 0.1,
+        "net_arch": "400x300",
     }
     hyperparams = zoo.convert_ddpg_ext_params(params)
     assert hyperparams["gamma"] == pytest.approx(0.99) and hyperparams["batch_size"] == 128
-    assert hyperparams["policy_kwargs"] == {"net_arch": [400, 300], "critic_action_layer": 1}
+    assert hyperparams["gradient_steps"] == 2 and hyperparams["noise_schedule"] == "lin_1_0.1"
+    assert hyperparams["policy_kwargs"] == {"net_arch": [400, 300]}
     config = parse_entry({"n_timesteps": 10, "policy": "MlpPolicy", **hyperparams}, "Pendulum-v1")
     assert config.noise_type == "ornstein-uhlenbeck"
-    without_noise = zoo.convert_ddpg_ext_params({**params, "noise_type": None})
-    assert without_noise["noise_type"] is None and without_noise["noise_schedule"] is None
-    parse_entry({"n_timesteps": 10, "policy": "MlpPolicy", **without_noise}, "Pendulum-v1")
+    constant = zoo.convert_ddpg_ext_params({**params, "noise_schedule": "constant"})
+    assert constant["noise_schedule"] is None
+    # A stored parameter that is not of the space (a study's database is input like any file) is refused
+    with pytest.raises(ValueError, match=r"key 'policy_kwargs'.*not a parameter of the search space"):
+        zoo.convert_ddpg_ext_params({**params, "policy_kwargs": "__import__('os').system('true')"})
+    with pytest.raises(ValueError, match=r"key 'net_arch'"):
+        zoo.convert_ddpg_ext_params({**params, "net_arch": "__import__('os')"})
 
 
 def test_zoo_ddpg_reads_what_the_zoo_passes_on(tmp_path):

@@ -21,7 +21,7 @@ from sb3_ddpg_ext.runs import next_run_dir
 __all__ = ["COMMANDS", "build_parser", "main", "next_run_dir"]
 
 #: The commands' modules (``sb3_ddpg_ext.cli.<name>``), in the order ``--help`` lists them.
-COMMANDS = ("train", "zoo")
+COMMANDS = ("train", "tune", "zoo", "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -13,7 +13,7 @@ from typing import Any
 from sb3_ddpg_ext.build import resolve_config
 from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
-from sb3_ddpg_ext.presets import list_presets
+from sb3_ddpg_ext.presets import PRESETS, list_presets
 from sb3_ddpg_ext.runs import RunFolder
 from sb3_ddpg_ext.training import train_and_save
 
@@ -26,31 +26,66 @@ def set_num_threads(n: int) -> None:
         th.set_num_threads(n)
 
 
+def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str, Any]]:
+    """The config, folder and settings of the run ``--resume`` names, read back from its ``run.yml``."""
+    folder = RunFolder(args.resume)
+    if not folder.path.is_dir():
+        raise HyperparamsError("no such run folder", file=args.resume)
+    try:
+        info = folder.read_info()
+    except (FileNotFoundError, ValueError) as error:
+        raise HyperparamsError(str(error), file=args.resume) from None
+    if info.get("status") == "completed":
+        raise HyperparamsError("this run is already completed: nothing to resume", file=args.resume)
+    preset = info.get("preset")
+    algo = PRESETS[preset].algo if preset in PRESETS else "ddpg_ext"
+    # The run's own resolved entry, read by the same safe reader as any file
+    config = resolve_config(str(info["env_id"]), folder.hyperparams_file, algo=algo)
+    settings = {
+        key: info[key]
+        for key in ("seed", "eval_freq", "n_eval_episodes", "save_freq", "checkpoint_replay_buffer")
+        if key in info
+    }
+    return config, folder, settings
+
+
 def _train(args: argparse.Namespace) -> int:
     set_num_threads(args.num_threads)
-    overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
-    # Everything that can be refused is checked before the run folder exists: a refused start leaves nothing behind
-    config = resolve_config(args.env, args.hyperparams, preset=args.preset, overrides=overrides)
-    folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), args.env)
-    print(
-        f"Training {config.algo_class.__name__} on {args.env} for {config.n_timesteps} steps "
-        f"({config.file}, entry {config.entry!r}) in {folder.path}"
-    )
+    settings: dict[str, Any] = {
+        "seed": args.seed,
+        "eval_freq": args.eval_freq,
+        "n_eval_episodes": args.n_eval_episodes,
+        "save_freq": args.save_freq,
+        "checkpoint_replay_buffer": not args.checkpoint_without_buffer,
+    }
+    if args.resume is not None:
+        config, folder, saved = _resume_settings(args)
+        settings.update(saved)
+        print(f"Resuming {folder.path} ({config.algo_class.__name__} on {config.env_id}, {config.n_timesteps} steps)")
+    else:
+        overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
+        # Everything that can be refused is checked before the run folder exists: a refused start leaves nothing
+        config = resolve_config(args.env, args.hyperparams, preset=args.preset, overrides=overrides)
+        folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), args.env)
+        print(
+            f"Training {config.algo_class.__name__} on {args.env} for {config.n_timesteps} steps "
+            f"({config.file}, entry {config.entry!r}) in {folder.path}"
+        )
     try:
         result = train_and_save(
             config,
             folder,
-            seed=args.seed,
-            eval_freq=args.eval_freq,
-            n_eval_episodes=args.n_eval_episodes,
             verbose=args.verbose,
             device=args.device,
             progress_bar=not args.no_progress_bar,
             extra_info={"preset": args.preset, "num_threads": args.num_threads},
+            resume=args.resume is not None,
+            **settings,
         )
     except HyperparamsError:
-        # A bad input found while building (an env refusing its env_kwargs...): no half-made run folder is left
-        shutil.rmtree(folder.path, ignore_errors=True)
+        if args.resume is None:
+            # A bad input found while building (an env refusing its env_kwargs...): no half-made run folder is left
+            shutil.rmtree(folder.path, ignore_errors=True)
         raise
     except Exception as error:  # the run itself failed: run.yml says so, with the error
         print(f"error: the run failed ({type(error).__name__}: {error}); see {folder.run_file}", file=sys.stderr)
@@ -102,4 +137,22 @@ def add_parser(sub: Any) -> None:
     )
     train.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="1: also log to stdout")
     train.add_argument("--no-progress-bar", action="store_true", help="do not show the progress bar")
+    train.add_argument(
+        "--save-freq",
+        type=non_negative_int,
+        default=0,
+        help="write a checkpoint every N steps into RUN/checkpoints (model, optimisers, replay buffer, generators, "
+        "envs): a killed run resumes exactly with --resume (default: 0, none)",
+    )
+    train.add_argument(
+        "--checkpoint-without-buffer",
+        action="store_true",
+        help="leave the replay buffer out of checkpoints: smaller and faster, but a resumed run is no longer exact",
+    )
+    train.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        default=None,
+        help="continue a killed run from its latest checkpoint (its settings come from RUN_DIR/run.yml)",
+    )
     train.set_defaults(func=_train)

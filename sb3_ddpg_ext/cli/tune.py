@@ -1,0 +1,101 @@
+"""
+``sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 20 --n-timesteps 20000``: an Optuna search of DDPG's
+hyperparameters (:func:`sb3_ddpg_ext.tuning.tune`), embedded in the output folder by default, on many machines with
+``--storage postgresql://...``; re-running the command resumes the study to ``--n-trials``.
+"""
+
+import argparse
+from typing import Any
+
+from sb3_ddpg_ext.cli.args import non_negative_int, positive_int
+from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from sb3_ddpg_ext.tuning import TuneSettings, tune
+
+    settings = TuneSettings(
+        env_id=args.env,
+        n_trials=args.n_trials,
+        n_timesteps=args.n_timesteps,
+        hyperparams=args.hyperparams,
+        space=args.space,
+        storage=args.storage,
+        study_name=args.study_name,
+        output_dir=args.output or f"logs/tune/{args.study_name or 'ddpg_ext-' + args.env}",
+        n_jobs=args.n_jobs,
+        sampler=args.sampler,
+        pruner=args.pruner,
+        eval_freq=args.eval_freq,
+        n_eval_episodes=args.n_eval_episodes,
+        seed=args.seed,
+        device=args.device,
+        heartbeat_interval=args.heartbeat_interval,
+        grace_period=args.grace_period,
+    )
+    result = tune(settings, progress=not args.no_progress_bar)
+    states = ", ".join(f"{n} {state.lower()}" for state, n in sorted(result.states.items()))
+    print(f"Study {result.study_name!r}: {result.n_counted}/{args.n_trials} trials counted ({states})")
+    if result.best_value is not None:
+        print(f"Best: trial {result.best_number}, mean return {result.best_value:.2f}, {result.best_params}")
+    for name, path in result.files.items():
+        print(f"  {name}: {path}")
+    for message in result.messages:
+        print(f"  {message}")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """:param sub: the ``sb3-ddpg-ext`` subparsers"""
+    from sb3_ddpg_ext.cli.args import device
+
+    tune = sub.add_parser(
+        "tune",
+        help="search DDPG's hyperparameters with Optuna, write the best entry, a CSV and plots",
+        description="Search DDPG's hyperparameters with Optuna, each trial starting from the env's entry of a "
+        "Zoo-format file and trained on the package's build path with periodic evaluation and pruning. Re-running "
+        "the command resumes the study to --n-trials (the total for the study). Many machines: the same command "
+        "with the same --storage URL and --study-name on each.",
+    )
+    tune.add_argument("--env", required=True, help="Gymnasium environment id")
+    tune.add_argument("--n-trials", type=positive_int, required=True, help="trials for the study in total")
+    tune.add_argument("--n-timesteps", type=positive_int, required=True, help="training steps of each trial")
+    tune.add_argument(
+        "--hyperparams",
+        default=None,
+        metavar="FILE",
+        help=f"Zoo-format YAML file whose env entry trials start from (default: {DEFAULT_HYPERPARAMS})",
+    )
+    tune.add_argument(
+        "--space", default=None, metavar="FILE", help="YAML file narrowing or widening the search space (docs/tuning)"
+    )
+    tune.add_argument(
+        "--storage",
+        default=None,
+        metavar="URL",
+        help="Optuna storage: postgresql://USER@HOST:PORT/DB, mysql://... or sqlite:///FILE (default: OUTPUT/study.db)",
+    )
+    tune.add_argument("--study-name", default=None, help="the study (default: ddpg_ext-ENV)")
+    tune.add_argument("--n-jobs", type=positive_int, default=1, help="worker processes on this machine (default: 1)")
+    tune.add_argument("--sampler", choices=("tpe", "random", "cmaes"), default="tpe", help="default: tpe")
+    tune.add_argument(
+        "--pruner", choices=("median", "halving", "hyperband", "none"), default="median", help="default: median"
+    )
+    tune.add_argument(
+        "--eval-freq", type=positive_int, default=None, help="evaluate every N steps (default: n_timesteps / 5)"
+    )
+    tune.add_argument("--n-eval-episodes", type=positive_int, default=5, help="episodes per evaluation (default: 5)")
+    tune.add_argument("--seed", type=non_negative_int, default=0, help="seed of every trial's run (default: 0)")
+    tune.add_argument("--output", default=None, metavar="DIR", help="output folder (default: logs/tune/STUDY_NAME)")
+    tune.add_argument("--device", type=device, default="auto", help="PyTorch device of the trials (default: auto)")
+    tune.add_argument(
+        "--heartbeat-interval", type=positive_int, default=10, help="seconds between a trial's heartbeats (default: 10)"
+    )
+    tune.add_argument(
+        "--grace-period",
+        type=positive_int,
+        default=30,
+        help="seconds without a heartbeat after which a trial's worker counts as dead (default: 30)",
+    )
+    tune.add_argument("--no-progress-bar", action="store_true", help="do not show the progress bar")
+    tune.set_defaults(func=_tune)

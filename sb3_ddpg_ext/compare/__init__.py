@@ -1,0 +1,175 @@
+"""
+Side-by-side comparison of methods (our DDPG, presets, the Zoo's settings) over envs and seeds, on the distributed
+engine, with a report of tables (rliable) and plots. ``sb3-ddpg-ext compare`` is :func:`run_comparison` behind an
+argument parser.
+
+* :mod:`~sb3_ddpg_ext.compare.methods`: what a method name means;
+* :mod:`~sb3_ddpg_ext.compare.run`: one cell's run (build path, evaluations, bias, timing, run folder);
+* :mod:`~sb3_ddpg_ext.compare.grid`: the grid on Optuna's storage (plan, workers, heartbeat, retries);
+* :mod:`~sb3_ddpg_ext.compare.report` and :mod:`~sb3_ddpg_ext.compare.plots`: CSV, Markdown, PNG;
+* :mod:`~sb3_ddpg_ext.compare.progress`: the progress bar over the grid.
+"""
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sb3_ddpg_ext.compare.grid import DEFAULT_STUDY, POLL_INTERVAL, GridError, cell_state, cell_trials, open_study, plan_grid, worker_main
+from sb3_ddpg_ext.compare.methods import list_methods, resolve_method
+from sb3_ddpg_ext.compare.report import DEFAULT_REPS, write_report
+from sb3_ddpg_ext.compare.run import CellSpec, algo_key
+
+__all__ = ["CompareResult", "GridError", "build_grid", "list_methods", "resolve_method", "run_comparison"]
+
+
+def _per_env(name: str, values: Sequence[int], envs: Sequence[str]) -> list[int]:
+    if len(values) == 1:
+        return list(values) * len(envs)
+    if len(values) != len(envs):
+        raise GridError(f"{name}: give one value, or one per env ({len(envs)}), got {len(values)}")
+    return list(values)
+
+
+def build_grid(
+    envs: Sequence[str],
+    methods: Sequence[str],
+    seeds: "int | Sequence[int]",
+    n_timesteps: "int | Sequence[int]",
+    eval_freq: "int | Sequence[int]",
+    n_eval_episodes: int = 10,
+    hyperparams: "str | os.PathLike[str] | None" = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> list[CellSpec]:
+    """
+    The grid's cells, every entry resolved and checked (nothing runs).
+
+    :param envs: the envs
+    :param methods: the methods (:func:`list_methods`)
+    :param seeds: a number of seeds (``0 .. n-1``) or the seeds
+    :param n_timesteps: the budget, one for all envs or one per env
+    :param eval_freq: evaluate every this many steps, one for all envs or one per env
+    :param n_eval_episodes: episodes per evaluation
+    :param hyperparams: our hyperparameter file (``ddpg-ext`` and the presets' env setup)
+    :param overrides: keys replacing every method's entry's (file form)
+    :return: the cells, by env, method, seed
+    :raises GridError: for a bad grid (unknown method, eval_freq above the budget...)
+    :raises HyperparamsError: for an unknown env or a refused entry
+    """
+    unknown = [m for m in methods if m not in list_methods()]
+    if unknown:
+        raise GridError(f"unknown method(s) {', '.join(unknown)}: expected some of {', '.join(list_methods())}")
+    if not envs or not methods:
+        raise GridError("give at least one env and one method")
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    if not seed_list:
+        raise GridError("give at least one seed")
+    budgets = _per_env("--n-timesteps", [n_timesteps] if isinstance(n_timesteps, int) else n_timesteps, envs)
+    freqs = _per_env("--eval-freq", [eval_freq] if isinstance(eval_freq, int) else eval_freq, envs)
+    if n_eval_episodes < 1:
+        raise GridError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
+    cells = []
+    for env_id, budget, freq in zip(envs, budgets, freqs):
+        if budget < 1 or freq < 1:
+            raise GridError(f"{env_id}: n_timesteps and eval_freq must be positive, got {budget} and {freq}")
+        if freq > budget:
+            raise GridError(f"{env_id}: eval_freq {freq} is larger than n_timesteps {budget}")
+        for method in methods:
+            config = resolve_method(method, env_id, hyperparams, n_timesteps=budget, overrides=overrides)
+            for seed in seed_list:
+                cells.append(
+                    CellSpec(
+                        method=method,
+                        env_id=env_id,
+                        seed=int(seed),
+                        algo=algo_key(config),
+                        hyperparams_yaml=config.to_yaml(),
+                        source=f"{config.file} (entry {config.entry})",
+                        n_timesteps=budget,
+                        eval_freq=freq,
+                        n_eval_episodes=n_eval_episodes,
+                    )
+                )
+    return cells
+
+
+@dataclass
+class CompareResult:
+    """What :func:`run_comparison` did: the plan (cell keys ``enqueued``/``done``/``in_progress``), each cell's
+    final state, and the report's files."""
+
+    plan: dict[str, list[str]]
+    states: dict[str, str]
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def complete(self) -> bool:
+        """Every cell of the grid is done."""
+        return all(state == "done" for state in self.states.values())
+
+
+def run_comparison(
+    cells: Sequence[CellSpec],
+    output_dir: "str | os.PathLike[str]",
+    storage: str | None = None,
+    n_jobs: int = 1,
+    study_name: str = DEFAULT_STUDY,
+    progress: bool = True,
+    reps: int = DEFAULT_REPS,
+    bootstrap_seed: int = 0,
+    heartbeat_interval: int | None = None,
+    grace_period: int | None = None,
+    poll_interval: float = POLL_INTERVAL,
+    run: bool = True,
+) -> CompareResult:
+    """
+    Enqueue the grid's missing cells, run them with ``n_jobs`` workers here (others may join from other machines
+    on the same storage) and write the report of every completed run in the study.
+
+    :param cells: :func:`build_grid`
+    :param output_dir: the output folder (the embedded ``study.db``, run folders and the report go there)
+    :param storage: the storage URL (None: the embedded SQLite file)
+    :param n_jobs: worker processes on this machine (0: none, only plan and report)
+    :param study_name: the study
+    :param progress: show the progress
+    :param reps: bootstrap replications of the report's CIs
+    :param bootstrap_seed: their seed
+    :param heartbeat_interval: see :func:`sb3_ddpg_ext.engine.open_storage`
+    :param grace_period: see :func:`sb3_ddpg_ext.engine.open_storage`
+    :param poll_interval: seconds a worker waits between looks when other trials run
+    :param run: False: write the report only
+    :return: what it did
+    """
+    from sb3_ddpg_ext.engine import run_workers
+
+    output = Path(output_dir)
+    output.mkdir(parents=True, exist_ok=True)
+    study = open_study(storage, output, study_name, heartbeat_interval, grace_period)
+    plan = plan_grid(study, cells) if run else {"enqueued": [], "done": [], "in_progress": []}
+    if progress:
+        print(
+            f"{len(cells)} runs: {len(plan['done'])} done, {len(plan['in_progress'])} in progress, "
+            f"{len(plan['enqueued'])} enqueued; {n_jobs} worker(s) here; study {study_name!r} in "
+            f"{storage or output / 'study.db'}",
+            flush=True,
+        )
+    if run and n_jobs > 0:
+        from sb3_ddpg_ext.compare.progress import GridProgress
+
+        with GridProgress(study, cells, enabled=progress):
+            run_workers(
+                n_jobs,
+                worker_main,
+                storage_url=storage,
+                output_dir=str(output),
+                study_name=study_name,
+                heartbeat_interval=heartbeat_interval,
+                grace_period=grace_period,
+                poll_interval=poll_interval,
+            )
+    trials = cell_trials(study)
+    states = {cell.key: cell_state(trials.get(cell.key, [])) for cell in cells}
+    methods = list(dict.fromkeys(cell.method for cell in cells))
+    files = write_report(study, output, methods, reps, bootstrap_seed)
+    return CompareResult(plan, states, files)

@@ -1,0 +1,246 @@
+"""
+The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.engine.open_storage`): one study, one trial
+per (method, env, seed) cell.
+
+* **Planning** (:func:`plan_grid`): each cell of the grid that has no COMPLETE, WAITING or RUNNING trial is enqueued
+  as a WAITING trial whose user attributes are the cell (:class:`~sb3_ddpg_ext.compare.run.CellSpec`: the resolved
+  entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and
+  a cell whose run failed is enqueued again. A cell that ran with other settings (another entry, budget or protocol)
+  is an error: the study would mix two experiments.
+* **Workers** (:func:`work`): take WAITING trials (atomically: two workers never take the same), run them with a
+  heartbeat, and tell the study the result (results in the trial's user attributes, each evaluation as an
+  intermediate value). Before each take, :func:`optuna.storages.fail_stale_trials` marks FAILED the RUNNING trials
+  whose worker stopped beating for the grace period (a SIGKILL, a lost machine), and the storage's retry callback
+  queues their cell again. A worker with nothing to take waits while other trials run (one of them may turn out
+  stale and come back), so a rerun right after a crash finishes the grid.
+* A trial taken for a cell that another trial has completed, or is running with a smaller number, is skipped
+  (FAILED, user attribute ``skipped``): two planners racing on a shared database cannot double a run.
+"""
+
+import os
+import sys
+import threading
+import time
+import warnings
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from sb3_ddpg_ext.compare.run import CellSpec, run_cell
+from sb3_ddpg_ext.engine import open_storage
+
+__all__ = ["CELL_STATES", "GridError", "cell_trials", "cell_state", "open_study", "plan_grid", "work", "worker_main"]
+
+DEFAULT_STUDY = "compare"
+#: Seconds a worker waits between two looks at the study when it has nothing to take.
+POLL_INTERVAL = 2.0
+CELL_STATES = ("done", "running", "waiting", "failed", "missing")
+
+
+class GridError(ValueError):
+    """The grid cannot run as asked (one line)."""
+
+
+def open_study(
+    storage_url: str | None,
+    output_dir: "str | os.PathLike[str]",
+    study_name: str = DEFAULT_STUDY,
+    heartbeat_interval: int | None = None,
+    grace_period: int | None = None,
+) -> optuna.Study:
+    """:return: the comparison's study (created if needed) on the engine's storage"""
+    kwargs = {}
+    if heartbeat_interval is not None:
+        kwargs["heartbeat_interval"] = heartbeat_interval
+    if grace_period is not None:
+        kwargs["grace_period"] = grace_period
+    storage = open_storage(storage_url, output_dir, **kwargs)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
+
+
+def fail_stale(study: optuna.Study) -> None:
+    """Mark FAILED the trials whose worker stopped beating (and queue their retries)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+
+
+def cell_trials(study: optuna.Study) -> dict[str, list[FrozenTrial]]:
+    """:return: the study's comparison trials by cell key, in trial order"""
+    cells: dict[str, list[FrozenTrial]] = {}
+    for trial in study.get_trials(deepcopy=False):
+        key = trial.user_attrs.get("cell")
+        if key is not None and not trial.user_attrs.get("skipped"):
+            cells.setdefault(key, []).append(trial)
+    return cells
+
+
+def cell_state(trials: Iterable[FrozenTrial]) -> str:
+    """:return: the state of a cell from its trials: done, running, waiting, failed or missing"""
+    states = {trial.state for trial in trials}
+    for state, name in ((TrialState.COMPLETE, "done"), (TrialState.RUNNING, "running"), (TrialState.WAITING, "waiting")):
+        if state in states:
+            return name
+    return "failed" if states else "missing"
+
+
+def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[str]]:
+    """
+    Enqueue the cells that have no COMPLETE, WAITING or RUNNING trial.
+
+    :param study: the study
+    :param cells: the grid
+    :return: cell keys by what was found: ``enqueued``, ``done``, ``in_progress``
+    :raises GridError: when a cell ran, or is running, with other settings
+    """
+    fail_stale(study)
+    existing = cell_trials(study)
+    plan: dict[str, list[str]] = {"enqueued": [], "done": [], "in_progress": []}
+    for cell in cells:
+        attrs = cell.to_attrs()
+        live = [t for t in existing.get(cell.key, []) if t.state in (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)]
+        for trial in live:
+            different = [name for name, value in attrs.items() if trial.user_attrs.get(name) != value]
+            if different:
+                raise GridError(
+                    f"the study already has {cell.method} on {cell.env_id} seed {cell.seed} (trial {trial.number}) "
+                    f"with other settings ({', '.join(different)}): use another --output or --study-name"
+                )
+        state = cell_state(live)
+        if state == "done":
+            plan["done"].append(cell.key)
+        elif state in ("running", "waiting"):
+            plan["in_progress"].append(cell.key)
+        else:
+            study.enqueue_trial({}, user_attrs=attrs)
+            plan["enqueued"].append(cell.key)
+    return plan
+
+
+def _take_waiting(study: optuna.Study) -> int | None:
+    """Set a WAITING trial RUNNING (atomically: False when another worker took it first); :return: its id"""
+    storage = study._storage
+    for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
+        try:
+            if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
+                return trial._trial_id
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue
+    return None
+
+
+class _Heartbeat:
+    """Record a trial's heartbeat every interval in a thread (from before the run starts until it ends)."""
+
+    def __init__(self, storage: Any, trial_id: int):
+        self._storage, self._trial_id = storage, trial_id
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, daemon=True)
+
+    def _beat(self) -> None:
+        interval = self._storage.get_heartbeat_interval()
+        while True:
+            try:
+                self._storage.record_heartbeat(self._trial_id)
+            except Exception as error:  # a busy database: try again at the next beat
+                print(f"heartbeat of trial id {self._trial_id} failed: {error}", file=sys.stderr)
+            if self._stop.wait(interval):
+                return
+
+    def __enter__(self) -> "_Heartbeat":
+        self._storage.record_heartbeat(self._trial_id)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def _is_duplicate(study: optuna.Study, trial_id: int, key: str) -> bool:
+    number = study._storage.get_trial_number_from_id(trial_id)
+    for trial in cell_trials(study).get(key, []):
+        if trial._trial_id == trial_id:
+            continue
+        if trial.state == TrialState.COMPLETE or (trial.state == TrialState.RUNNING and trial.number < number):
+            return True
+    return False
+
+
+def work(
+    study: optuna.Study,
+    output_dir: "str | os.PathLike[str]",
+    log: Callable[[str], None] | None = None,
+    poll_interval: float = POLL_INTERVAL,
+    max_runs: int | None = None,
+) -> int:
+    """
+    Run WAITING trials of the study until none is waiting or running.
+
+    :param study: the study
+    :param output_dir: the comparison's output folder (run folders go there)
+    :param log: where lines go (default: stderr)
+    :param poll_interval: seconds between looks when other trials run
+    :param max_runs: stop after this many runs (None: no limit)
+    :return: the runs this worker completed
+    """
+    say = log or (lambda text: print(text, file=sys.stderr, flush=True))
+    storage = study._storage
+    completed = 0
+    while max_runs is None or completed < max_runs:
+        fail_stale(study)
+        trial_id = _take_waiting(study)
+        if trial_id is None:
+            if not study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+                return completed
+            time.sleep(poll_interval)
+            continue
+        trial = optuna.trial.Trial(study, trial_id)
+        attrs = storage.get_trial(trial_id).user_attrs
+        if "cell" not in attrs:  # not a comparison trial: leave it to whoever made it
+            storage.set_trial_state_values(trial_id, state=TrialState.FAIL)
+            continue
+        if _is_duplicate(study, trial_id, attrs["cell"]):
+            trial.set_user_attr("skipped", "duplicate of another trial of the cell")
+            study.tell(trial, state=TrialState.FAIL)
+            continue
+        spec = CellSpec.from_attrs(attrs)
+        say(f"pid {os.getpid()}: trial {trial.number}: {spec.method} on {spec.env_id}, seed {spec.seed}")
+        try:
+            with _Heartbeat(storage, trial_id):
+
+                def report(result: Any, trial: optuna.trial.Trial = trial) -> None:
+                    trial.report(float(result["mean_return"]), int(result["step"]))
+
+                results = run_cell(spec, output_dir, on_evaluation=report)
+        except Exception as error:
+            say(f"pid {os.getpid()}: trial {trial.number} failed: {type(error).__name__}: {error}")
+            trial.set_user_attr("error", f"{type(error).__name__}: {error}"[:2000])
+            study.tell(trial, state=TrialState.FAIL)
+            continue
+        for name, value in results.items():
+            trial.set_user_attr(f"result_{name}", value)
+        try:
+            study.tell(trial, float(results["final_return"]))
+        except optuna.exceptions.UpdateFinishedTrialError:  # marked stale meanwhile: its retry runs the cell
+            say(f"pid {os.getpid()}: trial {trial.number} was failed as stale before it finished")
+            continue
+        completed += 1
+    return completed
+
+
+def worker_main(
+    worker: int,
+    storage_url: str | None,
+    output_dir: str,
+    study_name: str = DEFAULT_STUDY,
+    heartbeat_interval: int | None = None,
+    grace_period: int | None = None,
+    poll_interval: float = POLL_INTERVAL,
+) -> None:
+    """The target of :func:`sb3_ddpg_ext.engine.run_workers`: open the study and :func:`work`."""
+    study = open_study(storage_url, output_dir, study_name, heartbeat_interval, grace_period)
+    work(study, output_dir, poll_interval=poll_interval)

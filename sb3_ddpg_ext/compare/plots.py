@@ -1,0 +1,146 @@
+"""
+PNG plots of a comparison (matplotlib, Agg backend): learning curves, IQM of the evaluation return across seeds with
+its 95% stratified-bootstrap band, one panel per env; and the critic's normalised overestimation bias
+(``(Q - G) / |G|`` along evaluation episodes), mean across seeds with its band, one panel per env.
+"""
+
+import math
+import os
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["curve_matrix", "plot_bias", "plot_learning_curves"]
+
+#: Bootstrap replications of the bands (each step of each curve is one column of one bootstrap).
+PLOT_REPS = 500
+
+
+def curve_matrix(runs: Sequence[Any], field: str) -> tuple[np.ndarray, np.ndarray]:
+    """
+    :param runs: :class:`~sb3_ddpg_ext.compare.report.RunRecord` of one method on one env
+    :param field: the evaluation's field
+    :return: the steps (those of the run with the fewest evaluations) and a (runs, steps) matrix, the others' values
+        interpolated there
+    """
+    shortest = min(runs, key=lambda r: len(r.evaluations))
+    steps = np.asarray([e["step"] for e in shortest.evaluations], dtype=float)
+    rows = []
+    for run in runs:
+        x = np.asarray([e["step"] for e in run.evaluations], dtype=float)
+        y = np.asarray([float(e[field]) for e in run.evaluations], dtype=float)
+        rows.append(np.interp(steps, x, y))
+    return steps, np.vstack(rows)
+
+
+def _band(matrix: np.ndarray, func: Callable[[np.ndarray], float], reps: int, seed: int) -> tuple[np.ndarray, ...]:
+    from rliable import library
+
+    def per_step(scores: np.ndarray) -> np.ndarray:
+        return np.array([func(scores[:, j]) for j in range(scores.shape[1])])
+
+    if matrix.shape[0] < 2:
+        point = per_step(matrix)
+        return point, point, point
+    with warnings.catch_warnings():  # arch's notice that RandomState is deprecated (rliable passes one)
+        warnings.simplefilter("ignore", FutureWarning)
+        point, ci = library.get_interval_estimates(
+            {"x": matrix}, per_step, reps=reps, random_state=np.random.RandomState(seed)
+        )
+    return point["x"], ci["x"][0], ci["x"][1]
+
+
+def _panels(
+    records: Sequence[Any],
+    path: "str | os.PathLike[str]",
+    field: str,
+    func: Callable[[np.ndarray], float],
+    ylabel: str,
+    title: str,
+    methods: Sequence[str] | None,
+    reps: int,
+    seed: int,
+    zero_line: bool = False,
+) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = sorted({r.env_id for r in records})
+    order = list(methods or [])
+    order += sorted({r.method for r in records} - set(order))
+    colours = {method: plt.get_cmap("tab10")(i % 10) for i, method in enumerate(order)}
+    columns = min(len(envs), 2)
+    rows = math.ceil(len(envs) / columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 3.6 * rows), squeeze=False)
+    for index, env_id in enumerate(envs):
+        axis = axes[index // columns][index % columns]
+        for method in order:
+            runs = [r for r in records if r.env_id == env_id and r.method == method and r.evaluations]
+            if not runs:
+                continue
+            steps, matrix = curve_matrix(runs, field)
+            if not np.isfinite(matrix).any():
+                continue
+            point, low, high = _band(matrix, func, min(reps, PLOT_REPS), seed)
+            axis.plot(steps, point, label=f"{method} ({len(runs)})", color=colours[method], linewidth=1.6)
+            axis.fill_between(steps, low, high, color=colours[method], alpha=0.2, linewidth=0)
+        if zero_line:
+            axis.axhline(0.0, color="grey", linewidth=0.8, linestyle="--")
+        axis.set_title(env_id)
+        axis.set_xlabel("env steps")
+        axis.set_ylabel(ylabel)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
+    for index in range(len(envs), rows * columns):
+        axes[index // columns][index % columns].set_visible(False)
+    figure.suptitle(title, fontsize=10)
+    figure.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    figure.savefig(tmp, dpi=80)
+    plt.close(figure)
+    os.replace(tmp, path)
+    return path
+
+
+def plot_learning_curves(
+    records: Sequence[Any], path: "str | os.PathLike[str]", methods: Sequence[str] | None = None, reps: int = PLOT_REPS, seed: int = 0
+) -> Path:
+    """:return: the PNG of the learning curves (IQM across seeds, 95% CI band)"""
+    from rliable import metrics
+
+    return _panels(
+        records,
+        path,
+        "mean_return",
+        lambda column: float(metrics.aggregate_iqm(column)),
+        "evaluation return (IQM)",
+        "Deterministic evaluation return: IQM across seeds, 95% stratified-bootstrap CI (runs per method in brackets)",
+        methods,
+        reps,
+        seed,
+    )
+
+
+def plot_bias(
+    records: Sequence[Any], path: "str | os.PathLike[str]", methods: Sequence[str] | None = None, reps: int = PLOT_REPS, seed: int = 0
+) -> Path:
+    """:return: the PNG of the normalised overestimation bias (mean across seeds, 95% CI band)"""
+    return _panels(
+        records,
+        path,
+        "normalised_bias",
+        lambda column: float(np.nanmean(column)) if np.isfinite(column).any() else float("nan"),
+        "(Q - G) / |G|  (mean)",
+        "Critic's overestimation along evaluation episodes, (Q(s,a) - discounted return) / |mean return|: "
+        "mean across seeds, 95% CI",
+        methods,
+        reps,
+        seed,
+        zero_line=True,
+    )

@@ -1,0 +1,295 @@
+"""
+The comparison's report, from the study's COMPLETE trials (one per cell: the first, should a race have made two):
+
+* ``evaluations.csv``: every evaluation (method, env, seed, step, mean and std return, the critic's bias...);
+* ``runs.csv``: one row per run (final return, area under the curve, wall time, env steps/s, final bias);
+* ``report.md``: per env, a table of each method's final return, area under the curve, wall time and env steps per
+  second, as interquartile mean (IQM) and mean across seeds with 95% stratified-bootstrap confidence intervals, and
+  the probability of improvement between methods (all with ``rliable``, Agarwal et al. 2021); ``summary.json`` holds
+  the same numbers unrounded;
+* ``learning_curves.png`` and ``overestimation.png`` (:mod:`sb3_ddpg_ext.compare.plots`).
+
+**Area under the curve**: the trapezoidal integral of the mean evaluation return over the evaluation steps, divided by
+the steps it spans: the return averaged over training, in the return's units. **Final return**: the mean return of
+the last evaluation (at the end of training). **Env steps/s**: training steps over training time, evaluations
+excluded; **wall time**: the whole run, evaluations included.
+
+Each confidence interval is computed with a fresh ``numpy.random.RandomState(bootstrap_seed)``, so it is reproduced
+by calling ``rliable.library.get_interval_estimates`` with the same scores, reps and seed.
+"""
+
+import csv
+import io
+import json
+import math
+import os
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from sb3_ddpg_ext.compare.grid import cell_trials
+from sb3_ddpg_ext.runs import atomic_write_text
+
+__all__ = [
+    "EVALUATION_COLUMNS",
+    "METRICS",
+    "RunRecord",
+    "area_under_curve",
+    "collect_runs",
+    "interval",
+    "write_report",
+]
+
+EVALUATION_COLUMNS = (
+    "method",
+    "env",
+    "seed",
+    "step",
+    "mean_return",
+    "std_return",
+    "bias",
+    "normalised_bias",
+    "mean_q",
+    "mean_discounted_return",
+    "n_bias_states",
+    "trial",
+)
+#: The table's metrics: column name and title.
+METRICS = (
+    ("final_return", "final return"),
+    ("auc", "area under the curve"),
+    ("wall_time", "wall time (s)"),
+    ("steps_per_s", "env steps/s"),
+)
+DEFAULT_REPS = 2000
+
+
+@dataclass
+class RunRecord:
+    """One completed cell: its key fields, results and evaluations."""
+
+    method: str
+    env_id: str
+    seed: int
+    trial: int
+    results: dict[str, Any]
+    evaluations: list[dict[str, Any]]
+
+    @property
+    def auc(self) -> float:
+        """:return: the area under the learning curve (see the module's documentation)"""
+        return area_under_curve([e["step"] for e in self.evaluations], [e["mean_return"] for e in self.evaluations])
+
+
+def area_under_curve(steps: Sequence[float], returns: Sequence[float]) -> float:
+    """:return: trapezoidal integral of ``returns`` over ``steps`` divided by the span (the value itself for one point)"""
+    steps_array, returns_array = np.asarray(steps, dtype=float), np.asarray(returns, dtype=float)
+    if len(steps_array) == 1 or steps_array[-1] == steps_array[0]:
+        return float(returns_array.mean())
+    area = float(np.sum((returns_array[1:] + returns_array[:-1]) * np.diff(steps_array)) / 2.0)
+    return area / float(steps_array[-1] - steps_array[0])
+
+
+def collect_runs(study: optuna.Study) -> list[RunRecord]:
+    """:return: one record per completed cell (the first COMPLETE trial of each), sorted by method, env and seed"""
+    records = []
+    for trials in cell_trials(study).values():
+        complete = [trial for trial in trials if trial.state == TrialState.COMPLETE]
+        if not complete:
+            continue
+        trial = min(complete, key=lambda t: t.number)
+        attrs = trial.user_attrs
+        results = {key[len("result_") :]: value for key, value in attrs.items() if key.startswith("result_")}
+        evaluations = results.pop("evaluations")
+        records.append(RunRecord(attrs["method"], attrs["env_id"], int(attrs["seed"]), trial.number, results, evaluations))
+    return sorted(records, key=lambda r: (r.env_id, r.method, r.seed))
+
+
+def interval(
+    scores: np.ndarray, func: Callable[[np.ndarray], Any], reps: int = DEFAULT_REPS, seed: int = 0
+) -> tuple[float, float, float]:
+    """
+    :param scores: (runs, tasks) scores
+    :param func: the aggregate (``rliable.metrics.aggregate_iqm``...)
+    :param reps: bootstrap replications
+    :param seed: the bootstrap's seed
+    :return: point estimate, lower and upper bound of the 95% stratified-bootstrap CI
+    """
+    from rliable import library
+
+    with warnings.catch_warnings():  # arch's notice that RandomState is deprecated (rliable passes one)
+        warnings.simplefilter("ignore", FutureWarning)
+        point, ci = library.get_interval_estimates(
+            {"x": scores}, lambda x: np.array([func(x)]), reps=reps, random_state=np.random.RandomState(seed)
+        )
+    return float(point["x"][0]), float(ci["x"][0][0]), float(ci["x"][1][0])
+
+
+def _fmt(value: float) -> str:
+    if not math.isfinite(value):
+        return "nan"
+    return f"{value:.1f}" if abs(value) >= 100 else f"{value:.2f}"
+
+
+def fmt_interval(point: float, low: float, high: float) -> str:
+    """:return: ``point [low, high]`` as the table writes it"""
+    return f"{_fmt(point)} [{_fmt(low)}, {_fmt(high)}]"
+
+
+def _write_csv(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
+
+
+def _by_env(records: Sequence[RunRecord]) -> dict[str, dict[str, list[RunRecord]]]:
+    grouped: dict[str, dict[str, list[RunRecord]]] = {}
+    for record in records:
+        grouped.setdefault(record.env_id, {}).setdefault(record.method, []).append(record)
+    return grouped
+
+
+def metric_scores(runs: Sequence[RunRecord], metric: str) -> np.ndarray:
+    """:return: the runs' values of a metric as a (runs, 1) matrix, in seed order"""
+    ordered = sorted(runs, key=lambda r: r.seed)
+    values = [r.auc if metric == "auc" else float(r.results[metric]) for r in ordered]
+    return np.asarray(values, dtype=float).reshape(-1, 1)
+
+
+def summarise(
+    records: Sequence[RunRecord], methods: Sequence[str] | None = None, reps: int = DEFAULT_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """:return: per env and method, each metric's IQM and mean with CIs; per env, probabilities of improvement"""
+    from rliable import metrics
+
+    summary: dict[str, Any] = {}
+    for env_id, by_method in _by_env(records).items():
+        names = [m for m in (methods or sorted(by_method)) if m in by_method]
+        names += [m for m in sorted(by_method) if m not in names]
+        table: dict[str, Any] = {}
+        for method in names:
+            runs = by_method[method]
+            row: dict[str, Any] = {"runs": len(runs), "seeds": sorted(r.seed for r in runs)}
+            for metric, _ in METRICS:
+                scores = metric_scores(runs, metric)
+                row[metric] = {
+                    "iqm": interval(scores, metrics.aggregate_iqm, reps, seed),
+                    "mean": interval(scores, metrics.aggregate_mean, reps, seed),
+                }
+            biases = [r.results.get("final_bias", float("nan")) for r in runs]
+            row["final_bias_mean"] = float(np.nanmean(biases)) if np.isfinite(biases).any() else float("nan")
+            table[method] = row
+        improvement: dict[str, dict[str, tuple[float, float, float]]] = {}
+        from rliable import library
+
+        for x in names:
+            for y in names:
+                if x == y:
+                    continue
+                sx, sy = metric_scores(by_method[x], "final_return"), metric_scores(by_method[y], "final_return")
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", FutureWarning)
+                    point, ci = library.get_interval_estimates(
+                        {"p": [sx, sy]},
+                        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+                        reps=reps,
+                        random_state=np.random.RandomState(seed),
+                    )
+                improvement.setdefault(x, {})[y] = (float(point["p"][0]), float(ci["p"][0][0]), float(ci["p"][1][0]))
+        summary[env_id] = {"methods": names, "table": table, "probability_of_improvement": improvement}
+    return summary
+
+
+def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
+    """:return: the report's Markdown: one table per env, then its probabilities of improvement"""
+    lines = [
+        "# Comparison",
+        "",
+        f"IQM and mean across seeds, each with its 95% stratified-bootstrap CI ({reps} replications, seed {seed}; "
+        "rliable). Final return: last deterministic evaluation; area under the curve: evaluation return averaged "
+        "over training; env steps/s: training only.",
+        "",
+    ]
+    for env_id, part in summary.items():
+        lines += [f"## {env_id}", ""]
+        header = ["method", "runs"]
+        for _, title in METRICS:
+            header += [f"{title} IQM", f"{title} mean"]
+        header.append("final Q bias (mean)")
+        lines.append("| " + " | ".join(header) + " |")
+        lines.append("|" + "|".join(["---"] * 2 + ["---:"] * (len(header) - 2)) + "|")
+        for method in part["methods"]:
+            row = part["table"][method]
+            cells = [method, str(row["runs"])]
+            for metric, _ in METRICS:
+                cells += [fmt_interval(*row[metric]["iqm"]), fmt_interval(*row[metric]["mean"])]
+            cells.append(_fmt(row["final_bias_mean"]))
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+        names = part["methods"]
+        if len(names) > 1:
+            lines += [
+                f"Probability of improvement of the final return, P(row > column) [95% CI], on {env_id}:",
+                "",
+                "| | " + " | ".join(names) + " |",
+                "|---|" + "|".join(["---:"] * len(names)) + "|",
+            ]
+            poi = part["probability_of_improvement"]
+            for x in names:
+                cells = ["—" if x == y else fmt_interval(*poi[x][y]) for y in names]
+                lines.append(f"| {x} | " + " | ".join(cells) + " |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(
+    study: optuna.Study,
+    output_dir: "str | os.PathLike[str]",
+    methods: Sequence[str] | None = None,
+    reps: int = DEFAULT_REPS,
+    bootstrap_seed: int = 0,
+    plots: bool = True,
+) -> dict[str, Path]:
+    """
+    Write the report's files (see the module's documentation) from the study's completed runs.
+
+    :param study: the study
+    :param output_dir: where they go
+    :param methods: the order of the methods in tables and plots (others follow, sorted)
+    :param reps: bootstrap replications
+    :param bootstrap_seed: the bootstrap's seed
+    :param plots: also draw the PNG plots
+    :return: the files written, by name
+    """
+    output = Path(output_dir)
+    records = collect_runs(study)
+    rows = []
+    for record in records:
+        for evaluation in record.evaluations:
+            rows.append({**evaluation, "method": record.method, "env": record.env_id, "seed": record.seed, "trial": record.trial})
+    files = {"evaluations": output / "evaluations.csv", "runs": output / "runs.csv", "report": output / "report.md"}
+    _write_csv(files["evaluations"], EVALUATION_COLUMNS, rows)
+    run_columns = ("method", "env", "seed", "trial", "final_return", "auc", "final_bias", "wall_time", "train_time", "eval_time", "steps_per_s", "n_timesteps")
+    _write_csv(
+        files["runs"],
+        run_columns,
+        [{**r.results, "method": r.method, "env": r.env_id, "seed": r.seed, "trial": r.trial, "auc": r.auc} for r in records],
+    )
+    summary = summarise(records, methods, reps, bootstrap_seed)
+    atomic_write_text(output / "summary.json", json.dumps(summary, indent=1))
+    files["summary"] = output / "summary.json"
+    atomic_write_text(files["report"], markdown(summary, reps, bootstrap_seed) + "\n")
+    if plots and records:
+        from sb3_ddpg_ext.compare.plots import plot_bias, plot_learning_curves
+
+        files["learning_curves"] = plot_learning_curves(records, output / "learning_curves.png", methods, reps, bootstrap_seed)
+        files["overestimation"] = plot_bias(records, output / "overestimation.png", methods, reps, bootstrap_seed)
+    return files

@@ -1,0 +1,255 @@
+"""
+Callbacks of the diagnostics, for any training with our DDPG, SB3's DDPG and TD3, or SAC.
+
+* :class:`QStatsCallback`: every ``log_freq`` steps, Q of a batch sampled from the replay buffer: mean, min, max,
+  a histogram (TensorBoard), Q of the policy's own action, and with twin critics (TD3, SAC) the gap between them.
+* :class:`OverestimationCallback`: every ``eval_freq`` steps, deterministic episodes on an evaluation env, with the
+  critic's ``Q(s_t, a_t)`` against the discounted return observed from ``s_t``
+  (:func:`sb3_ddpg_ext.diagnostics.overestimation_bias`); it is also an evaluation (mean return over the episodes).
+
+The critic is the algorithm's ``critic`` and its first Q-network (``q1_forward``): DDPG's only one, TD3's first (the
+one its actor follows), SAC's first. SAC's policy is stochastic: its critic is evaluated at the action the
+evaluation takes, the deterministic one (the mean squashed by tanh), so for SAC the bias is that of the soft Q of
+the deterministic policy, which includes the entropy bonus SAC's targets carry.
+"""
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
+
+from sb3_ddpg_ext.diagnostics.estimators import OverestimationEstimate, default_tail, overestimation_bias
+
+__all__ = ["EvaluationResult", "OverestimationCallback", "QStatsCallback", "critic_q_values", "evaluate_with_q"]
+
+#: Formats a histogram is not written to (SB3's logger writes arrays to TensorBoard as histograms).
+_NOT_HISTOGRAM_FORMATS = ("stdout", "log", "json", "csv")
+
+
+def _critic(model: BaseAlgorithm) -> Any:
+    critic = getattr(model, "critic", None)
+    if critic is None or not hasattr(critic, "q1_forward"):
+        raise TypeError(f"{type(model).__name__} has no critic with q1_forward (expected DDPG, TD3 or SAC)")
+    return critic
+
+
+def critic_q_values(model: BaseAlgorithm, observations: Any, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+    """
+    :param model: DDPG, TD3 or SAC
+    :param observations: a batch of (preprocessed) observations, as the replay buffer returns them
+    :param actions: the batch's actions, scaled to [-1, 1] as the buffer stores them
+    :return: each critic's Q, shape (batch,) each (one for DDPG, two for TD3 and SAC)
+    """
+    with th.no_grad():
+        values = _critic(model)(observations, actions)
+    return tuple(value.reshape(-1) for value in values)
+
+
+class QStatsCallback(BaseCallback):
+    """
+    Log Q statistics of sampled replay batches under ``diagnostics/``: ``q_mean``, ``q_min``, ``q_max``,
+    ``q_policy_mean`` (Q of the policy's deterministic action), ``q_histogram`` (TensorBoard only); with twin
+    critics ``critic_gap_mean`` (mean of Q1 - Q2), ``critic_gap_abs_mean`` and ``q_min_critics_mean`` (mean of
+    min(Q1, Q2), what TD3's and SAC's targets use).
+
+    :param log_freq: every this many calls (steps of the vectorised env)
+    :param batch_size: size of the sampled batch (default: the model's)
+    :param histogram: also record the histogram
+    """
+
+    def __init__(self, log_freq: int = 1000, batch_size: int | None = None, histogram: bool = True, verbose: int = 0):
+        super().__init__(verbose)
+        if log_freq < 1:
+            raise ValueError(f"log_freq must be at least 1, got {log_freq}")
+        self.log_freq = log_freq
+        self.batch_size = batch_size
+        self.histogram = histogram
+        self.last: dict[str, float] = {}
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.log_freq == 0:
+            self.record()
+        return True
+
+    def record(self) -> dict[str, float]:
+        """Sample a batch and record its statistics now; :return: the scalars recorded (empty: buffer too small)"""
+        model: Any = self.model
+        buffer = getattr(model, "replay_buffer", None)
+        batch_size = self.batch_size or getattr(model, "batch_size", 256)
+        if buffer is None or buffer.size() < 1:
+            return {}
+        batch = buffer.sample(min(batch_size, buffer.size()), env=getattr(model, "_vec_normalize_env", None))
+        values = critic_q_values(model, batch.observations, batch.actions)
+        with th.no_grad():
+            policy_actions = model.policy._predict(batch.observations, deterministic=True)
+            q_policy = _critic(model).q1_forward(batch.observations, policy_actions).reshape(-1)
+        q1 = values[0]
+        stats = {
+            "q_mean": float(q1.mean()),
+            "q_min": float(q1.min()),
+            "q_max": float(q1.max()),
+            "q_policy_mean": float(q_policy.mean()),
+        }
+        if len(values) >= 2:
+            gap = values[0] - values[1]
+            stats["critic_gap_mean"] = float(gap.mean())
+            stats["critic_gap_abs_mean"] = float(gap.abs().mean())
+            stats["q_min_critics_mean"] = float(th.min(values[0], values[1]).mean())
+        for key, value in stats.items():
+            self.logger.record(f"diagnostics/{key}", value)
+        if self.histogram:
+            self.logger.record("diagnostics/q_histogram", q1.detach().cpu(), exclude=_NOT_HISTOGRAM_FORMATS)
+        self.last = stats
+        return stats
+
+
+class EvaluationResult(dict):
+    """One evaluation: ``step``, ``mean_return``, ``std_return``, ``returns``, ``lengths``, the bias estimate's
+    fields (``bias``, ``normalised_bias``, ``mean_q``, ``mean_discounted_return``, ``n_bias_states``) and ``time``
+    (seconds the evaluation took)."""
+
+
+def evaluate_with_q(
+    model: BaseAlgorithm, env: VecEnv, n_episodes: int, gamma: float | None = None, tail: int | None = None
+) -> EvaluationResult:
+    """
+    Run deterministic episodes on ``env`` (one env) and estimate the critic's bias along them.
+
+    :param model: DDPG, TD3 or SAC
+    :param env: the evaluation env, a VecEnv with one env (a Monitor inside gives the returns, as
+        ``evaluate_policy``)
+    :param n_episodes: episodes, at least 1
+    :param gamma: discount of the observed returns (default: the model's)
+    :param tail: states left out at the end of truncated episodes (default: :func:`default_tail` of ``gamma``)
+    :return: the evaluation (``step`` is the model's ``num_timesteps``)
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be at least 1, got {n_episodes}")
+    if env.num_envs != 1:
+        raise ValueError(f"the evaluation env must have one env, got {env.num_envs}")
+    gamma = float(getattr(model, "gamma", 0.99) if gamma is None else gamma)
+    tail = default_tail(gamma) if tail is None else tail
+    critic = _critic(model)
+    start = time.perf_counter()
+    q_values: list[float] = []
+    rewards: list[float] = []
+    ends: list[bool] = []
+    truncated: list[bool] = []
+    returns: list[float] = []
+    lengths: list[int] = []
+    obs = env.reset()
+    episode_return, episode_length = 0.0, 0
+    while len(returns) < n_episodes:
+        action, _ = model.predict(obs, deterministic=True)  # type: ignore[arg-type]
+        scaled = model.policy.scale_action(action) if hasattr(model.policy, "scale_action") else action
+        with th.no_grad():
+            obs_tensor, _ = model.policy.obs_to_tensor(obs)  # type: ignore[arg-type]
+            action_tensor = th.as_tensor(np.asarray(scaled), dtype=th.float32, device=model.device)
+            q_values.append(float(critic.q1_forward(obs_tensor, action_tensor).reshape(-1)[0]))
+        obs, reward, done, infos = env.step(action)
+        rewards.append(float(reward[0]))
+        episode_return += float(reward[0])
+        episode_length += 1
+        ends.append(bool(done[0]))
+        truncated.append(bool(done[0]) and bool(infos[0].get("TimeLimit.truncated", False)))
+        if done[0]:
+            monitor = infos[0].get("episode")
+            returns.append(float(monitor["r"]) if monitor is not None else episode_return)
+            lengths.append(int(monitor["l"]) if monitor is not None else episode_length)
+            episode_return, episode_length = 0.0, 0
+    estimate: OverestimationEstimate = overestimation_bias(q_values, rewards, gamma, ends, truncated, tail=tail)
+    return EvaluationResult(
+        step=int(model.num_timesteps),
+        mean_return=float(np.mean(returns)),
+        std_return=float(np.std(returns)),
+        returns=returns,
+        lengths=lengths,
+        bias=estimate.bias,
+        normalised_bias=estimate.normalised_bias,
+        mean_q=estimate.mean_q,
+        mean_discounted_return=estimate.mean_return,
+        n_bias_states=estimate.n_states,
+        time=time.perf_counter() - start,
+    )
+
+
+class OverestimationCallback(BaseCallback):
+    """
+    Every ``eval_freq`` steps (and at the end of training, when the last evaluation was earlier), evaluate the
+    policy deterministically on ``eval_env`` and estimate the critic's bias along those episodes; record
+    ``diagnostics/overestimation_bias``, ``diagnostics/overestimation_bias_normalised``, ``diagnostics/eval_q_mean``,
+    ``diagnostics/eval_discounted_return`` and ``eval/mean_reward``.
+
+    :param eval_env: the evaluation env (one env), or a function that builds it (called when training starts)
+    :param eval_freq: every this many env steps (over all training envs)
+    :param n_eval_episodes: episodes per evaluation
+    :param tail: see :func:`evaluate_with_q`
+    :param on_evaluation: called with each :class:`EvaluationResult`
+    :param eval_at_end: also evaluate when training ends, unless the last evaluation was at that step
+    """
+
+    def __init__(
+        self,
+        eval_env: "VecEnv | Callable[[], VecEnv]",
+        eval_freq: int = 10_000,
+        n_eval_episodes: int = 10,
+        tail: int | None = None,
+        on_evaluation: Callable[[EvaluationResult], None] | None = None,
+        eval_at_end: bool = True,
+        verbose: int = 0,
+    ):
+        super().__init__(verbose)
+        if eval_freq < 1:
+            raise ValueError(f"eval_freq must be at least 1, got {eval_freq}")
+        self._eval_env_source = eval_env
+        self.eval_env: VecEnv | None = eval_env if isinstance(eval_env, VecEnv) else None
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.tail = tail
+        self.on_evaluation = on_evaluation
+        self.eval_at_end = eval_at_end
+        self.evaluations: list[EvaluationResult] = []
+        self._next_eval = eval_freq
+
+    def _init_callback(self) -> None:
+        if self.eval_env is None:
+            assert callable(self._eval_env_source)
+            self.eval_env = self._eval_env_source()
+        self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next_eval:
+            self.evaluate()
+            self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.eval_at_end and (not self.evaluations or self.evaluations[-1]["step"] != self.num_timesteps):
+            self.evaluate()
+
+    def evaluate(self) -> EvaluationResult:
+        """Evaluate now; :return: the evaluation (also appended to ``evaluations``)"""
+        assert self.eval_env is not None, "the callback is not initialised"
+        train_env = self.model.get_env()
+        if isinstance(self.eval_env, VecNormalize) and train_env is not None:
+            sync_envs_normalization(train_env, self.eval_env)
+        result = evaluate_with_q(self.model, self.eval_env, self.n_eval_episodes, tail=self.tail)
+        self.evaluations.append(result)
+        self.logger.record("eval/mean_reward", result["mean_return"])
+        self.logger.record("diagnostics/overestimation_bias", result["bias"])
+        self.logger.record("diagnostics/overestimation_bias_normalised", result["normalised_bias"])
+        self.logger.record("diagnostics/eval_q_mean", result["mean_q"])
+        self.logger.record("diagnostics/eval_discounted_return", result["mean_discounted_return"])
+        if self.verbose:
+            print(
+                f"step {result['step']}: return {result['mean_return']:.1f} +/- {result['std_return']:.1f}, "
+                f"Q bias {result['bias']:.2f} ({result['normalised_bias']:+.1%})"
+            )
+        if self.on_evaluation is not None:
+            self.on_evaluation(result)
+        return result

@@ -1,0 +1,203 @@
+"""
+One trial: check its parameters, build its run on the one build path, train it with periodic evaluation, report to
+Optuna and let the pruner stop it.
+
+The order matters:
+
+1. the trial's stored parameters (a retried trial's, or parameters queued with ``enqueue_trial``: a database anyone
+   may write to) are checked by name and type against the space;
+2. the sampled parameters become a YAML-form entry (:meth:`SearchSpace.to_overrides`), checked by the package's
+   reader (``ZooConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
+   (FAILED, ``fail_reason`` in its user attributes) and stops the worker with the error, before anything is built;
+3. only then the run is built (:func:`sb3_ddpg_ext.build.build_run`, seeded by :class:`sb3_ddpg_ext.build.Seeds`).
+
+During training the model is evaluated on the run's separate evaluation env with deterministic actions every
+``eval_freq`` steps once learning has started (evaluations of a policy that has not trained tell the pruner
+nothing), and at the end. Each evaluation's mean return is reported (``trial.report(value, step)``, the step being
+the number of env steps); ``trial.should_prune()`` stops the trial (PRUNED). The trial's value is the last
+evaluation's mean return. Non-finite weights, losses or returns, and the ``FloatingPointError`` of DDPG's guard, end
+the trial FAILED with ``fail_reason`` and ``diverged`` in its user attributes; the search goes on.
+"""
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import optuna
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_ddpg_ext.build import BuiltRun, build_run
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+from sb3_ddpg_ext.training import evaluate
+from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, counts, learning_starts_of
+from sb3_ddpg_ext.tuning.space import SearchSpace
+
+__all__ = ["Objective", "TrialEvaluation", "check_finite"]
+
+_LOSS_KEYS = ("train/actor_loss", "train/critic_loss")
+
+
+def check_finite(model: Any) -> None:
+    """
+    :param model: the algorithm
+    :raises FloatingPointError: naming the first non-finite weight tensor or loss
+    """
+    import torch as th
+
+    for name, parameter in model.policy.named_parameters():
+        if not bool(th.isfinite(parameter).all()):
+            raise FloatingPointError(f"non-finite weights in {name}")
+    logged = getattr(getattr(model, "logger", None), "name_to_value", {}) or {}
+    for key in _LOSS_KEYS:
+        value = logged.get(key)
+        if value is not None and not math.isfinite(float(value)):
+            raise FloatingPointError(f"{key} is {value}")
+
+
+class TrialEvaluation(BaseCallback):
+    """
+    Evaluate every ``eval_freq`` steps once learning has started, report to the trial, stop when it should be pruned.
+
+    :param trial: the Optuna trial
+    :param run: the run (built with an evaluation env)
+    :param eval_freq: steps between evaluations
+    :param n_eval_episodes: episodes of each evaluation
+    :param learning_starts: evaluations at or before this step are skipped
+    """
+
+    def __init__(self, trial: Any, run: BuiltRun, eval_freq: int, n_eval_episodes: int, learning_starts: int):
+        super().__init__()
+        self.trial = trial
+        self.run = run
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.learning_starts = learning_starts
+        self.next_evaluation = eval_freq
+        self.last_step: int | None = None
+        self.last_value: float | None = None
+        self.pruned = False
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_evaluation:
+            return True
+        while self.next_evaluation <= self.num_timesteps:
+            self.next_evaluation += self.eval_freq
+        if self.num_timesteps <= self.learning_starts:
+            return True
+        self.evaluate()
+        return not self.pruned
+
+    def evaluate(self) -> float:
+        """Evaluate now, report, and decide whether to prune. :return: the mean return"""
+        step = int(self.run.model.num_timesteps)
+        check_finite(self.run.model)
+        mean, std = evaluate(self.run, self.n_eval_episodes)
+        if not (math.isfinite(mean) and math.isfinite(std)):
+            raise FloatingPointError(f"the evaluation at step {step} returned {mean} +/- {std}")
+        self.trial.report(mean, step)
+        self.last_step, self.last_value = step, mean
+        if self.trial.should_prune():
+            self.pruned = True
+        return mean
+
+
+class Objective:
+    """
+    The objective of a worker: ``objective(trial) -> mean return`` (NaN for a trial that diverged, was refused or
+    was not run, with the reason in its user attributes: Optuna records it FAILED without a traceback).
+
+    :param settings: the search
+    :param config: the entry trials start from
+    :param space: the search space
+    :param label: the worker's name (``host:pid:worker``), recorded with each trial
+    :param log: where one-line messages go
+    """
+
+    def __init__(
+        self,
+        settings: TuneSettings,
+        config: ZooConfig,
+        space: SearchSpace,
+        label: str,
+        log: Callable[[str], None] = print,
+    ):
+        self.settings = settings
+        self.config = config
+        self.space = space
+        self.label = label
+        self.log = log
+        #: The error of a refused trial: the worker stops with it
+        self.refused: TuningError | None = None
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        study = trial.study
+        trials = study.get_trials(deepcopy=False)
+        this = next(t for t in trials if t.number == trial.number)
+        trial.set_user_attr("worker", self.label)
+        stored = {**this.system_attrs.get("fixed_params", {}), **this.params}
+        try:
+            self.space.check_params(stored)
+        except HyperparamsError as error:
+            return self._refuse(trial, error)
+
+        # Another worker may have started the last trial needed while this one was being created: do not run past
+        # the count (the trials ahead of this one, finished or running, already make it)
+        ahead = sum(1 for t in trials if t.number < trial.number and (counts(t) or t.state.name == "RUNNING"))
+        if ahead >= self.settings.n_trials:
+            trial.set_user_attr("fail_reason", f"not run: {ahead} trials ahead of it already make the count")
+            if stored:  # a queued trial: queue it again for a later run of the search
+                study.add_trial(
+                    optuna.trial.create_trial(
+                        state=optuna.trial.TrialState.WAITING,
+                        params=this.params,
+                        distributions=this.distributions,
+                        user_attrs={k: v for k, v in this.user_attrs.items() if k != "worker"},
+                        system_attrs=this.system_attrs,
+                    )
+                )
+            return float("nan")
+
+        try:
+            self.space.suggest(trial)
+            overrides = self.space.to_overrides(trial.params, self.config.hyperparams)
+            config = self.config.with_overrides(overrides)
+        except HyperparamsError as error:
+            return self._refuse(trial, error)
+        from sb3_ddpg_ext.runs import _plain
+
+        trial.set_user_attr("hyperparams", _plain(overrides))
+        try:
+            return self._train(trial, config)
+        except FloatingPointError as error:
+            reason = f"diverged: {error}"
+            trial.set_user_attr("fail_reason", reason)
+            trial.set_user_attr("diverged", True)
+            self.log(f"trial {trial.number} {reason}")
+            return float("nan")
+
+    def _refuse(self, trial: optuna.Trial, error: HyperparamsError) -> float:
+        message = (
+            f"trial {trial.number} of study {self.settings.name!r} holds parameters that do not pass the checks, "
+            f"refused before anything ran: {error}"
+        )
+        trial.set_user_attr("fail_reason", f"refused: {error}")
+        self.refused = TuningError(message)
+        return float("nan")
+
+    def _train(self, trial: optuna.Trial, config: ZooConfig) -> float:
+        settings = self.settings
+        run = build_run(config, seed=settings.seed, with_eval_env=True, verbose=0, device=settings.device)
+        try:
+            callback = TrialEvaluation(
+                trial, run, settings.evaluation_freq, settings.n_eval_episodes, learning_starts_of(config)
+            )
+            run.model.learn(total_timesteps=config.n_timesteps, callback=[*run.callbacks, callback])
+            if callback.pruned:
+                raise optuna.TrialPruned(f"pruned at step {callback.last_step} (mean return {callback.last_value:.1f})")
+            if callback.last_step != run.model.num_timesteps:
+                callback.evaluate()  # the final evaluation (its pruning decision no longer matters)
+            check_finite(run.model)
+            assert callback.last_value is not None
+            return callback.last_value
+        finally:
+            run.close()

@@ -1,0 +1,167 @@
+"""
+What a search is (:class:`TuneSettings`, passed to every worker), the checks made before it starts, and the rule of
+which trials count towards ``--n-trials``.
+
+**Which trials count.** ``--n-trials`` is the total for the study, over every run of the command and every worker on
+every machine. A trial counts when it has a result: COMPLETE, PRUNED, or FAILED because it diverged (a measured
+outcome of its parameters, marked ``diverged`` in its user attributes; not counting it would let a space where
+everything diverges search for ever). A trial FAILED because its worker died (its heartbeat stopped) does not count:
+its parameters are queued again and the retry counts when it finishes. Nor does a trial refused before it ran.
+"""
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+
+__all__ = ["TuneSettings", "TuningError", "counts", "learning_starts_of"]
+
+#: The study's user attribute holding the settings a resumed search must share.
+SETTINGS_ATTR = "sb3_ddpg_ext_tune"
+
+
+class TuningError(HyperparamsError):
+    """A search that cannot run as asked (budget, study, sampler, refused trial): reported in one line, exit 2."""
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """
+    A search, as plain values (sent to worker processes).
+
+    :param env_id: the Gymnasium id
+    :param n_trials: trials for the study in total (see the module's documentation for which count)
+    :param n_timesteps: training steps of each trial
+    :param hyperparams: the Zoo-format file whose env entry every trial starts from (None: the package's)
+    :param space: the search space file (None: the default space)
+    :param storage: the storage URL (None: ``study.db`` in ``output_dir``)
+    :param study_name: the study's name
+    :param output_dir: where the embedded storage, the best entry, the CSV and the plots go
+    :param n_jobs: worker processes on this machine
+    :param sampler: ``"tpe"``, ``"random"`` or ``"cmaes"``
+    :param pruner: ``"median"``, ``"halving"``, ``"hyperband"``, ``"none"``, or an Optuna pruner (picklable)
+    :param eval_freq: evaluate every this many steps (None: a fifth of the budget)
+    :param n_eval_episodes: episodes of each evaluation
+    :param seed: the seed of every trial's run (:class:`sb3_ddpg_ext.build.Seeds`), and of the samplers
+    :param device: PyTorch device of the trials
+    :param heartbeat_interval: seconds between heartbeats of a running trial
+    :param grace_period: seconds without a heartbeat after which a trial counts as dead
+    :param max_retry: how many times a dead trial's parameters are queued again
+    """
+
+    env_id: str
+    n_trials: int
+    n_timesteps: int
+    hyperparams: str | None = None
+    space: str | None = None
+    storage: str | None = None
+    study_name: str | None = None
+    output_dir: str = "logs/tune"
+    n_jobs: int = 1
+    sampler: str = "tpe"
+    pruner: Any = "median"
+    eval_freq: int | None = None
+    n_eval_episodes: int = 5
+    seed: int = 0
+    device: str = "auto"
+    heartbeat_interval: int = 10
+    grace_period: int = 30
+    max_retry: int | None = 2
+
+    @property
+    def name(self) -> str:
+        """The study's name (default: ``ddpg_ext-<env_id>``)."""
+        return self.study_name or f"ddpg_ext-{self.env_id}"
+
+    @property
+    def evaluation_freq(self) -> int:
+        """Steps between evaluations."""
+        return self.eval_freq if self.eval_freq is not None else max(1, self.n_timesteps // 5)
+
+    def resolve(self) -> "tuple[ZooConfig, Any]":
+        """
+        :return: the entry trials start from (with ``n_timesteps``) and the search space, both checked
+        :raises HyperparamsError: for a bad entry, space or budget
+        """
+        from sb3_ddpg_ext.build import resolve_config
+        from sb3_ddpg_ext.tuning.space import load_space
+
+        if self.n_trials < 1 or self.n_timesteps < 1 or self.n_eval_episodes < 1 or self.n_jobs < 1:
+            raise TuningError("n_trials, n_timesteps, n_eval_episodes and n_jobs must be at least 1")
+        if not 0 < self.heartbeat_interval < self.grace_period:
+            raise TuningError(
+                f"the grace period ({self.grace_period} s) must be longer than the heartbeat interval "
+                f"({self.heartbeat_interval} s), or live trials would count as dead",
+                file="command line",
+            )
+        config = resolve_config(self.env_id, self.hyperparams, overrides={"n_timesteps": self.n_timesteps})
+        space = load_space(self.space, config)
+        check_budget(self, config, space)
+        return config, space
+
+    def record(self, config: ZooConfig, space: Any) -> dict[str, Any]:
+        """:return: what a study stores of this search, and a resumed one must share"""
+        from sb3_ddpg_ext.runs import _plain
+
+        return {
+            "env_id": self.env_id,
+            "n_timesteps": self.n_timesteps,
+            "eval_freq": self.evaluation_freq,
+            "n_eval_episodes": self.n_eval_episodes,
+            "seed": self.seed,
+            "entry": _plain(config.hyperparams),
+            "space": space.describe(),
+        }
+
+
+def learning_starts_of(config: ZooConfig) -> int:
+    """:return: the entry's ``learning_starts`` (or the algorithm's default)"""
+    import inspect
+
+    if "learning_starts" in config.model_kwargs:
+        return int(config.model_kwargs["learning_starts"])
+    default = inspect.signature(config.algo_class.__init__).parameters.get("learning_starts")
+    return int(default.default) if default is not None and isinstance(default.default, int) else 100
+
+
+def check_budget(settings: TuneSettings, config: ZooConfig, space: Any) -> None:
+    """
+    Refuse a budget that cannot reach one evaluation after learning starts (evaluations run every ``eval_freq``
+    steps once learning has started, and at the end).
+
+    :raises TuningError: naming the values and what to change
+    """
+    n = settings.n_timesteps
+    if settings.evaluation_freq > n:
+        raise TuningError(
+            f"--eval-freq {settings.evaluation_freq} is more than --n-timesteps {n}: a trial would end before its "
+            "first evaluation; lower --eval-freq",
+            file="command line",
+        )
+    largest = space.largest("learning_starts")
+    starts = int(largest) if largest is not None else learning_starts_of(config)
+    if n <= starts:
+        source = "the search space allows" if largest is not None else "the entry has"
+        raise TuningError(
+            f"--n-timesteps {n} does not reach past learning_starts {starts} ({source} it): a trial would end "
+            "before it trains, with nothing to evaluate; raise --n-timesteps or narrow learning_starts in the space "
+            "(--space FILE with 'learning_starts: {choices: [...]}')",
+            file="command line",
+        )
+
+
+def counts(trial: Any) -> bool:
+    """:return: whether a (frozen) trial counts towards ``--n-trials`` (see the module's documentation)"""
+    from optuna.trial import TrialState
+
+    if trial.state in (TrialState.COMPLETE, TrialState.PRUNED):
+        return True
+    return trial.state == TrialState.FAIL and trial.user_attrs.get("diverged") is True
+
+
+def worker_label(worker: int) -> str:
+    """:return: ``host:pid:worker``, recorded with each trial"""
+    import socket
+
+    return f"{socket.gethostname()}:{os.getpid()}:{worker}"

@@ -1,0 +1,486 @@
+"""
+The DDPG search space: one definition, used by ``sb3-ddpg-ext tune`` and by the RL Zoo's ``-optimize`` (the sampler
+:func:`sb3_ddpg_ext.zoo.sample_ddpg_ext_params` and converter :func:`sb3_ddpg_ext.zoo.convert_ddpg_ext_params`
+delegate here).
+
+A trial's parameters (``trial.params``) are named after the entry keys they set, so that a study, its CSV and its
+plots read like a hyperparameter file. :meth:`SearchSpace.to_overrides` turns them into keys of a YAML entry (file
+form), which are then checked by the package's reader (``ZooConfig.with_overrides``, the constructor's checks)
+before anything trains.
+
+=========================  ======================================  =================================================
+dimension                  default range                           entry key it sets
+=========================  ======================================  =================================================
+``actor_learning_rate``    1e-5 .. 3e-3, log                       ``actor_learning_rate``
+``critic_learning_rate``   1e-5 .. 3e-3, log                       ``critic_learning_rate``
+``tau``                    1e-3 .. 0.08, log                       ``tau``
+``gamma``                  0.9, 0.95, 0.98, 0.99, 0.995, 0.999     ``gamma``
+``batch_size``             64, 128, 256, 512                       ``batch_size``
+``buffer_size``            1e4, 1e5, 1e6                           ``buffer_size``
+``learning_starts``        100, 1000, 10000                        ``learning_starts``
+``train_freq``             1, 2, 4, 8                              ``train_freq``
+``gradient_steps``         same as ``train_freq``                  ``gradient_steps``
+``net_arch``               [64, 64], [256, 256], [400, 300]        ``policy_kwargs``'s ``net_arch`` (other keys kept)
+``critic_weight_decay``    0, 1e-4, 1e-3, 1e-2                     ``critic_weight_decay``
+``noise_type``             normal, ornstein-uhlenbeck              ``noise_type``
+``noise_std``              0.05 .. 0.5                             ``noise_std``
+``noise_schedule``         constant, linear, cosine                ``noise_schedule`` (``lin_1_F``, ``cos_1_F``...)
+``noise_floor``            0 .. 0.5 (when the schedule decays)     the ``F`` of ``noise_schedule``
+``n_sampled_goal``,        1 .. 5; final, episode, future          ``replay_buffer_kwargs`` (entries with HER only)
+``goal_selection_strategy``
+=========================  ======================================  =================================================
+
+Net architectures are stored in a study as strings (``"64x64"``), Optuna's categorical values being scalars.
+
+**Fixed values.** Every dimension above is searched unless the space file marks it ``fixed: true``; a fixed
+dimension, like every key that is not a dimension (``n_timesteps``, ``policy``, ``normalize``, ``env_kwargs``...),
+keeps the value of the env's entry (or the constructor's default when the entry has none). The entry is the base of
+every trial: a trial only replaces the keys of the dimensions it searches.
+
+**The space file** (YAML, read by the package's safe reader, :func:`sb3_ddpg_ext.config.load_hyperparams_file`)
+maps dimension names to changes::
+
+    actor_learning_rate: {low: 1.0e-4, high: 1.0e-3}   # narrow (log stays as it was)
+    net_arch: {choices: [[32, 32], [64, 64]]}
+    learning_starts: {choices: [100]}                  # one value: not searched, but set
+    gamma: {fixed: true}                               # the entry's gamma
+    max_grad_norm: {low: 0.5, high: 10.0, log: true}   # widen: any key an entry accepts
+
+A dimension is ``{low, high[, log]}`` (numbers; integers for integer keys) or ``{choices: [...]}``; a name that is not
+a default dimension adds one for the entry key of that name. Every bound and choice is checked against the entry
+when the space is loaded, so a value the constructor would refuse is an error before the search starts.
+
+OU's ``theta`` is not a dimension: an entry has no key for it (the Zoo's format has ``noise_type`` and
+``noise_std`` only), so a searched theta could not be written into the best entry; the OU noise keeps its default
+theta (0.15).
+"""
+
+import ast
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, load_hyperparams_file
+
+__all__ = ["DEFAULT_NET_ARCHS", "Dimension", "SearchSpace", "default_space", "load_space"]
+
+#: The default choices of ``net_arch`` (read when :func:`default_space` is called).
+DEFAULT_NET_ARCHS: tuple[list[int], ...] = ([64, 64], [256, 256], [400, 300])
+
+#: ``noise_schedule`` kinds and the schedule string of a decay from 1 to the floor ``F``.
+SCHEDULE_KINDS = {"constant": None, "linear": "lin", "cosine": "cos", "exponential": "exp"}
+
+_INT_KEYS = (
+    "batch_size",
+    "buffer_size",
+    "learning_starts",
+    "train_freq",
+    "gradient_steps",
+    "n_sampled_goal",
+    "n_steps",
+)
+_HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
+_NOT_SEARCHABLE = {
+    "n_timesteps": "the budget is --n-timesteps",
+    "ou_theta": "an entry has no key for OU's theta (noise_type and noise_std only), so the best entry could not "
+    "carry it; the OU noise keeps its default theta 0.15",
+    "policy": "the policy is the entry's",
+    "policy_kwargs": "search net_arch instead (the entry's other policy_kwargs are kept)",
+    "replay_buffer_kwargs": "search n_sampled_goal and goal_selection_strategy instead",
+}
+_SPEC_KEYS = ("low", "high", "log", "choices", "fixed")
+_ARCH = re.compile(r"^[1-9][0-9]{0,5}(x[1-9][0-9]{0,5}){0,7}$")
+
+
+def _arch_name(value: Any) -> str:
+    """``[64, 64]`` as ``"64x64"``."""
+    if not (isinstance(value, list) and value and all(type(v) is int and 0 < v < 1_000_000 for v in value)):
+        raise ValueError(f"a net_arch choice is a list of positive integers such as [64, 64], got {value!r}")
+    return "x".join(str(v) for v in value)
+
+
+def _arch(name: Any) -> list[int]:
+    """``"64x64"`` as ``[64, 64]``; anything else is refused."""
+    if not (isinstance(name, str) and _ARCH.match(name)):
+        raise ValueError(f"expected a network such as '64x64', got {name!r}")
+    return [int(v) for v in name.split("x")]
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """
+    One searched hyperparameter.
+
+    :param name: the parameter's name in the study (an entry key, or ``net_arch``/``noise_schedule``/``noise_floor``)
+    :param kind: ``"float"``, ``"int"``, ``"categorical"`` or ``"same"`` (takes the value of ``same_as``)
+    :param low: lower bound (numeric kinds)
+    :param high: upper bound (numeric kinds)
+    :param log: sample on a log scale
+    :param choices: the values (categorical), as stored in the study
+    :param same_as: the dimension whose value this one copies (kind ``"same"``)
+    :param when: sampled only when the dimension ``when[0]`` has one of the values ``when[1]``
+    """
+
+    name: str
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    choices: tuple[Any, ...] = ()
+    same_as: str | None = None
+    when: tuple[str, tuple[Any, ...]] | None = None
+
+    def suggest(self, trial: Any) -> Any:
+        """:return: the value ``trial`` samples for this dimension"""
+        if self.kind == "float":
+            return trial.suggest_float(self.name, self.low, self.high, log=self.log)
+        if self.kind == "int":
+            return trial.suggest_int(self.name, int(self.low or 0), int(self.high or 0), log=self.log)
+        return trial.suggest_categorical(self.name, list(self.choices))
+
+    def check_value(self, value: Any) -> None:
+        """
+        Check a stored value's type (a study's parameters come from a database that anyone may write to).
+
+        :raises ValueError: for a value this dimension cannot have
+        """
+        if self.kind == "categorical":
+            if not any(type(value) is type(choice) and value == choice for choice in self.choices):
+                raise ValueError(f"{value!r} is not one of the choices {list(self.choices)}")
+            if self.name == "net_arch":
+                _arch(value)
+        elif self.kind == "int":
+            if type(value) is not int:
+                raise ValueError(f"expected an integer, got {value!r}")
+        elif self.kind == "float":
+            if type(value) not in (int, float) or value != value:
+                raise ValueError(f"expected a number, got {value!r}")
+
+    def describe(self) -> dict[str, Any]:
+        """:return: the dimension as plain data (stored with the study, to compare spaces on resume)"""
+        out: dict[str, Any] = {"kind": self.kind}
+        if self.kind in ("float", "int"):
+            out.update(low=self.low, high=self.high, log=self.log)
+        elif self.kind == "categorical":
+            out["choices"] = list(self.choices)
+        else:
+            out["same_as"] = self.same_as
+        if self.when is not None:
+            out["when"] = {self.when[0]: list(self.when[1])}
+        return out
+
+    @property
+    def largest(self) -> Any:
+        """The largest value (numeric kinds and numeric choices), or None."""
+        if self.kind in ("float", "int"):
+            return self.high
+        numbers = [c for c in self.choices if type(c) in (int, float)]
+        return max(numbers) if numbers and len(numbers) == len(self.choices) else None
+
+
+def _default_dimensions() -> list[Dimension]:
+    decaying = tuple(kind for kind in SCHEDULE_KINDS if kind != "constant")
+    return [
+        Dimension("actor_learning_rate", "float", 1e-5, 3e-3, log=True),
+        Dimension("critic_learning_rate", "float", 1e-5, 3e-3, log=True),
+        Dimension("tau", "float", 1e-3, 0.08, log=True),
+        Dimension("gamma", "categorical", choices=(0.9, 0.95, 0.98, 0.99, 0.995, 0.999)),
+        Dimension("batch_size", "categorical", choices=(64, 128, 256, 512)),
+        Dimension("buffer_size", "categorical", choices=(10_000, 100_000, 1_000_000)),
+        Dimension("learning_starts", "categorical", choices=(100, 1000, 10_000)),
+        Dimension("train_freq", "categorical", choices=(1, 2, 4, 8)),
+        Dimension("gradient_steps", "same", same_as="train_freq"),
+        Dimension("net_arch", "categorical", choices=tuple(_arch_name(list(a)) for a in DEFAULT_NET_ARCHS)),
+        Dimension("critic_weight_decay", "categorical", choices=(0.0, 1e-4, 1e-3, 1e-2)),
+        Dimension("noise_type", "categorical", choices=("normal", "ornstein-uhlenbeck")),
+        Dimension("noise_std", "float", 0.05, 0.5),
+        Dimension("noise_schedule", "categorical", choices=("constant", "linear", "cosine")),
+        Dimension("noise_floor", "float", 0.0, 0.5, when=("noise_schedule", decaying)),
+        Dimension("n_sampled_goal", "int", 1, 5),
+        Dimension("goal_selection_strategy", "categorical", choices=("final", "episode", "future")),
+    ]
+
+
+def _merge_kwargs(base: Any, updates: Mapping[str, Any], key: str) -> Any:
+    """
+    An entry's ``policy_kwargs``/``replay_buffer_kwargs`` (a mapping or a ``"dict(...)"`` string) with some keys
+    replaced, in the same form. The string is rewritten through ``ast``, never evaluated (the reader checks it next).
+    """
+    if base is None:
+        return dict(updates)
+    if isinstance(base, Mapping):
+        return {**base, **updates}
+    if isinstance(base, str):
+        try:
+            node = ast.parse(base.strip(), mode="eval").body
+        except SyntaxError:
+            node = None
+        new_values = {name: ast.parse(repr(value), mode="eval").body for name, value in updates.items()}
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+            keywords = [k for k in node.keywords if k.arg not in new_values]
+            node.keywords = keywords + [ast.keyword(arg=name, value=value) for name, value in new_values.items()]
+            return ast.unparse(node)
+        if isinstance(node, ast.Dict):
+            pairs = [
+                (k, v)
+                for k, v in zip(node.keys, node.values)
+                if not (isinstance(k, ast.Constant) and k.value in new_values)
+            ]
+            pairs += [(ast.Constant(name), value) for name, value in new_values.items()]
+            return ast.unparse(ast.Dict(keys=[k for k, _ in pairs], values=[v for _, v in pairs]))
+    raise HyperparamsError(f"cannot set {sorted(updates)} in {base!r}: write it as a mapping or dict(...)", key=key)
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """
+    The dimensions searched, in the order they are sampled, and those fixed to the entry's values.
+
+    :param dimensions: the searched dimensions
+    :param fixed: the default dimensions not searched (their keys keep the entry's values)
+    :param source: the space file, or None for the default space
+    """
+
+    dimensions: tuple[Dimension, ...]
+    fixed: tuple[str, ...] = ()
+    source: str | None = None
+    _by_name: dict[str, Dimension] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._by_name.update({d.name: d for d in self.dimensions})
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> Dimension:
+        return self._by_name[name]
+
+    @property
+    def names(self) -> list[str]:
+        """The searched dimensions' names."""
+        return [d.name for d in self.dimensions]
+
+    def describe(self) -> dict[str, Any]:
+        """:return: the space as plain data (stored with a study; a resumed study must have the same)"""
+        return {"dimensions": {d.name: d.describe() for d in self.dimensions}, "fixed": sorted(self.fixed)}
+
+    def suggest(self, trial: Any) -> dict[str, Any]:
+        """
+        Sample every dimension (a conditional one only when its condition holds).
+
+        :param trial: the Optuna trial
+        :return: the sampled parameters (``trial.params``)
+        """
+        values: dict[str, Any] = {}
+        for dim in self.dimensions:
+            if dim.kind == "same" or (dim.when is not None and values.get(dim.when[0]) not in dim.when[1]):
+                continue
+            values[dim.name] = dim.suggest(trial)
+        return values
+
+    def check_params(self, params: Mapping[str, Any]) -> None:
+        """
+        Check the names and types of stored parameters.
+
+        :raises HyperparamsError: naming the parameter, for a name that is not a dimension or a value it cannot have
+        """
+        for name, value in params.items():
+            if name not in self._by_name or self._by_name[name].kind == "same":
+                raise HyperparamsError(
+                    f"{value!r} is not a parameter of the search space (its dimensions: {', '.join(self.names)})",
+                    key=name,
+                )
+            try:
+                self._by_name[name].check_value(value)
+            except ValueError as error:
+                raise HyperparamsError(str(error), key=name) from None
+
+    def to_overrides(self, params: Mapping[str, Any], base: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """
+        A trial's parameters as keys of a YAML entry (file form): what replaces the entry's keys.
+
+        :param params: the trial's parameters (checked by :meth:`check_params` first)
+        :param base: the entry the trial starts from (its ``policy_kwargs`` and ``replay_buffer_kwargs`` are kept,
+            with ``net_arch`` and HER's keys replaced); None: those keys hold the searched values only
+        :return: the entry keys and their values (None removes a key: a constant noise schedule)
+        """
+        self.check_params(params)
+        base = {} if base is None else base
+        out: dict[str, Any] = {}
+        her: dict[str, Any] = {}
+        for name, value in params.items():
+            if name == "net_arch":
+                out["policy_kwargs"] = _merge_kwargs(base.get("policy_kwargs"), {"net_arch": _arch(value)}, name)
+            elif name == "noise_schedule":
+                prefix = SCHEDULE_KINDS[value]
+                floor = params.get("noise_floor", 0.0)
+                out["noise_schedule"] = None if prefix is None else f"{prefix}_1_{floor!r}"
+            elif name == "noise_floor":
+                continue  # part of noise_schedule
+            elif name in _HER_DIMENSIONS:
+                her[name] = value
+            else:
+                out[name] = value
+        if her:
+            out["replay_buffer_kwargs"] = _merge_kwargs(base.get("replay_buffer_kwargs"), her, "replay_buffer_kwargs")
+        for dim in self.dimensions:
+            if dim.kind == "same" and dim.same_as in out:
+                out[dim.name] = out[dim.same_as]
+        return out
+
+    def largest(self, name: str) -> Any:
+        """:return: the largest value a numeric dimension can take, or None (not searched, or not numeric)"""
+        return self._by_name[name].largest if name in self._by_name else None
+
+
+def _uses_her(config: ZooConfig | None) -> bool:
+    buffer = None if config is None else config.model_kwargs.get("replay_buffer_class")
+    return buffer is not None and buffer.__name__ == "HerReplayBuffer"
+
+
+def default_space(her: bool = False) -> SearchSpace:
+    """
+    :param her: include HER's dimensions (``n_sampled_goal``, ``goal_selection_strategy``)
+    :return: the default DDPG search space
+    """
+    dims = [d for d in _default_dimensions() if her or d.name not in _HER_DIMENSIONS]
+    return SearchSpace(tuple(dims))
+
+
+def _numeric(name: str, spec: Mapping[str, Any], old: Dimension | None, where: str) -> Dimension:
+    low = spec.get("low", old.low if old is not None and old.kind in ("float", "int") else None)
+    high = spec.get("high", old.high if old is not None and old.kind in ("float", "int") else None)
+    log = spec.get("log", old.log if old is not None and old.kind in ("float", "int") else False)
+    if low is None or high is None:
+        raise HyperparamsError("a numeric dimension needs both low and high", file=where, key=name)
+    for bound in (low, high):
+        if type(bound) not in (int, float) or bound != bound or bound in (float("inf"), float("-inf")):
+            raise HyperparamsError(f"bounds must be finite numbers, got {bound!r}", file=where, key=name)
+    if type(log) is not bool:
+        raise HyperparamsError(f"log must be true or false, got {log!r}", file=where, key=name)
+    is_int = name in _INT_KEYS or (old is None and type(low) is int and type(high) is int)
+    if is_int and not (float(low).is_integer() and float(high).is_integer()):
+        raise HyperparamsError(
+            f"{name} is an integer: give integer bounds, got {low!r}, {high!r}", file=where, key=name
+        )
+    if not low < high:
+        raise HyperparamsError(f"low must be below high, got {low!r} and {high!r}", file=where, key=name)
+    if log and low <= 0:
+        raise HyperparamsError(f"a log scale needs low > 0, got {low!r}", file=where, key=name)
+    when = old.when if old is not None else None
+    if is_int:
+        return Dimension(name, "int", int(low), int(high), log=log, when=when)
+    return Dimension(name, "float", float(low), float(high), log=log, when=when)
+
+
+def _categorical(name: str, choices: Any, old: Dimension | None, where: str) -> Dimension:
+    if not isinstance(choices, list) or not choices:
+        raise HyperparamsError(f"choices must be a non-empty list, got {choices!r}", file=where, key=name)
+    try:
+        if name == "net_arch":
+            stored = [_arch_name(c) for c in choices]
+        else:
+            stored = list(choices)
+            for choice in stored:
+                if choice is not None and type(choice) not in (bool, int, float, str):
+                    raise ValueError(f"choices are numbers, strings, booleans or null, got {choice!r}")
+            if name == "noise_schedule":
+                for choice in stored:
+                    if choice not in SCHEDULE_KINDS:
+                        raise ValueError(f"noise_schedule choices are {list(SCHEDULE_KINDS)}, got {choice!r}")
+    except ValueError as error:
+        raise HyperparamsError(str(error), file=where, key=name) from None
+    if len(set(map(repr, stored))) != len(stored):
+        raise HyperparamsError(f"choices repeat a value: {choices!r}", file=where, key=name)
+    return Dimension(name, "categorical", choices=tuple(stored), when=old.when if old is not None else None)
+
+
+def load_space(
+    path: "str | os.PathLike[str] | None" = None, config: ZooConfig | None = None, her: bool | None = None
+) -> SearchSpace:
+    """
+    The default space changed by a space file, and checked against the entry trials start from.
+
+    :param path: the space file (YAML; see the module's documentation), or None for the default space
+    :param config: the entry trials start from: every bound and choice is tried on it (None: not checked)
+    :param her: include HER's dimensions (default: when the entry uses ``HerReplayBuffer``)
+    :return: the space
+    :raises HyperparamsError: for a malformed file or a value the entry's checks refuse (naming the file and key)
+    """
+    her = _uses_her(config) if her is None else her
+    dims = {d.name: d for d in _default_dimensions()}
+    if not her:
+        for name in _HER_DIMENSIONS:
+            dims.pop(name)
+    fixed: list[str] = []
+    where = None if path is None else str(path)
+    changes = {} if path is None else load_hyperparams_file(path)
+    for name, spec in changes.items():
+        if name in _NOT_SEARCHABLE:
+            raise HyperparamsError(f"cannot be searched: {_NOT_SEARCHABLE[name]}", file=where, key=name)
+        unknown = sorted(set(spec) - set(_SPEC_KEYS))
+        if unknown:
+            raise HyperparamsError(f"unknown settings {unknown}: expected {list(_SPEC_KEYS)}", file=where, key=name)
+        old = dims.get(name)
+        if "fixed" in spec:
+            if spec["fixed"] is not True or len(spec) > 1:
+                raise HyperparamsError("write 'fixed: true' alone to keep the entry's value", file=where, key=name)
+            if old is None:
+                raise HyperparamsError("not a dimension of the default space: nothing to fix", file=where, key=name)
+            dims.pop(name)
+            fixed.append(name)
+        elif "choices" in spec:
+            if set(spec) - {"choices"}:
+                raise HyperparamsError("choices cannot be combined with low, high or log", file=where, key=name)
+            dims[name] = _categorical(name, spec["choices"], old, where or "")
+        elif spec:
+            if name in ("net_arch", "noise_schedule", "noise_type", "goal_selection_strategy"):
+                raise HyperparamsError("give choices for this dimension", file=where, key=name)
+            dims[name] = _numeric(name, spec, old, where or "")
+    # A dimension copying or conditioned on one that is not searched is not searched either
+    for name, dim in list(dims.items()):
+        if (dim.same_as is not None and dim.same_as not in dims) or (dim.when is not None and dim.when[0] not in dims):
+            dims.pop(name)
+    if "noise_floor" in dims and "exponential" in dims.get("noise_schedule", Dimension("", "")).choices:
+        if (dims["noise_floor"].low or 0) <= 0:
+            raise HyperparamsError(
+                "an exponential noise schedule needs a floor above 0: raise noise_floor's low",
+                file=where,
+                key="noise_floor",
+            )
+    space = SearchSpace(tuple(dims.values()), tuple(fixed), where)
+    if config is not None:
+        _probe(space, config, where)
+    return space
+
+
+def _probe(space: SearchSpace, config: ZooConfig, where: str | None) -> None:
+    """Try every bound and choice of each dimension on the entry (the others at their first value)."""
+    first: dict[str, Any] = {}
+    for dim in space.dimensions:
+        if dim.kind == "same" or (dim.when is not None and first.get(dim.when[0]) not in dim.when[1]):
+            continue
+        first[dim.name] = dim.low if dim.kind in ("float", "int") else dim.choices[0]
+    for dim in space.dimensions:
+        if dim.kind == "same":
+            continue
+        values = [dim.low, dim.high] if dim.kind in ("float", "int") else list(dim.choices)
+        for value in values:
+            params = {**first, dim.name: value}
+            if dim.when is not None and params.get(dim.when[0]) not in dim.when[1]:
+                params[dim.when[0]] = dim.when[1][0]
+            try:
+                config.with_overrides(space.to_overrides(params, config.hyperparams))
+            except HyperparamsError as error:
+                raise HyperparamsError(
+                    f"the search space's value {value!r} is refused by the entry's checks: {error}",
+                    file=where or "the default search space",
+                    key=dim.name,
+                ) from None
+
+
+def narrowed(space: SearchSpace, **dimensions: Dimension) -> SearchSpace:
+    """:return: ``space`` with some dimensions replaced (for tests and scripts)"""
+    return replace(space, dimensions=tuple(dimensions.get(d.name, d) for d in space.dimensions), _by_name={})

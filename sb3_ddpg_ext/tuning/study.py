@@ -1,0 +1,335 @@
+"""
+The study: create it or resume it (refusing one made for another search), check what it stores, and run workers on
+it until it holds ``n_trials`` counted trials (:func:`sb3_ddpg_ext.tuning.settings.counts`).
+
+Each worker loops: fail the trials whose heartbeat stopped (``optuna.storages.fail_stale_trials``; the storage's
+retry callback queues their parameters again), count, and stop once the study has ``n_trials`` counted trials; while
+the counted and running trials make the count it waits (a running trial may still die and need its retry run);
+otherwise it runs one trial (``study.optimize(..., n_trials=1)``, which sends the heartbeats and takes queued trials
+first). A trial that finds the count made by the trials ahead of it is not run (see :mod:`.objective`), so workers
+on many machines end with the count exactly. Re-running the same command therefore resumes the study to the count,
+and a completed trial is never run again.
+"""
+
+import json
+import sys
+import threading
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+from sb3_ddpg_ext.engine import open_storage, run_workers
+from sb3_ddpg_ext.tuning.objective import Objective
+from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR, TuneSettings, TuningError, counts, worker_label
+from sb3_ddpg_ext.tuning.space import SearchSpace
+
+__all__ = ["TuneResult", "make_pruner", "make_sampler", "open_study", "tune"]
+
+SAMPLERS = ("tpe", "random", "cmaes")
+PRUNERS = ("median", "halving", "hyperband", "none")
+_ERROR_FILE = ".worker-{}.error"
+
+
+def make_sampler(name: str, seed: int | None) -> Any:
+    """:return: the Optuna sampler ``tpe``, ``random`` or ``cmaes``, seeded"""
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if name == "cmaes":
+        try:
+            import cmaes  # noqa: F401
+        except ImportError:
+            raise TuningError(
+                "--sampler cmaes needs the cmaes package: pip install cmaes", file="command line"
+            ) from None
+        # CMA-ES samples numbers only: the categorical dimensions are sampled independently (randomly)
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    raise TuningError(f"unknown sampler {name!r}: expected one of {SAMPLERS}", file="command line")
+
+
+def make_pruner(pruner: Any, settings: TuneSettings) -> Any:
+    """:return: the Optuna pruner named (steps are env steps), or ``pruner`` itself when it is a pruner"""
+    import optuna
+
+    if not isinstance(pruner, str):
+        return pruner
+    freq = settings.evaluation_freq
+    if pruner == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=settings.n_timesteps // 3)
+    if pruner == "halving":
+        return optuna.pruners.SuccessiveHalvingPruner(min_resource=freq, reduction_factor=3)
+    if pruner == "hyperband":
+        return optuna.pruners.HyperbandPruner(min_resource=freq, max_resource=settings.n_timesteps, reduction_factor=3)
+    if pruner == "none":
+        return optuna.pruners.NopPruner()
+    raise TuningError(f"unknown pruner {pruner!r}: expected one of {PRUNERS}", file="command line")
+
+
+def _where(settings: TuneSettings) -> str:
+    if settings.storage is None:
+        return str(Path(settings.output_dir) / "study.db")
+    from sb3_ddpg_ext.engine import _redacted
+
+    return _redacted(settings.storage)
+
+
+def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: SearchSpace) -> Any:
+    """
+    Create the study, or load it and check that it is the same search, and check every parameter it stores.
+
+    :return: the study
+    :raises TuningError: for a study with another direction, space, env, budget, entry or seed, one not made by
+        ``sb3-ddpg-ext tune``, or one holding parameters that do not pass the checks
+    """
+    import optuna
+
+    record = json.loads(json.dumps(settings.record(config, space)))
+    name, where = settings.name, _where(settings)
+    try:
+        study = optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+    if len(study.directions) != 1 or study.directions[0] != optuna.study.StudyDirection.MAXIMIZE:
+        directions = ", ".join(d.name.lower() for d in study.directions)
+        raise TuningError(
+            f"study {name!r} in {where} has direction {directions}; this search maximises the mean return: "
+            "use another --study-name"
+        )
+    stored = study.user_attrs.get(SETTINGS_ATTR)
+    if stored is None:
+        if study.get_trials(deepcopy=False):
+            raise TuningError(
+                f"study {name!r} in {where} was not made by sb3-ddpg-ext tune (it has trials, and no record of "
+                "its search): use another --study-name"
+            )
+        study.set_user_attr(SETTINGS_ATTR, record)
+        stored = study.user_attrs.get(SETTINGS_ATTR) or {}
+    for key, value in record.items():
+        if stored.get(key) != value:
+            what = "search space" if key == "space" else key
+            raise TuningError(
+                f"study {name!r} in {where} was made for another {what} ({_short(stored.get(key))}, now "
+                f"{_short(value)}): resume it with the same settings, or use another --study-name"
+            )
+    check_stored_trials(study, space, config)
+    return study
+
+
+def _short(value: Any, limit: int = 160) -> str:
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def check_stored_trials(study: Any, space: SearchSpace, config: ZooConfig) -> None:
+    """
+    Check every parameter a study stores (its trials', and those queued for later) as a trial's would be.
+
+    :raises TuningError: naming the trial and the key
+    """
+    for trial in study.get_trials(deepcopy=False):
+        params = {**trial.system_attrs.get("fixed_params", {}), **trial.params}
+        try:
+            config.with_overrides(space.to_overrides(params, config.hyperparams))
+        except HyperparamsError as error:
+            raise TuningError(
+                f"trial {trial.number} ({trial.state.name}) of study {study.study_name!r} holds parameters that do "
+                f"not pass the checks; refused before anything ran: {error}"
+            ) from None
+
+
+def _sampler_seed(settings: TuneSettings, worker: int, n_existing: int) -> int:
+    """Distinct for each worker, machine and resumed run, reproducible for a single fresh run."""
+    import socket
+
+    return zlib.crc32(f"{settings.seed}:{worker}:{socket.gethostname()}:{n_existing}".encode())
+
+
+def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | None = None) -> int:
+    """
+    One worker's loop (see the module's documentation).
+
+    :param settings: the search
+    :param worker: this worker's index on the machine
+    :param log: where one-line messages go (default: stderr)
+    :return: the trials this worker ran
+    """
+    import optuna
+
+    log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    config, space = settings.resolve()
+    storage = open_storage(
+        settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period, settings.max_retry
+    )
+    study = optuna.load_study(study_name=settings.name, storage=storage)
+    study.sampler = make_sampler(settings.sampler, _sampler_seed(settings, worker, len(study.trials)))
+    study.pruner = make_pruner(settings.pruner, settings)
+    objective = Objective(settings, config, space, worker_label(worker), log)
+    poll = max(0.5, min(5.0, settings.heartbeat_interval / 2))
+    ran = 0
+    while True:
+        optuna.storages.fail_stale_trials(study)
+        trials = study.get_trials(deepcopy=False)
+        done = sum(1 for t in trials if counts(t))
+        if done >= settings.n_trials:
+            return ran
+        running = sum(1 for t in trials if t.state == optuna.trial.TrialState.RUNNING)
+        if done + running >= settings.n_trials:
+            time.sleep(poll)  # the running trials make the count, unless one dies: wait and see
+            continue
+        study.optimize(objective, n_trials=1, gc_after_trial=False, show_progress_bar=False)
+        ran += 1
+        if objective.refused is not None:
+            raise objective.refused
+
+
+def _worker(worker: int, settings: TuneSettings, in_process: bool) -> None:
+    """The target of :func:`sb3_ddpg_ext.engine.run_workers`: errors become one line and exit status 2."""
+    try:
+        work(settings, worker)
+    except (HyperparamsError, OSError, RuntimeError) as error:
+        if in_process:
+            raise
+        from sb3_ddpg_ext.runs import atomic_write_text
+
+        message = str(error).splitlines()[0] if str(error) else type(error).__name__
+        atomic_write_text(Path(settings.output_dir) / _ERROR_FILE.format(worker), message)
+        print(f"worker {worker}: error: {message}", file=sys.stderr, flush=True)
+        sys.exit(2)
+
+
+class _Progress(threading.Thread):
+    """A progress bar over the study's counted trials with the best value, read from the storage every second."""
+
+    def __init__(self, study: Any, n_trials: int):
+        super().__init__(daemon=True)
+        self.study = study
+        self.n_trials = n_trials
+        self.stop = threading.Event()
+
+    def update(self, bar: Any) -> None:
+        trials = self.study.get_trials(deepcopy=False)
+        bar.n = min(self.n_trials, sum(1 for t in trials if counts(t)))
+        complete = [t for t in trials if t.state.name == "COMPLETE" and t.value is not None]
+        if complete:
+            best = max(complete, key=lambda t: t.value)
+            bar.set_postfix_str(f"best {best.value:.1f} (trial {best.number})", refresh=False)
+        bar.refresh()
+
+    def run(self) -> None:
+        from tqdm.auto import tqdm
+
+        with tqdm(total=self.n_trials, desc="trials", unit="trial", file=sys.stderr) as bar:
+            while not self.stop.wait(1.0):
+                try:
+                    self.update(bar)
+                except Exception:  # the bar must never stop the search
+                    pass
+            try:
+                self.update(bar)
+            except Exception:
+                pass
+
+
+@dataclass
+class TuneResult:
+    """
+    What :func:`tune` found and wrote.
+
+    :param study_name: the study
+    :param n_counted: trials counted towards ``n_trials``
+    :param states: trials per state (``COMPLETE``, ``PRUNED``, ``FAIL``, ...)
+    :param best_value: the best trial's mean return (None without a complete trial)
+    :param best_number: its number
+    :param best_params: its parameters
+    :param files: what was written (``best``, ``csv``, plots by name)
+    :param messages: what was skipped, and why
+    """
+
+    study_name: str
+    n_counted: int
+    states: dict[str, int]
+    best_value: float | None
+    best_number: int | None
+    best_params: dict[str, Any]
+    files: dict[str, Path] = field(default_factory=dict)
+    messages: list[str] = field(default_factory=list)
+
+
+def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> TuneResult:
+    """
+    Run a search: check it, open (or resume) its study, run ``n_jobs`` workers until the study holds ``n_trials``
+    counted trials, and write the best entry, the CSV and the plots to ``output_dir``.
+
+    :param settings: the search
+    :param progress: show a progress bar over trials
+    :param export: write the output folder's files
+    :return: the result
+    :raises HyperparamsError: (or its subclass :class:`TuningError`) for a bad entry, space, budget or study
+    :raises StorageError: for a storage that cannot be used (host and port in the message)
+    """
+    import optuna
+    import torch as th
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    config, space = settings.resolve()
+    make_sampler(settings.sampler, 0)  # refuse a sampler that cannot be made before anything starts
+    make_pruner(settings.pruner, settings)
+    storage = open_storage(
+        settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period, settings.max_retry
+    )
+    study = open_study(storage, settings, config, space)
+    for worker in range(settings.n_jobs):
+        (Path(settings.output_dir) / _ERROR_FILE.format(worker)).unlink(missing_ok=True)
+    bar = _Progress(study, settings.n_trials) if progress else None
+    if bar is not None:
+        bar.start()
+    threads = th.get_num_threads()
+    try:
+        codes = run_workers(settings.n_jobs, _worker, settings=settings, in_process=settings.n_jobs == 1)
+    finally:
+        th.set_num_threads(threads)
+        if bar is not None:
+            bar.stop.set()
+            bar.join()
+    errors = []
+    for worker, code in enumerate(codes):
+        error_file = Path(settings.output_dir) / _ERROR_FILE.format(worker)
+        if error_file.is_file():
+            errors.append(error_file.read_text(encoding="utf-8").strip())
+            error_file.unlink()
+        elif code != 0:
+            errors.append(f"worker {worker} ended with exit status {code}")
+    if errors:
+        raise TuningError(errors[0] + (f" (and {len(errors) - 1} more worker errors)" if len(errors) > 1 else ""))
+    return summarize(study, settings, config, space, export=export)
+
+
+def summarize(study: Any, settings: TuneSettings, config: ZooConfig, space: SearchSpace, export: bool = True) -> Any:
+    """:return: the :class:`TuneResult` of a study, its files written when ``export``"""
+    trials = study.get_trials(deepcopy=False)
+    states: dict[str, int] = {}
+    for trial in trials:
+        states[trial.state.name] = states.get(trial.state.name, 0) + 1
+    complete = [t for t in trials if t.state.name == "COMPLETE" and t.value is not None]
+    best = max(complete, key=lambda t: t.value) if complete else None
+    result = TuneResult(
+        study_name=study.study_name,
+        n_counted=sum(1 for t in trials if counts(t)),
+        states=states,
+        best_value=None if best is None else best.value,
+        best_number=None if best is None else best.number,
+        best_params={} if best is None else dict(best.params),
+    )
+    if export:
+        from sb3_ddpg_ext.tuning.export import export_study
+
+        result.files, result.messages = export_study(study, config, space, Path(settings.output_dir))
+    return result
