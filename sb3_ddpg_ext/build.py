@@ -18,6 +18,7 @@ same reader), tuning and comparison. The same entry and seed therefore give the 
 """
 
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -198,6 +199,38 @@ def make_action_noise(
     return noise.make_action_noise(config.noise_type, config.noise_std, action_space, n_envs=n_envs, seed=seed)
 
 
+def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:
+    """Policy and replay buffer choices that cannot work with the env's observation space, named by their key."""
+    from stable_baselines3.common.buffers import DictReplayBuffer
+
+    dict_obs = isinstance(env.observation_space, spaces.Dict)
+    policy = config.model_kwargs.get("policy")
+    if policy == "MultiInputPolicy" and not dict_obs:
+        raise HyperparamsError(
+            f"MultiInputPolicy is for Dict observations; {config.env_id} observes {env.observation_space}: use "
+            "MlpPolicy (or CnnPolicy for images)",
+            config.file,
+            config.entry,
+            "policy",
+        )
+    if policy in ("MlpPolicy", "CnnPolicy") and dict_obs:
+        raise HyperparamsError(
+            f"{policy} cannot read the Dict observations of {config.env_id}: use MultiInputPolicy",
+            config.file,
+            config.entry,
+            "policy",
+        )
+    buffer = config.model_kwargs.get("replay_buffer_class")
+    if isinstance(buffer, type) and issubclass(buffer, DictReplayBuffer) and not dict_obs:
+        raise HyperparamsError(
+            f"{buffer.__name__} needs Dict observations (observation, achieved_goal, desired_goal); {config.env_id} "
+            f"observes {env.observation_space}",
+            config.file,
+            config.entry,
+            "replay_buffer_class",
+        )
+
+
 def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
     """
     The algorithm, built from the entry for ``env``, seeded by the rule of :class:`Seeds`.
@@ -209,6 +242,7 @@ def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None
         entry's
     :return: the model
     """
+    _check_fits_env(config, env)
     n_envs = env.num_envs if isinstance(env, VecEnv) else 1
     noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
     action_noise = make_action_noise(config, env.action_space, n_envs=n_envs, seed=noise_seed)
@@ -218,22 +252,43 @@ def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None
     return config.algo_class(env=env, seed=seed, **arguments)
 
 
-def make_callbacks(config: ZooConfig, run_dir: "str | os.PathLike[str] | None" = None) -> list[BaseCallback]:
+#: Keyword arguments of a callback that name a place on disk (``save_path``, ``log_path``, ``best_model_save_path``,
+#: ``log_dir``...): resolved inside the run folder by :func:`make_callbacks`.
+_PATH_ARGUMENT = re.compile(r"(path|dir|folder|file|filename|log)$")
+
+
+def make_callbacks(
+    config: ZooConfig, run_dir: "str | os.PathLike[str] | None" = None, allow_paths_outside_run: bool = False
+) -> list[BaseCallback]:
     """
-    The entry's callbacks, built. A relative ``save_path``/``log_path``/``best_model_save_path`` of a callback is
-    resolved inside ``run_dir``.
+    The entry's callbacks, built. With a run folder, the places a callback writes to (``save_path``, ``log_path``,
+    ``best_model_save_path``...) resolve inside it: a relative path is taken from the run folder, and a path that
+    leads outside it (absolute, or through ``..``) is refused unless ``allow_paths_outside_run``.
 
     :param config: the entry
     :param run_dir: the run's folder (None: paths as written)
+    :param allow_paths_outside_run: let callbacks write where the file says
     :return: the callbacks
+    :raises HyperparamsError: for a path outside the run folder (naming the callback and the argument)
     """
     callbacks = []
     for callback_class, kwargs in config.callbacks:
         kwargs = dict(kwargs)
         if run_dir is not None:
-            for key in ("save_path", "log_path", "best_model_save_path"):
-                if isinstance(kwargs.get(key), str) and not os.path.isabs(kwargs[key]):
-                    kwargs[key] = str(Path(run_dir) / kwargs[key])
+            root = Path(run_dir).resolve()
+            for key, value in kwargs.items():
+                if not (_PATH_ARGUMENT.search(key) and isinstance(value, (str, os.PathLike))):
+                    continue
+                target = (root / value).resolve()
+                if not allow_paths_outside_run and root != target and root not in target.parents:
+                    raise HyperparamsError(
+                        f"{callback_class.__name__}'s {key}={str(value)!r} leads outside the run folder; write a "
+                        "path relative to it, or pass --allow-paths-outside-run",
+                        config.file,
+                        config.entry,
+                        "callback",
+                    )
+                kwargs[key] = str(target)
         callbacks.append(callback_class(**kwargs))
     return callbacks
 
@@ -271,6 +326,7 @@ def build_run(
     run_dir: "str | os.PathLike[str] | None" = None,
     with_eval_env: bool = True,
     extra_callbacks: Sequence[BaseCallback] = (),
+    allow_paths_outside_run: bool = False,
     **model_kwargs: Any,
 ) -> BuiltRun:
     """
@@ -282,22 +338,31 @@ def build_run(
         Monitor files)
     :param with_eval_env: also build the evaluation env (seeded ``seed + EVAL_SEED_OFFSET``)
     :param extra_callbacks: callbacks to run after the entry's
+    :param allow_paths_outside_run: let the entry's callbacks write outside the run folder (see
+        :func:`make_callbacks`)
     :param model_kwargs: further constructor arguments (``verbose``, ``device``, ...)
     :return: the run
     """
     seeds = Seeds(seed)
+    # The callbacks first: a path they may not write to is refused before anything is made
+    callbacks = [*make_callbacks(config, run_dir, allow_paths_outside_run), *extra_callbacks]
     env = make_env(config, seed=seeds.train_env, monitor_dir=None if run_dir is None else str(run_dir))
     try:
-        model = make_model(config, env, seed=seeds.model, **model_kwargs)
+        try:
+            model = make_model(config, env, seed=seeds.model, **model_kwargs)
+        except HyperparamsError:
+            raise
+        except (ValueError, TypeError, AssertionError, KeyError, AttributeError) as error:
+            # The algorithm, its policy, optimiser or replay buffer refused a value of the entry that the reader
+            # cannot check on its own (HerReplayBuffer without a Dict observation space, clashing optimizer_kwargs)
+            raise HyperparamsError(
+                f"{config.algo_class.__name__} refused the entry for {config.env_id}: "
+                f"{type(error).__name__}: {error}".rstrip(": "),
+                config.file,
+                config.entry,
+            ) from None
         eval_env = make_env(config, n_envs=1, seed=seeds.eval_env, eval_env=True) if with_eval_env else None
     except BaseException:
         env.close()
         raise
-    return BuiltRun(
-        config=config,
-        seeds=seeds,
-        env=env,
-        model=model,
-        callbacks=[*make_callbacks(config, run_dir), *extra_callbacks],
-        eval_env=eval_env,
-    )
+    return BuiltRun(config=config, seeds=seeds, env=env, model=model, callbacks=callbacks, eval_env=eval_env)

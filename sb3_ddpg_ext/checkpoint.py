@@ -119,7 +119,7 @@ def restore_env_state(venv: VecEnv, data: bytes) -> None:
     :param data: the state
     :raises EnvStateError: when the env's layers do not match the saved ones
     """
-    state = pickle.loads(data)  # noqa: S301 - the run's own checkpoint (see the module's documentation)
+    state = pickle.loads(data)
     wrappers, dummy = _vec_layers(venv)
     if len(wrappers) != len(state["wrappers"]) or len(dummy.envs) != len(state["envs"]):
         raise EnvStateError("the env is not built as the checkpoint's was (wrappers or number of envs differ)")
@@ -283,7 +283,7 @@ def load_checkpoint(
     if state.get("format") != FORMAT:
         raise ValueError(f"{path}: unknown checkpoint format {state.get('format')!r}")
     with open(path / "envs.pkl", "rb") as file:
-        envs = pickle.load(file)  # noqa: S301 - the run's own checkpoint
+        envs = pickle.load(file)
     if envs["train"] is not None:
         restore_env_state(env, envs["train"])
     if eval_env is not None and envs.get("eval") is not None:

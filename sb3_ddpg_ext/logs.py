@@ -65,9 +65,11 @@ class KeptLogs:
             lines = progress.read_text().splitlines(keepends=True)
             if lines:
                 kept.progress_header = next(csv.reader([lines[0]]))
-                column = kept.progress_header.index("time/total_timesteps") if "time/total_timesteps" in (
-                    kept.progress_header
-                ) else None
+                column = (
+                    kept.progress_header.index("time/total_timesteps")
+                    if "time/total_timesteps" in (kept.progress_header)
+                    else None
+                )
                 for line in lines[1:]:
                     values = next(csv.reader([line]), [])
                     if column is None or column >= len(values) or not values[column]:

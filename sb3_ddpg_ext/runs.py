@@ -142,11 +142,17 @@ class RunFolder:
         :raises OSError: when ``folder`` cannot be created or written (the message names it)
         """
         folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise NotADirectoryError(f"the log folder {str(folder)!r} is a file, not a folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise PermissionError(f"the log folder {str(folder)!r} is not writable")
+        existing = folder
+        while not existing.exists() and existing != existing.parent:  # the deepest part that exists
+            existing = existing.parent
+        if not existing.is_dir():
+            raise NotADirectoryError(f"cannot make the log folder {str(folder)!r}: {str(existing)!r} is a file")
+        if not os.access(existing, os.W_OK | os.X_OK):
+            raise PermissionError(f"cannot make the log folder {str(folder)!r}: {str(existing)!r} is not writable")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise OSError(f"cannot make the log folder {str(folder)!r}: {error.strerror or error}") from None
         for _ in range(100):
             path = next_run_dir(folder, env_id)
             try:

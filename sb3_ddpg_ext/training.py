@@ -81,6 +81,7 @@ def train_and_save(
     save_freq: int = 0,
     checkpoint_replay_buffer: bool = True,
     resume: bool = False,
+    allow_paths_outside_run: bool = False,
 ) -> TrainResult:
     """
     Train from a config, save the model and its hyperparameters, evaluate it, in one run folder.
@@ -103,6 +104,7 @@ def train_and_save(
     :param save_freq: env steps between checkpoints (<= 0: none)
     :param checkpoint_replay_buffer: checkpoints hold the replay buffer (False: smaller, resumed runs not exact)
     :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it has none)
+    :param allow_paths_outside_run: let the entry's callbacks write outside the run folder
     :return: what was written and measured
     """
     if n_eval_episodes < 1:
@@ -136,7 +138,14 @@ def train_and_save(
     try:
         # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
         kept = KeptLogs.read(folder.path, checkpoint) if checkpoint is not None else None
-        run = build_run(config, seed=seed, run_dir=folder.path, verbose=verbose, device=device)
+        run = build_run(
+            config,
+            seed=seed,
+            run_dir=folder.path,
+            allow_paths_outside_run=allow_paths_outside_run,
+            verbose=verbose,
+            device=device,
+        )
         restore: list[BaseCallback] = []
         if checkpoint is not None:
             run.model, restore_callback, state = load_checkpoint(
@@ -202,4 +211,3 @@ def train_and_save(
         if run is not None:
             run.close()
     return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
-

@@ -1,27 +1,24 @@
 """Unit tests of the DDPG algorithm and its options (foundation issue)."""
 
+import json
+import zipfile
+
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from conftest import SMALL, small_model
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_ddpg_ext import DDPG, CnnPolicy, DDPGPolicy, MlpPolicy, MultiInputPolicy
 from sb3_ddpg_ext.ddpg import UnsupportedActionSpaceError
-
-SMALL = dict(net_arch=[16, 16])
-
-
-def small_model(env="Pendulum-v1", **kwargs) -> DDPG:
-    kwargs.setdefault("policy_kwargs", SMALL)
-    kwargs.setdefault("learning_starts", 10)
-    kwargs.setdefault("seed", 0)
-    return DDPG("MlpPolicy", env, **kwargs)
 
 
 def linear_layers(module: nn.Module) -> list[nn.Linear]:
@@ -59,6 +56,97 @@ def test_bad_argument_types():
         small_model(batch_size=32.5)
     with pytest.raises(TypeError, match="learning_rate"):
         small_model(learning_rate="fast")
+
+
+@pytest.mark.parametrize(
+    "name", ["tau", "gamma", "critic_weight_decay", "max_grad_norm", "learning_rate", "batch_size", "n_steps"]
+)
+def test_booleans_are_not_numbers(name):
+    with pytest.raises(TypeError, match=name):
+        small_model(**{name: True})
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("tau", np.float32(0.005)),
+        ("gamma", np.float32(0.9)),
+        ("critic_weight_decay", np.float32(1e-2)),
+        ("max_grad_norm", np.float64(0.5)),
+        ("learning_rate", np.float32(1e-3)),
+        ("actor_learning_rate", np.float32(1e-4)),
+        ("critic_learning_rate", np.float16(2e-3)),
+        ("batch_size", np.int64(32)),
+        ("buffer_size", np.int32(1000)),
+        ("learning_starts", np.uint8(10)),
+        ("gradient_steps", np.int16(2)),
+    ],
+)
+def test_numpy_scalars_become_python_numbers(name, value):
+    """NumPy scalars (from a config file or a search) are accepted and reach SB3 as Python numbers."""
+    model = small_model(**{name: value})
+    assert type(getattr(model, name)) is (float if isinstance(value, np.floating) else int)
+    assert getattr(model, name) == value
+    model.learn(30)
+    assert model._n_updates > 0
+    if name == "learning_rate":
+        assert type(model.lr_schedule(1.0)) is float
+        assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    if name == "critic_weight_decay":
+        assert model.critic.optimizer.param_groups[0]["weight_decay"] == pytest.approx(1e-2)
+
+
+@pytest.fixture()
+def saved(tmp_path):
+    """A saved small model, and its path."""
+    model = small_model()
+    model.learn(20)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    return path
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(gamma=5.0), ValueError, "gamma must be in"),
+        (dict(tau=-2.0), ValueError, "tau must be in"),
+        (dict(critic_loss="bogus"), ValueError, "critic_loss must be one of"),
+        (dict(train_impl="compiled"), ValueError, "train_impl must be one of"),
+        (dict(max_grad_norm=0.0), ValueError, "max_grad_norm"),
+        (dict(batch_size=0), ValueError, "batch_size"),
+        (dict(critic_learning_rate=lambda _: -1.0), ValueError, "critic_learning_rate"),
+        (dict(tau=True), TypeError, "tau"),
+    ],
+)
+def test_load_checks_its_keyword_arguments(saved, kwargs, error, match):
+    """DDPG.load(path, **kwargs) sets attributes without the constructor: _setup_model runs its checks."""
+    with pytest.raises(error, match=match):
+        DDPG.load(saved, **kwargs)
+
+
+def test_load_converts_numpy_scalars(saved):
+    loaded = DDPG.load(saved, tau=np.float32(0.25), gamma=np.float64(0.5), batch_size=np.int64(8))
+    assert (type(loaded.tau), type(loaded.gamma), type(loaded.batch_size)) == (float, float, int)
+    assert (loaded.tau, loaded.gamma, loaded.batch_size) == (0.25, 0.5, 8)
+
+
+def test_load_checks_the_saved_data(saved, tmp_path):
+    """A zip whose data says gamma: 7 (edited by hand, or written by other code) is refused at load, as by the
+    constructor."""
+    edited = tmp_path / "edited.zip"
+    with zipfile.ZipFile(saved) as source, zipfile.ZipFile(edited, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                assert data["gamma"] == 0.99
+                data["gamma"] = 7
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\], got 7"):
+        DDPG.load(edited)
+    assert DDPG.load(saved).gamma == 0.99  # the unedited zip loads
 
 
 def test_batch_larger_than_buffer_warns():
@@ -215,7 +303,8 @@ def fill_buffer(model: DDPG, n: int = 64) -> None:
 
 
 def test_actor_step_puts_no_gradient_into_critic():
-    model = small_model(learning_starts=1000)
+    """The reference update (the fast path forms no critic gradient in the actor's step at all, see test_fast_path)."""
+    model = small_model(learning_starts=1000, train_impl="reference")
     fill_buffer(model)
     snapshots = {}
     critic_step = model.critic.optimizer.step
@@ -234,20 +323,22 @@ def test_actor_step_puts_no_gradient_into_critic():
     assert all(p.grad is not None for p in model.actor.parameters())
 
 
-def test_gradient_clipping():
-    model = small_model(learning_starts=1000, max_grad_norm=1e-3)
-    fill_buffer(model)
+@pytest.mark.parametrize("train_impl", ["fast", "reference"])
+def test_gradient_clipping(train_impl):
+    """After train(), p.grad holds the last step's gradients: clipped to max_grad_norm, for actor and critic."""
     norms = {}
-    step = model.critic.optimizer.step
-
-    def recording_step(*args, **kwargs):
-        norms["critic"] = th.nn.utils.get_total_norm([p.grad for p in model.critic.parameters()])
-        return step(*args, **kwargs)
-
-    model.critic.optimizer.step = recording_step
-    model._logger = configure(None, [""])
-    model.train(gradient_steps=1, batch_size=32)
-    assert norms["critic"] <= 1e-3 * (1 + 1e-4)
+    for max_grad_norm in (None, 1e-3):
+        model = small_model(learning_starts=1000, max_grad_norm=max_grad_norm, train_impl=train_impl)
+        fill_buffer(model)
+        model._logger = configure(None, [""])
+        np.random.seed(0)
+        model.train(gradient_steps=1, batch_size=32)
+        assert (model._fast_update is not None) == (train_impl == "fast")
+        for name in ("actor", "critic"):
+            norms[name, max_grad_norm] = th.nn.utils.get_total_norm([p.grad for p in getattr(model, name).parameters()])
+    for name in ("actor", "critic"):
+        assert norms[name, None] > 1e-2  # far above the limit unclipped, so the limit was applied
+        assert norms[name, 1e-3] == pytest.approx(1e-3, rel=1e-3)
 
 
 @pytest.mark.parametrize("loss", ["mse", "huber"])
@@ -259,14 +350,18 @@ def test_critic_loss_kinds(loss):
     assert model._critic_loss_fn(big, zero).item() == pytest.approx(expected)
 
 
-def test_soft_update_uses_tau():
-    model = small_model(learning_starts=1000, tau=0.25)
+@pytest.mark.parametrize("train_impl", ["fast", "reference"])
+def test_soft_update_uses_tau(train_impl):
+    model = small_model(learning_starts=1000, tau=0.25, train_impl=train_impl)
     fill_buffer(model)
-    before_target = [p.clone() for p in model.actor_target.parameters()]
+    pairs = ((model.actor, model.actor_target), (model.critic, model.critic_target))
+    before = [[p.clone() for p in target.parameters()] for _, target in pairs]
     model._logger = configure(None, [""])
     model.train(gradient_steps=1, batch_size=32)
-    for p, tp, tp0 in zip(model.actor.parameters(), model.actor_target.parameters(), before_target):
-        assert th.allclose(tp, 0.75 * tp0 + 0.25 * p, atol=1e-6)
+    for (net, target), target_before in zip(pairs, before):
+        for p, tp, tp0 in zip(net.parameters(), target.parameters(), target_before, strict=True):
+            assert not th.equal(tp, tp0)  # the targets moved...
+            assert th.allclose(tp, 0.75 * tp0 + 0.25 * p, atol=1e-6)  # ...a quarter of the way to the trained net
 
 
 # --- Bellman targets ----------------------------------------------------------------------------------------------
@@ -323,9 +418,15 @@ def test_n_updates_counts_gradient_steps():
 
 
 def test_n_steps_returns():
-    model = small_model(n_steps=3)
+    model = small_model(n_steps=3, gamma=0.9)
     model.learn(100)
     assert model._n_updates > 0
+    buffer = model.replay_buffer
+    assert isinstance(buffer, NStepReplayBuffer) and buffer.n_steps == 3 and buffer.gamma == 0.9
+    # Pendulum never terminates: apart from the newest transitions, every target bootstraps after 3 rewards
+    np.random.seed(0)
+    discounts = buffer.sample(64).discounts.flatten().numpy()
+    assert np.mean(np.isclose(discounts, 0.9**3)) > 0.9
 
 
 def test_batch_norm_running_stats_copied():
@@ -352,17 +453,37 @@ def test_batch_norm_running_stats_copied():
     fill_buffer(model)
     model._logger = configure(None, [""])
     model.train(gradient_steps=2, batch_size=32)
-    bn, bn_target = model.critic.features_extractor.net[1], model.critic_target.features_extractor.net[1]
-    assert bn.num_batches_tracked.item() > 0
-    assert th.equal(bn.running_mean, bn_target.running_mean)
+    assert model._fast_update is None  # batch norm: the reference update
+    for net, target in ((model.actor, model.actor_target), (model.critic, model.critic_target)):
+        bn, bn_target = net.features_extractor.net[1], target.features_extractor.net[1]
+        assert bn.num_batches_tracked.item() > 0
+        assert not th.equal(bn.running_mean, th.zeros_like(bn.running_mean))  # updated by training...
+        assert th.equal(bn.running_mean, bn_target.running_mean)  # ...and copied, not averaged
+        assert th.equal(bn.running_var, bn_target.running_var)
 
 
 def test_share_features_extractor():
-    model = small_model(policy_kwargs=dict(net_arch=[16], share_features_extractor=True))
-    assert model.critic.features_extractor is model.actor.features_extractor
+    class LinearExtractor(BaseFeaturesExtractor):  # with parameters, unlike MlpPolicy's FlattenExtractor
+        def __init__(self, observation_space):
+            super().__init__(observation_space, 8)
+            self.linear = nn.Linear(observation_space.shape[0], 8)
+
+        def forward(self, obs):
+            return th.relu(self.linear(obs))
+
+    policy_kwargs = dict(net_arch=[16], share_features_extractor=True, features_extractor_class=LinearExtractor)
+    model = small_model(policy_kwargs=policy_kwargs)
+    extractor = model.actor.features_extractor
+    assert model.critic.features_extractor is extractor
+    extractor_params = {id(p) for p in extractor.parameters()}
     critic_opt_params = {id(p) for g in model.critic.optimizer.param_groups for p in g["params"]}
-    assert not any(id(p) in critic_opt_params for p in model.actor.features_extractor.parameters())
+    actor_opt_params = {id(p) for g in model.actor.optimizer.param_groups for p in g["params"]}
+    assert len(extractor_params) == 2 and extractor_params <= actor_opt_params  # the actor trains it...
+    assert not extractor_params & critic_opt_params  # ...the critic does not
+    before = [p.clone() for p in extractor.parameters()]
     model.learn(60)
+    assert model._n_updates > 0
+    assert all(not th.equal(p, p0) for p, p0 in zip(extractor.parameters(), before))
 
 
 def test_reproducible_with_seed():
@@ -375,8 +496,16 @@ def test_reproducible_with_seed():
 
 
 def test_predict_rescales_to_action_space():
-    env = gym.make("MountainCarContinuous-v0")
+    """The actor acts in [-1, 1]; predict() maps that onto the env's bounds (here [0.5, 3], not symmetric)."""
+    env = make_vec_env(
+        "Pendulum-v1", n_envs=1, seed=0, wrapper_class=gym.wrappers.RescaleAction,
+        wrapper_kwargs=dict(min_action=0.5, max_action=3.0),
+    )  # fmt: skip
     model = DDPG("MlpPolicy", env, policy_kwargs=SMALL, seed=0)
-    action, _ = model.predict(env.observation_space.sample())
-    assert action.shape == (1,)
-    assert env.action_space.contains(action.astype(np.float32))
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(16, 3)).astype(np.float32)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (16, 1)
+    with th.no_grad():
+        scaled = model.actor(th.as_tensor(obs)).numpy()
+    np.testing.assert_allclose(action, 0.5 + (scaled + 1) / 2 * 2.5, rtol=1e-6)
+    assert np.all((action >= 0.5) & (action <= 3.0))

@@ -26,6 +26,7 @@ from sb3_ddpg_ext.tuning import TuneSettings, TuningError, counts, default_space
 from sb3_ddpg_ext.tuning.objective import Objective
 
 PG_URL = "postgresql://postgres@127.0.0.1:5432/test"
+PG_DRIVER_URL = "postgresql+psycopg2://postgres@127.0.0.1:5432/test"  # for Optuna directly (tune picks the driver)
 TINY_SPACE = """\
 net_arch: {choices: [[16], [32]]}
 learning_starts: {choices: [100]}
@@ -193,8 +194,11 @@ def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            if (output / "study.db").exists():
-                trials = load(settings).get_trials(deepcopy=False)
+            try:
+                trials = load(settings).get_trials(deepcopy=False) if (output / "study.db").exists() else []
+            except Exception:  # the file exists, its tables or the study not yet
+                trials = []
+            if trials:
                 if any(t.state.name == "COMPLETE" for t in trials) and any(t.state.name == "RUNNING" for t in trials):
                     break
             time.sleep(0.2)
@@ -316,19 +320,18 @@ def postgres():
     yield names
     for name in names:
         try:
-            optuna.delete_study(study_name=name, storage=PG_URL)
+            optuna.delete_study(study_name=name, storage=PG_DRIVER_URL)
         except KeyError:
             pass
 
 
-@pytest.mark.slow
 def test_two_postgres_workers_add_up_to_the_count(tmp_path, space_file, postgres):
     name = f"test-two-workers-{uuid.uuid4().hex[:8]}"
     postgres.append(name)
     settings = tiny(space_file, tmp_path, n_trials=4, storage=PG_URL, study_name=name, n_jobs=2)
     result = tune(settings, progress=False)
     assert result.n_counted == 4 and result.states.get("COMPLETE") == 4
-    study = optuna.load_study(study_name=name, storage=PG_URL)
+    study = optuna.load_study(study_name=name, storage=PG_DRIVER_URL)
     complete = [t for t in study.trials if t.state.name == "COMPLETE"]
     assert len({t.user_attrs["worker"] for t in complete}) == 2  # both workers ran trials
     assert len({tuple(sorted(t.params.items())) for t in complete}) == 4  # no trial run twice
@@ -336,7 +339,6 @@ def test_two_postgres_workers_add_up_to_the_count(tmp_path, space_file, postgres
     assert all(t.user_attrs["fail_reason"].startswith("not run") for t in study.trials if t.state.name == "FAIL")
 
 
-@pytest.mark.slow
 def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_path, space_file, postgres):
     name = f"test-kill-{uuid.uuid4().hex[:8]}"
     postgres.append(name)
@@ -353,7 +355,7 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
         deadline, running = time.monotonic() + 180, None
         while time.monotonic() < deadline and running is None:
             try:
-                study = optuna.load_study(study_name=name, storage=PG_URL)
+                study = optuna.load_study(study_name=name, storage=PG_DRIVER_URL)
                 running = next(
                     (
                         t
@@ -376,7 +378,7 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
         for process in (victim, survivor):
             if process.poll() is None:
                 process.kill()
-    study = optuna.load_study(study_name=name, storage=PG_URL)
+    study = optuna.load_study(study_name=name, storage=PG_DRIVER_URL)
     trials = {t.number: t for t in study.trials}
     assert sum(counts(t) for t in trials.values()) == 5
     killed = trials[running.number]

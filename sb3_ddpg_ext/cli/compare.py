@@ -99,7 +99,9 @@ def add_parser(sub: Any) -> None:
         "--eval-freq", type=positive_int, nargs="+", required=True, metavar="K",
         help="evaluate every K env steps (and at the end): one value, or one per env",
     )  # fmt: skip
-    parser.add_argument("--n-eval-episodes", type=positive_int, default=10, help="episodes per evaluation (default: 10)")
+    parser.add_argument(
+        "--n-eval-episodes", type=positive_int, default=10, help="episodes per evaluation (default: 10)"
+    )
     parser.add_argument(
         "--override", type=_override, action="append", default=[], metavar="KEY=VALUE",
         help="replace a key of every method's entry (YAML value, file form), e.g. "

@@ -80,6 +80,7 @@ def _train(args: argparse.Namespace) -> int:
             progress_bar=not args.no_progress_bar,
             extra_info={"preset": args.preset, "num_threads": args.num_threads},
             resume=args.resume is not None,
+            allow_paths_outside_run=args.allow_paths_outside_run,
             **settings,
         )
     except HyperparamsError:
@@ -148,6 +149,11 @@ def add_parser(sub: Any) -> None:
         "--checkpoint-without-buffer",
         action="store_true",
         help="leave the replay buffer out of checkpoints: smaller and faster, but a resumed run is no longer exact",
+    )
+    train.add_argument(
+        "--allow-paths-outside-run",
+        action="store_true",
+        help="let the entry's callbacks write where the YAML file says (default: only inside the run folder)",
     )
     train.add_argument(
         "--resume",

@@ -97,7 +97,16 @@ def load_hyperparams_file(path: "str | os.PathLike[str]") -> dict[str, dict[str,
         )
     if path.stat().st_size > MAX_FILE_BYTES:
         raise HyperparamsError(f"the file is larger than {MAX_FILE_BYTES} bytes", file=path)
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise HyperparamsError(
+            "not a text file (not valid UTF-8): a hyperparameter file is YAML text", file=path
+        ) from None
+    except OSError as error:
+        raise HyperparamsError(f"cannot read the file: {error.strerror or error}", file=path) from None
+    if "\x00" in text:
+        raise HyperparamsError("not a text file (it holds NUL bytes): a hyperparameter file is YAML text", file=path)
     try:
         data = yaml.load(text, Loader=_SafeLoader)
     except yaml.constructor.ConstructorError as error:

@@ -120,6 +120,7 @@ def export_study(
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                warnings.simplefilter("ignore", UserWarning)  # few trials: "inaccurate importance", flat axes
                 axes = getattr(optuna.visualization.matplotlib, function)(study)
                 _write_png(axes, out / f"{name}.png")
                 figure = getattr(optuna.visualization, function)(study)

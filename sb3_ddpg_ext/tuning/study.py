@@ -15,6 +15,7 @@ import json
 import sys
 import threading
 import time
+import warnings
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -175,7 +176,9 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
     poll = max(0.5, min(5.0, settings.heartbeat_interval / 2))
     ran = 0
     while True:
-        optuna.storages.fail_stale_trials(study)
+        with warnings.catch_warnings():  # "experimental" since Optuna 2.9
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
         trials = study.get_trials(deepcopy=False)
         done = sum(1 for t in trials if counts(t))
         if done >= settings.n_trials:

@@ -1,0 +1,178 @@
+"""
+Kill-safe runs: a run killed with SIGKILL at a random point and resumed from its last checkpoint ends with weights
+bit-identical to the same run uninterrupted, with identical logged noise (several envs, OU noise, a schedule).
+"""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.checkpoint import CheckpointCallback, continue_from_checkpoint, latest_checkpoint
+from sb3_ddpg_ext.noise import OUNoise
+from sb3_ddpg_ext.runs import RunFolder
+
+ENTRY = """
+Pendulum-v1:
+  n_timesteps: 1400
+  policy: 'MlpPolicy'
+  n_envs: 2
+  learning_starts: 100
+  batch_size: 32
+  buffer_size: 5000
+  noise_type: 'ornstein-uhlenbeck'
+  noise_std: 0.3
+  noise_schedule: 'lin_1_0.1'
+  train_impl: '{impl}'
+  policy_kwargs: "dict(net_arch=[32, 32])"
+"""
+
+
+def same_weights(a: DDPG, b: DDPG) -> bool:
+    return all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), b.policy.state_dict().values()))
+
+
+def train_command(entry: Path, log_folder: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "sb3_ddpg_ext.cli",
+        "train",
+        "--hyperparams",
+        str(entry),
+        "--log-folder",
+        str(log_folder),
+        "--save-freq",
+        "200",
+        "--eval-freq",
+        "400",
+        "--n-eval-episodes",
+        "1",
+        "--seed",
+        "2",
+        "--no-progress-bar",
+        *extra,
+    ]
+
+
+@pytest.mark.parametrize("impl", ["reference", "fast"])
+def test_sigkill_at_a_random_point_then_resume_is_bit_identical(tmp_path, impl):
+    entry = tmp_path / "entry.yml"
+    entry.write_text(ENTRY.format(impl=impl))
+    whole = subprocess.run(train_command(entry, tmp_path / "whole"), capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+
+    run = tmp_path / "killed" / "ddpg_ext" / "Pendulum-v1_1"
+    process = subprocess.Popen(train_command(entry, tmp_path / "killed"), stdout=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while latest_checkpoint(run / "checkpoints") is None and process.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(random.Random().uniform(0.0, 1.5))  # a random point after the first checkpoint
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    if process.returncode == 0:  # finished before the kill: nothing to resume, kill earlier next time
+        pytest.skip("the run finished before the random kill point")
+    assert RunFolder(run).status == "running" and not (run / "model.zip").exists()
+    resumed = subprocess.run(
+        [sys.executable, "-m", "sb3_ddpg_ext.cli", "train", "--resume", str(run), "--no-progress-bar"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert RunFolder(run).status == "completed"
+
+    reference = DDPG.load(tmp_path / "whole" / "ddpg_ext" / "Pendulum-v1_1" / "model.zip")
+    assert same_weights(reference, DDPG.load(run / "model.zip"))
+    logged = [pd.read_csv(path / "progress.csv") for path in (tmp_path / "whole" / "ddpg_ext" / "Pendulum-v1_1", run)]
+    columns = ["time/total_timesteps", "rollout/noise_std", "rollout/noise_scale", "train/critic_loss"]
+    pd.testing.assert_frame_equal(logged[0][columns], logged[1][columns])
+    evaluations = [
+        np.load(path / "evaluations.npz") for path in (tmp_path / "whole" / "ddpg_ext" / "Pendulum-v1_1", run)
+    ]
+    np.testing.assert_array_equal(evaluations[0]["timesteps"], evaluations[1]["timesteps"])
+    np.testing.assert_array_equal(evaluations[0]["results"], evaluations[1]["results"])
+
+
+class StopAt(BaseCallback):
+    """Stops training at a step, as a kill would (nothing is saved at that point)."""
+
+    def __init__(self, step: int):
+        super().__init__()
+        self.step = step
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.step
+
+
+def make_model(env) -> DDPG:
+    noise = OUNoise(np.zeros(1), 0.3 * np.ones(1))
+    return DDPG(
+        "MlpPolicy",
+        env,
+        action_noise=noise,
+        noise_schedule="lin_1_0.1",
+        learning_starts=50,
+        batch_size=32,
+        buffer_size=2000,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=3,
+        train_impl="reference",
+    )
+
+
+def test_python_api_resumes_exactly(tmp_path):
+    total = 600
+    whole = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    whole.learn(total)
+    stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1))
+    stop = random.Random(0).randrange(250, 550)
+    stopped.learn(total, callback=[CheckpointCallback(100, tmp_path / "ckpt"), StopAt(stop)])
+    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    assert resumed.num_timesteps == total
+    assert same_weights(whole, resumed)
+
+
+def test_checkpoint_without_the_buffer_says_it_is_not_exact(tmp_path):
+    model = make_model(make_vec_env("Pendulum-v1", n_envs=1, seed=1))
+    model.learn(200, callback=CheckpointCallback(100, tmp_path / "ckpt", include_replay_buffer=False))
+    checkpoint = latest_checkpoint(tmp_path / "ckpt")
+    assert checkpoint is not None and not (checkpoint / "replay_buffer.pkl").exists()
+    state = json.loads((checkpoint / "state.json").read_text())
+    assert state["exact"] is False and "replay buffer" in state["not_exact_because"][0]
+
+
+def test_an_env_whose_state_cannot_be_saved_is_named(tmp_path):
+    pytest.importorskip("Box2D")
+    env = make_vec_env("LunarLanderContinuous-v3", n_envs=1, seed=0)
+    model = DDPG("MlpPolicy", env, learning_starts=10, batch_size=8, buffer_size=500, policy_kwargs=dict(net_arch=[8]))
+    model.learn(120, callback=CheckpointCallback(50, tmp_path / "ckpt"))
+    state = json.loads((latest_checkpoint(tmp_path / "ckpt") / "state.json").read_text())
+    assert state["exact"] is False and "LunarLander" in " ".join(state["not_exact_because"])
+    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("LunarLanderContinuous-v3", seed=0), 150)
+    assert resumed.num_timesteps >= 150
+
+
+def test_resume_refuses_a_completed_run_and_a_folder_that_is_not_a_run(tmp_path, capsys):
+    from sb3_ddpg_ext.cli import main
+
+    assert main(["train", "--resume", str(tmp_path)]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+    folder = RunFolder(tmp_path / "run")
+    folder.path.mkdir()
+    folder.write_info({"status": "completed", "env_id": "Pendulum-v1"})
+    assert main(["train", "--resume", str(folder.path)]) == 2
+    assert "already completed" in capsys.readouterr().err
+    assert os.listdir(folder.path) == ["run.yml"]
