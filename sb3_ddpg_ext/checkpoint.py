@@ -190,7 +190,7 @@ def save_checkpoint(
         model.save(tmp / "model.zip")
         exact, reasons = include_replay_buffer, [] if include_replay_buffer else ["the replay buffer was left out"]
         if include_replay_buffer:
-            model.save_replay_buffer(tmp / "replay_buffer.pkl")
+            model.save_replay_buffer(tmp / "replay_buffer.pkl")  # type: ignore[attr-defined]
         envs: dict[str, bytes | None] = {"train": None, "eval": None}
         for key, env in (("train", model.get_env()), ("eval", eval_env)):
             if env is None:
@@ -291,7 +291,7 @@ def load_checkpoint(
     # force_reset=False: keep the saved last observation, the envs are where the checkpoint left them
     model = algo_class.load(path / "model.zip", env=env, force_reset=envs["train"] is None, **load_kwargs)
     if state["replay_buffer"]:
-        model.load_replay_buffer(path / "replay_buffer.pkl")
+        model.load_replay_buffer(path / "replay_buffer.pkl")  # type: ignore[attr-defined]
     rng = th.load(path / "rng.pt", weights_only=False)  # NumPy's state is a tuple with an array: our own file
     noise_state = None
     if model.action_noise is not None:

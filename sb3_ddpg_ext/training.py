@@ -165,7 +165,7 @@ def train_and_save(
                     folder.checkpoint_dir,
                     include_replay_buffer=checkpoint_replay_buffer,
                     eval_env=run.eval_env,
-                    on_save=lambda path: folder.update_info(last_checkpoint=str(path.relative_to(folder.path))),
+                    on_save=lambda path: _record_checkpoint(folder, path),
                 )
             )
         eval_callback = None
@@ -211,3 +211,7 @@ def train_and_save(
         if run is not None:
             run.close()
     return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
+
+
+def _record_checkpoint(folder: RunFolder, path: Path) -> None:
+    folder.update_info(last_checkpoint=str(path.relative_to(folder.path)))

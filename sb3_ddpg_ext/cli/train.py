@@ -38,10 +38,10 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
     if info.get("status") == "completed":
         raise HyperparamsError("this run is already completed: nothing to resume", file=args.resume)
     preset = info.get("preset")
-    algo = PRESETS[preset].algo if preset in PRESETS else "ddpg_ext"
+    algo = PRESETS[preset].algo if isinstance(preset, str) and preset in PRESETS else "ddpg_ext"
     # The run's own resolved entry, read by the same safe reader as any file
     config = resolve_config(str(info["env_id"]), folder.hyperparams_file, algo=algo)
-    settings = {
+    settings: dict[str, Any] = {
         key: info[key]
         for key in ("seed", "eval_freq", "n_eval_episodes", "save_freq", "checkpoint_replay_buffer")
         if key in info
