@@ -33,7 +33,6 @@ from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
     HyperparamsError,
     ensure_env_registered,
-    read_hyperparams,
     safe_eval,
 )
 from sb3_ddpg_ext.ddpg import DDPG
@@ -234,6 +233,9 @@ def _peek_arguments(arguments: list[str]) -> argparse.Namespace:
     parser.add_argument("--env-kwargs", nargs="+")
     parser.add_argument("--eval-env-kwargs", nargs="+")
     parser.add_argument("--gym-packages", nargs="+", default=[])
+    parser.add_argument("--storage")
+    parser.add_argument("--study-name")
+    parser.add_argument("--trial-id", type=int)
     return parser.parse_known_args(arguments)[0]
 
 
@@ -249,28 +251,90 @@ def _parse_store_dict(option: str, values: list[str] | None) -> dict[str, Any]:
     return result
 
 
+def _zoo_entry_name(entries: dict[str, Any], env_id: str, file: str) -> str:
+    """The entry the Zoo's ``read_hyperparameters`` takes: the env's, ``atari`` for Atari envs, ``default``."""
+    import gymnasium as gym
+
+    if env_id in entries:
+        return env_id
+    entry_point = str(getattr(gym.envs.registry.get(env_id), "entry_point", ""))
+    if "AtariEnv" in entry_point and "atari" in entries:
+        return "atari"
+    if "default" in entries:
+        return "default"
+    raise HyperparamsError(f"no entry for {env_id!r} (nor 'atari' nor 'default')", file=file)
+
+
+def _study_params(storage: str, study_name: str, trial_id: int, algo: str) -> dict[str, Any]:
+    """A stored trial's parameters, converted as the Zoo converts them (they are checked by the caller)."""
+    import optuna
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
+
+    from sb3_ddpg_ext.engine import StorageError, storage_url
+
+    try:
+        if storage.endswith(".log"):
+            backend = optuna.storages.journal.JournalFileBackend(storage)
+            study = optuna.load_study(storage=optuna.storages.JournalStorage(backend), study_name=study_name)
+        else:
+            study = optuna.load_study(storage=storage_url(storage, "."), study_name=study_name)
+        params = dict(study.trials[trial_id].params)
+    except (KeyError, IndexError) as error:
+        raise HyperparamsError(f"no trial {trial_id} in study {study_name!r}: {error}", file=storage) from None
+    except StorageError as error:
+        raise HyperparamsError(str(error), file=storage) from None
+    except Exception as error:  # sqlalchemy's connection errors and friends: one line, no traceback
+        raise HyperparamsError(f"cannot read study {study_name!r}: {error}".splitlines()[0], file=storage) from None
+    converter = HYPERPARAMS_CONVERTER.get(algo)
+    try:
+        return dict(converter(params)) if converter is not None else params
+    except HyperparamsError as error:  # a stored value the search space cannot have
+        source = f"trial {trial_id} of study {study_name!r} in {storage}"
+        raise HyperparamsError(error.message, file=source, key=error.key) from None
+
+
 def check_train_arguments(arguments: list[str]) -> None:
     """
-    Check what the Zoo's train would ``eval`` (the YAML entry, ``--hyperparams``, ``--env-kwargs``) with the safe
-    reader, for ``--algo ddpg_ext`` and a YAML ``--conf-file``.
+    Check, with the safe reader, everything the Zoo's train would ``eval`` or import: the entry of the YAML file it
+    will read (``--conf-file``, or the Zoo's own file of the algorithm; the env's entry, ``atari`` or ``default``,
+    as the Zoo chooses), a stored trial's parameters (``--storage ... --study-name ... --trial-id N``), and the
+    ``--hyperparams``/``--env-kwargs`` values, for every algorithm (not only ``ddpg_ext``).
 
     :param arguments: the train script's arguments (after our defaults)
-    :raises HyperparamsError: naming the file (or the option), the entry and the key
+    :raises HyperparamsError: naming the file (or the option, or the study), the entry and the key
     """
+    from rl_zoo3.utils import ALGOS
+
+    from sb3_ddpg_ext.config import load_hyperparams_file, parse_entry
+
     peek = _peek_arguments(arguments)
-    if peek.algo != ALGO_KEY:
-        return
+    algo = peek.algo or ALGO_KEY
+    if algo not in ALGOS:
+        raise HyperparamsError(f"unknown algorithm {algo!r}: expected one of {sorted(ALGOS)}", file="--algo")
     for module in peek.gym_packages:
         importlib.import_module(module)
     overrides = _parse_store_dict("--hyperparams", peek.hyperparams)
     _parse_store_dict("--env-kwargs", peek.env_kwargs)
     _parse_store_dict("--eval-env-kwargs", peek.eval_env_kwargs)
     conf = peek.conf_file
-    if conf is None or not conf.endswith((".yml", ".yaml")):
+    if conf is not None and not conf.endswith((".yml", ".yaml")):
         return  # a Python file or package is code the user runs on purpose
+    if conf is None:  # the Zoo's own file for the algorithm
+        import rl_zoo3
+
+        conf = str(Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml")
     env_id = peek.env or "CartPole-v1"  # the Zoo's default
     ensure_env_registered(env_id)
-    read_hyperparams(env_id, conf, overrides=overrides)
+    entries = load_hyperparams_file(conf)
+    entry = _zoo_entry_name(entries, env_id, conf)
+    hyperparams = dict(entries[entry])
+    source = conf
+    if peek.storage and peek.study_name and peek.trial_id:  # the Zoo loads the trial only for a non-zero id
+        hyperparams.update(_study_params(peek.storage, peek.study_name, peek.trial_id, algo))
+        source = f"{conf} with trial {peek.trial_id} of study {peek.study_name!r}"
+    hyperparams.update(overrides)
+    algo_class = DDPG if algo == ALGO_KEY else ALGOS[algo]
+    parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
 
 
 def zoo_arguments(command: str, arguments: list[str]) -> list[str]:

@@ -49,6 +49,23 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
     return config, folder, settings
 
 
+def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace) -> list[Any]:
+    """The callbacks of ``--diagnostics``: Q statistics and the overestimation along evaluation episodes."""
+    from sb3_ddpg_ext.build import Seeds, make_env
+    from sb3_ddpg_ext.diagnostics import OverestimationCallback, QStatsCallback
+
+    eval_freq = settings["eval_freq"] if settings["eval_freq"] > 0 else max(config.n_timesteps // 10, 1)
+    return [
+        QStatsCallback(log_freq=max(eval_freq // 10, 1)),
+        OverestimationCallback(
+            lambda: make_env(config, n_envs=1, seed=Seeds(settings["seed"]).eval_env, eval_env=True),
+            eval_freq=eval_freq,
+            n_eval_episodes=settings["n_eval_episodes"],
+            verbose=args.verbose,
+        ),
+    ]
+
+
 def _train(args: argparse.Namespace) -> int:
     set_num_threads(args.num_threads)
     settings: dict[str, Any] = {
@@ -79,6 +96,7 @@ def _train(args: argparse.Namespace) -> int:
             device=args.device,
             progress_bar=not args.no_progress_bar,
             extra_info={"preset": args.preset, "num_threads": args.num_threads},
+            callbacks=_diagnostics(config, settings, args) if args.diagnostics else (),
             resume=args.resume is not None,
             allow_paths_outside_run=args.allow_paths_outside_run,
             **settings,
@@ -135,6 +153,12 @@ def add_parser(sub: Any) -> None:
         default=1,
         help="PyTorch CPU threads (default: 1, the fastest for small networks, by far on a busy machine; "
         "-1: PyTorch's default)",
+    )
+    train.add_argument(
+        "--diagnostics",
+        action="store_true",
+        help="log Q statistics of replay batches (histograms in TensorBoard) and the critic's overestimation along "
+        "evaluation episodes (every --eval-freq steps, else a tenth of the budget) under diagnostics/",
     )
     train.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="1: also log to stdout")
     train.add_argument("--no-progress-bar", action="store_true", help="do not show the progress bar")

@@ -17,12 +17,13 @@ per (method, env, seed) cell.
   (FAILED, user attribute ``skipped``): two planners racing on a shared database cannot double a run.
 """
 
+import contextlib
 import os
 import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import optuna
@@ -63,7 +64,7 @@ def open_study(
 
 def fail_stale(study: optuna.Study) -> None:
     """Mark FAILED the trials whose worker stopped beating (and queue their retries)."""
-    with warnings.catch_warnings():
+    with _claim_lock(study._storage), warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         optuna.storages.fail_stale_trials(study)
 
@@ -120,15 +121,39 @@ def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[
     return plan
 
 
-def _take_waiting(study: optuna.Study) -> int | None:
-    """Set a WAITING trial RUNNING (atomically: False when another worker took it first); :return: its id"""
-    storage = study._storage
-    for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
+@contextlib.contextmanager
+def _claim_lock(storage: Any) -> Iterator[None]:
+    """
+    Serialise taking trials on an SQLite file: Optuna's WAITING -> RUNNING check is a ``SELECT ... FOR UPDATE``,
+    which SQLite ignores, so two processes could take the same trial (seen here). A lock file beside the database
+    closes the race on one machine, the only place an SQLite file is shared; PostgreSQL and MySQL lock the row.
+    """
+    url = str(getattr(storage, "url", ""))
+    path = url.partition(":///")[2] if url.startswith("sqlite") else ""
+    if not path or path == ":memory:":
+        yield
+        return
+    import fcntl
+
+    with open(f"{path}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
         try:
-            if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
-                return trial._trial_id
-        except optuna.exceptions.UpdateFinishedTrialError:
-            continue
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _take_waiting(study: optuna.Study) -> int | None:
+    """Set a WAITING trial RUNNING, one taker at a time; :return: its id (None: none waiting)"""
+    storage = study._storage
+    with _claim_lock(storage):
+        for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
+            try:
+                if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
+                    storage.record_heartbeat(trial._trial_id)  # alive from the start: a stale check can fail it
+                    return trial._trial_id
+            except optuna.exceptions.UpdateFinishedTrialError:
+                continue
     return None
 
 
