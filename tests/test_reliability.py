@@ -1,0 +1,134 @@
+"""
+The bad inputs of ``docs/reliability.rst``, through the real ``sb3-ddpg-ext`` entry point: exit status 2, one line
+on stderr naming the problem, no traceback, and no run folder left behind.
+"""
+
+import contextlib
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sb3_ddpg_ext.cli import main
+from sb3_ddpg_ext.runs import RunFolder
+
+
+def sb3_ddpg_ext(*arguments: str, cwd: Path, subprocess_: bool = False) -> subprocess.CompletedProcess:
+    """Run the command: in this process through ``main`` (what the console script calls), or as a subprocess."""
+    if subprocess_:
+        command = [sys.executable, "-m", "sb3_ddpg_ext.cli", *arguments]
+        return subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=cwd)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = main(list(arguments))
+        except SystemExit as exit_:  # argparse's errors
+            status = int(exit_.code or 0)
+    return subprocess.CompletedProcess(arguments, status, out.getvalue(), err.getvalue())
+
+
+def assert_refused(result: subprocess.CompletedProcess, *fragments: str) -> None:
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    assert "Traceback" not in result.stderr, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines, result.stderr
+    for fragment in fragments:
+        assert fragment in lines[-1], lines[-1]
+
+
+def entry(tmp_path: Path, **keys) -> Path:
+    values = {"n_timesteps": 200, "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, **keys}
+    path = tmp_path / "entry.yml"
+    path.write_text(yaml.safe_dump({"Pendulum-v1": values}))
+    return path
+
+
+def train(tmp_path: Path, *arguments: str) -> subprocess.CompletedProcess:
+    return sb3_ddpg_ext(
+        "train", "--log-folder", str(tmp_path / "logs"), "--no-progress-bar", "--n-eval-episodes", "1", *arguments,
+        cwd=tmp_path,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("arguments", "fragments"),
+    [
+        (["--seed", "-1"], ["--seed", "expected a non-negative integer, got -1"]),
+        (["--num-threads", "0"], ["--num-threads", "got 0"]),
+        (["--n-eval-episodes", "0"], ["--n-eval-episodes", "expected a positive integer, got 0"]),
+        (["--n-timesteps", "0"], ["--n-timesteps", "expected a positive integer, got 0"]),
+        (["--device", "nonsense"], ["unknown device 'nonsense'"]),
+        (["--device", "cuda:7"], ["device 'cuda:7'"]),
+        (["--preset", "nope"], ["--preset", "invalid choice"]),
+    ],
+)
+def test_bad_arguments(tmp_path, arguments, fragments):
+    assert_refused(train(tmp_path, *arguments), *fragments)
+    assert not (tmp_path / "logs").exists()
+
+
+def test_bad_hyperparameter_files(tmp_path):
+    binary = tmp_path / "binary.yml"
+    binary.write_bytes(bytes(range(256)) * 4)
+    assert_refused(train(tmp_path, "--hyperparams", str(binary)), "not a text file")
+    python = tmp_path / "code.py"
+    python.write_text("hyperparams = {}\n")
+    assert_refused(train(tmp_path, "--hyperparams", str(python)), "must be YAML")
+    assert_refused(train(tmp_path, "--hyperparams", str(tmp_path / "missing.yml")), "no such hyperparameter file")
+    assert not (tmp_path / "logs").exists()
+
+
+def test_bad_log_folder(tmp_path):
+    """Through the console entry point as a user runs it (a subprocess), like the kill test."""
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    result = sb3_ddpg_ext("train", "--log-folder", str(a_file), "--no-progress-bar", cwd=tmp_path, subprocess_=True)
+    assert_refused(result, "cannot make the log folder", "is a file")
+
+
+@pytest.mark.parametrize(
+    ("keys", "fragments"),
+    [
+        ({"env_kwargs": {"bogus": 1}}, ["key 'env_kwargs'", "refuses these keyword arguments"]),
+        ({"policy_kwargs": "dict(optimizer_kwargs=dict(lr=0.1))"}, ["DDPG refused the entry", "'lr'"]),
+        ({"policy_kwargs": "dict(optimizer_kwargs=dict(betas=5))"}, ["DDPG refused the entry"]),
+        ({"policy": "MultiInputPolicy"}, ["key 'policy'", "MultiInputPolicy is for Dict observations"]),
+        ({"replay_buffer_class": "HerReplayBuffer"}, ["key 'replay_buffer_class'", "needs Dict observations"]),
+        ({"tau": True}, ["key 'tau'"]),
+        ({"train_impl": "bogus"}, ["key 'train_impl'"]),
+        ({"learning_rate": -1.0}, ["key 'learning_rate'"]),
+    ],
+)
+def test_entries_the_env_or_algorithm_refuse(tmp_path, keys, fragments):
+    assert_refused(train(tmp_path, "--hyperparams", str(entry(tmp_path, **keys))), *fragments)
+    # refused while being built, after the run folder was made: it is removed again
+    assert not list((tmp_path / "logs").glob("*/*")) if (tmp_path / "logs").exists() else True
+
+
+@pytest.mark.parametrize("save_path", ["/tmp/sb3_ddpg_ext_anywhere", "../../outside"])
+def test_callback_paths_stay_in_the_run_folder(tmp_path, save_path):
+    callback = {"stable_baselines3.common.callbacks.CheckpointCallback": {"save_freq": 100, "save_path": save_path}}
+    path = entry(tmp_path, callback=[callback])
+    assert_refused(train(tmp_path, "--hyperparams", str(path)), "leads outside the run folder")
+    assert not Path("/tmp/sb3_ddpg_ext_anywhere").exists()
+
+
+def test_relative_callback_paths_resolve_inside_the_run_folder(tmp_path):
+    callback = {"stable_baselines3.common.callbacks.CheckpointCallback": {"save_freq": 100, "save_path": "saves"}}
+    result = train(tmp_path, "--hyperparams", str(entry(tmp_path, callback=[callback])))
+    assert result.returncode == 0, result.stderr
+    run = tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1"
+    assert list((run / "saves").glob("rl_model_*_steps.zip"))
+    assert not (tmp_path / "saves").exists()
+
+
+def test_a_diverging_run_is_marked_failed(tmp_path):
+    result = train(tmp_path, "--hyperparams", str(entry(tmp_path, learning_rate=1e37)))
+    assert result.returncode == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    folder = RunFolder(tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1")
+    assert folder.status == "failed"
+    assert folder.read_info()["error"]
