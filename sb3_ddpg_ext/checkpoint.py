@@ -22,7 +22,8 @@ rename is atomic), then named in ``checkpoints/latest`` (also written atomically
 What cannot be resumed exactly is said, never silent: an env whose state cannot be captured (Box2D's
 ``LunarLander`` holds C++ objects; a ``SubprocVecEnv``) is reset on resume, and ``state.json`` and the resume's
 messages say that the run is no longer exact. Resuming unpickles ``envs.pkl`` and ``replay_buffer.pkl``: resume
-only your own runs (the model itself is read as a model file, see :mod:`sb3_ddpg_ext.ddpg`'s ``load``).
+only your own runs. The model itself is read weights-only when it is a :class:`sb3_ddpg_ext.DDPG` with a manifest
+(:mod:`sb3_ddpg_ext.manifest`: nothing of ``model.zip`` is unpickled), else with the algorithm's own ``load``.
 
 The Python API, one call each way::
 
@@ -47,6 +48,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
+from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.manifest import has_manifest
+from sb3_ddpg_ext import guard
 from sb3_ddpg_ext.runs import atomic_write_text
 
 __all__ = [
@@ -288,6 +292,12 @@ def load_checkpoint(
         restore_env_state(env, envs["train"])
     if eval_env is not None and envs.get("eval") is not None:
         restore_env_state(eval_env, envs["eval"])
+    # The model itself is read weights-only where it can be (our DDPG, a zip with a manifest): its manifest carries
+    # all that exact resume needs from it (counters, progress, last observation, episode starts, noise and its
+    # generator), and the resume is bit-identical either way (tests/test_checkpoint.py). The pickles beside it
+    # (envs.pkl above, replay_buffer.pkl below) are still unpickled: resuming trusts the run folder.
+    if issubclass(algo_class, DDPG) and "weights_only" not in load_kwargs and has_manifest(path / "model.zip"):
+        load_kwargs = {**load_kwargs, "weights_only": True}
     # force_reset=False: keep the saved last observation, the envs are where the checkpoint left them
     model = algo_class.load(path / "model.zip", env=env, force_reset=envs["train"] is None, **load_kwargs)
     if state["replay_buffer"]:
@@ -341,6 +351,8 @@ class CheckpointCallback(BaseCallback):
     def _on_rollout_start(self) -> None:
         assert self._last_saved is not None
         if self.model.num_timesteps - self._last_saved >= self.save_freq:
+            # Never a checkpoint with a NaN in it: the last checkpoint of a diverged run is a finite one
+            guard.check_weights(self.model.policy, int(getattr(self.model, "_n_updates", 0)), self.model.num_timesteps)
             path = save_checkpoint(self.model, self.directory, self.include_replay_buffer, self.eval_env)
             self._last_saved = self.model.num_timesteps
             if self.on_save is not None:

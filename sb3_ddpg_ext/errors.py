@@ -37,3 +37,25 @@ class HyperparamsError(ValueError):
         if key is not None:
             where.append(f"key '{key}'")
         super().__init__(f"{', '.join(where)}: {message}" if where else message)
+
+
+class NonFiniteError(FloatingPointError):
+    """
+    Training met a value that is not finite (NaN or infinity): a loss, a Q-value, a weight, an observation or a
+    reward. The message names the quantity, the update number and the env step.
+
+    :param quantity: what was not finite (``"critic loss"``, ``"reward of env 0"``, ``"weights of critic.q_net.0"``...)
+    :param value: the value met
+    :param n_updates: gradient updates done when it was met
+    :param num_timesteps: env steps done when it was met
+    """
+
+    def __init__(self, quantity: str, value: object, n_updates: int, num_timesteps: int):
+        self.quantity = quantity
+        self.value = value
+        self.n_updates = n_updates
+        self.num_timesteps = num_timesteps
+        super().__init__(
+            f"{quantity} is {value} at update {n_updates} (env step {num_timesteps}); training stopped. Lower the "
+            "learning rates, clip gradients (max_grad_norm) or check the env; check_finite=False turns this check off"
+        )

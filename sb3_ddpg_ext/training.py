@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalizati
 from sb3_ddpg_ext.build import BuiltRun, build_run
 from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint
 from sb3_ddpg_ext.config import ZooConfig
+from sb3_ddpg_ext.errors import NonFiniteError
 from sb3_ddpg_ext.logs import KeptLogs
 from sb3_ddpg_ext.runs import RunFolder
 
@@ -204,6 +205,12 @@ def train_and_save(
                 "eval_seed": run.seeds.eval_env,
             }
         )
+    except NonFiniteError as error:
+        last = latest_checkpoint(folder.checkpoint_dir)
+        kept = f"the last checkpoint, finite, is {last}" if last is not None else "no checkpoint was written"
+        error.args = (f"{error.args[0]}; {kept}",)
+        folder.fail(error)
+        raise
     except BaseException as error:
         folder.fail(error)
         raise

@@ -9,10 +9,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
+import torch as th
 import yaml
 
+from sb3_ddpg_ext import DDPG
+from sb3_ddpg_ext.checkpoint import latest_checkpoint
 from sb3_ddpg_ext.cli import main
+from sb3_ddpg_ext.errors import NonFiniteError
 from sb3_ddpg_ext.runs import RunFolder
 
 
@@ -132,3 +137,65 @@ def test_a_diverging_run_is_marked_failed(tmp_path):
     folder = RunFolder(tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1")
     assert folder.status == "failed"
     assert folder.read_info()["error"]
+
+
+class NanRewardAt(gym.Wrapper):
+    """Pendulum whose reward is NaN at one step."""
+
+    def __init__(self, env: gym.Env, step: int = 150):
+        super().__init__(env)
+        self.nan_step, self.t = step, 0
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.t += 1
+        return observation, float("nan") if self.t == self.nan_step else reward, terminated, truncated, info
+
+
+@pytest.mark.parametrize("impl", ["fast", "reference"])
+def test_a_nan_reward_stops_training_with_the_quantity_named(impl):
+    model = DDPG(
+        "MlpPolicy",
+        NanRewardAt(gym.make("Pendulum-v1")),
+        learning_starts=50,
+        batch_size=16,
+        policy_kwargs=dict(net_arch=[8]),
+        train_impl=impl,
+    )
+    with pytest.raises(NonFiniteError, match=r"the reward of env 0 is nan at update \d+ \(env step 150\)"):
+        model.learn(300)
+    assert all(th.isfinite(param).all() for param in model.policy.parameters())
+
+
+@pytest.mark.parametrize("impl", ["fast", "reference"])
+def test_a_diverging_learning_rate_stops_training_with_the_quantity_named(impl):
+    model = DDPG(
+        "MlpPolicy", "Pendulum-v1", learning_rate=1e37, learning_starts=50, batch_size=16,
+        policy_kwargs=dict(net_arch=[8]), train_impl=impl,
+    )  # fmt: skip
+    with pytest.raises(NonFiniteError, match=r"(loss|Q-value|weights).* at update \d+"):
+        model.learn(300)
+
+
+def test_check_finite_false_trains_on():
+    model = DDPG(
+        "MlpPolicy", NanRewardAt(gym.make("Pendulum-v1")), learning_starts=50, batch_size=16,
+        policy_kwargs=dict(net_arch=[8]), check_finite=False,
+    )  # fmt: skip
+    model.learn(200)
+    assert model.num_timesteps == 200
+
+
+def test_a_diverging_run_keeps_its_last_finite_checkpoint(tmp_path):
+    # The learning rates jump to 1e30 after 40% of training: the run diverges after a few finite checkpoints
+    schedule = "pw_1:0.001_0.6:0.001_0.59:1e30_0:1e30"
+    path = entry(tmp_path, n_timesteps=600, actor_learning_rate=schedule, critic_learning_rate=schedule)
+    result = train(tmp_path, "--hyperparams", str(path), "--save-freq", "100")
+    folder = RunFolder(tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1")
+    assert result.returncode == 1, result.stderr
+    assert folder.status == "failed" and not folder.model_file.exists()
+    error = folder.read_info()["error"]
+    assert "NonFiniteError" in error and "at update" in error
+    assert "the last checkpoint, finite, is" in error
+    model = DDPG.load(latest_checkpoint(folder.checkpoint_dir) / "model.zip")
+    assert all(th.isfinite(param).all() for param in model.policy.parameters())
