@@ -48,9 +48,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
+from sb3_ddpg_ext import guard
 from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.manifest import has_manifest
-from sb3_ddpg_ext import guard
 from sb3_ddpg_ext.runs import atomic_write_text
 
 __all__ = [

@@ -207,8 +207,8 @@ def train_and_save(
         )
     except NonFiniteError as error:
         last = latest_checkpoint(folder.checkpoint_dir)
-        kept = f"the last checkpoint, finite, is {last}" if last is not None else "no checkpoint was written"
-        error.args = (f"{error.args[0]}; {kept}",)
+        kept_text = f"the last checkpoint, finite, is {last}" if last is not None else "no checkpoint was written"
+        error.args = (f"{error.args[0]}; {kept_text}",)
         folder.fail(error)
         raise
     except BaseException as error:
