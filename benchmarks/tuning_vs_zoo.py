@@ -12,9 +12,10 @@ Our search (``sb3-ddpg-ext tune``) against the RL Zoo's default DDPG settings on
 Both are trained on seeds ``--seeds`` (not the search's seed 0) and evaluated at the end with deterministic actions
 over ``--n-eval-episodes`` episodes on the run's separate evaluation env. The table gives each seed's return, their
 mean and std, the training time, and the search's own cost in env steps (the tuned column spends it on top of the
-budget). The numbers in ``docs/tuning.rst`` come from::
+budget). The numbers in ``docs/tuning.rst`` come from (about 3 and 8 minutes on 2 busy cores)::
 
-    python benchmarks/tuning_vs_zoo.py --budget 6000 --seeds 1 2 3 --n-trials 6 --trial-timesteps 3000
+    python benchmarks/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 6 --trial-timesteps 2000
+    python benchmarks/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 10 --trial-timesteps 5000
 """
 
 from __future__ import annotations
@@ -28,8 +29,13 @@ import tempfile
 import time
 from pathlib import Path
 
+#: The default space, narrowed to what a few minutes of 2 CPU cores can search: a [64, 64] network (about 2.5x
+#: faster on CPU than the Zoo's [400, 300], and what the package's tuned Pendulum-v1 entry uses), smaller batches,
+#: learning starting within a short trial. Everything else (learning rates, tau, gamma, train_freq, weight decay,
+#: the noise's type, scale and schedule) is searched over the default ranges.
 SMALL_SPACE = """\
-net_arch: {choices: [[64, 64], [256, 256]]}
+net_arch: {choices: [[64, 64]]}
+batch_size: {choices: [64, 128, 256]}
 learning_starts: {choices: [100, 1000]}
 buffer_size: {choices: [100000]}
 """

@@ -28,12 +28,14 @@ except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
 # CRITIC_LOSSES and TRAIN_IMPLS stay importable from here, where release 0.1.0 defined them
+from sb3_ddpg_ext import guard
 from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
 from sb3_ddpg_ext.exploration import ExplorationController
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
+from sb3_ddpg_ext.manifest import load_weights_only, save_with_manifest
 from sb3_ddpg_ext.noise import AdaptiveParamNoise
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
-from sb3_ddpg_ext.validation import check_choice, check_float, check_int, check_learning_rate
+from sb3_ddpg_ext.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
 
@@ -108,6 +110,9 @@ class DDPG(OffPolicyAlgorithm):
         algorithm, the same numbers to float tolerance, several times faster) whenever the model fits it, else the
         reference path; ``"reference"``: always the plain, autograd-based ``_train_reference``. See
         ``docs/performance.rst``.
+    :param check_finite: stop training with a :class:`sb3_ddpg_ext.errors.NonFiniteError` naming the quantity, the
+        update and the env step when a loss, the mean Q-value, a weight, a reward or an observation is NaN or
+        infinite (:mod:`sb3_ddpg_ext.guard`; no extra device synchronisation per step); False: train on regardless
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -154,6 +159,7 @@ class DDPG(OffPolicyAlgorithm):
         noise_schedule: float | str | Schedule | None = None,
         param_noise: AdaptiveParamNoise | float | None = None,
         train_impl: str = "fast",
+        check_finite: bool = True,
     ):
         # NumPy scalars come back as Python numbers, which SB3 gets instead (it refuses some NumPy scalars)
         args = self._check_arguments(
@@ -211,6 +217,7 @@ class DDPG(OffPolicyAlgorithm):
         self.max_grad_norm = args["max_grad_norm"]
         self.critic_loss = args["critic_loss"]
         self.train_impl = args["train_impl"]
+        self.check_finite = check_bool("check_finite", check_finite)
         # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.exploration)
         self.exploration = ExplorationController(noise_schedule, param_noise)
 
@@ -387,10 +394,7 @@ class DDPG(OffPolicyAlgorithm):
             self.replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env=self._vec_normalize_env
         )
         self._n_updates += gradient_steps
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", actor_loss)
-        self.logger.record("train/critic_loss", critic_loss)
-        self.logger.record("train/q_mean", q_mean)
+        self._record_update(critic_loss, actor_loss, q_mean)
 
     def _train_reference(self, gradient_steps: int, batch_size: int = 100) -> None:
         """
@@ -441,10 +445,31 @@ class DDPG(OffPolicyAlgorithm):
             actor_losses.append(actor_loss.item())
             q_means.append(current_q.mean().item())
 
+        self._record_update(float(np.mean(critic_losses)), float(np.mean(actor_losses)), float(np.mean(q_means)))
+
+    def _record_update(self, critic_loss: float, actor_loss: float, q_mean: float) -> None:
+        """Log the update's losses and mean Q-value; with ``check_finite``, stop on one that is not finite."""
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", np.mean(actor_losses))
-        self.logger.record("train/critic_loss", np.mean(critic_losses))
-        self.logger.record("train/q_mean", np.mean(q_means))
+        self.logger.record("train/actor_loss", actor_loss)
+        self.logger.record("train/critic_loss", critic_loss)
+        self.logger.record("train/q_mean", q_mean)
+        if getattr(self, "check_finite", True):  # (models saved by 0.1.0 have no check_finite: on)
+            values = {"the critic loss": critic_loss, "the actor loss": actor_loss, "the mean Q-value": q_mean}
+            guard.check_update(values, self._n_updates, self.num_timesteps)
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        # A NaN reward or observation would make every weight NaN at the next update: stop before it is stored
+        if getattr(self, "check_finite", True):
+            guard.check_transition(reward, new_obs, self._n_updates, self.num_timesteps)
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def learn(
         self: SelfDDPG,
@@ -455,7 +480,7 @@ class DDPG(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfDDPG:
-        return super().learn(
+        super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
             log_interval=log_interval,
@@ -463,6 +488,9 @@ class DDPG(OffPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+        if getattr(self, "check_finite", True):  # the last update's weights, which no later loss has seen
+            guard.check_weights(self.policy, self._n_updates, self.num_timesteps)
+        return self
 
     def _setup_learn(
         self,
@@ -514,3 +542,72 @@ class DDPG(OffPolicyAlgorithm):
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
         return state_dicts, []
+
+    def save(
+        self,
+        path: Any,
+        exclude: Any = None,
+        include: Any = None,
+    ) -> None:
+        """
+        Save the model as SB3 does (a zip that SB3's own ``load`` reads), plus ``manifest.json``: the model in plain
+        JSON, from which ``load(path, weights_only=True)`` rebuilds it without unpickling (see
+        :mod:`sb3_ddpg_ext.manifest`).
+
+        :param path: the file (``.zip`` is added when it has no suffix) or a writable file object
+        :param exclude: names of attributes to leave out of ``data``, in addition to the default ones
+        :param include: names of attributes to save in ``data`` although they are excluded by default
+        """
+        save_with_manifest(self, path, lambda buffer: super(DDPG, self).save(buffer, exclude=exclude, include=include))
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfDDPG],
+        path: Any,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        weights_only: bool = False,
+        **kwargs: Any,
+    ) -> SelfDDPG:
+        """
+        Load a model from a zip file.
+
+        With ``weights_only=False`` (the default, SB3's behaviour) this is SB3's ``load``, which **unpickles** the
+        file's ``data``: a file made to do so runs code. Load only files you trust that way.
+
+        With ``weights_only=True`` nothing is unpickled: the model is rebuilt through the constructor from the
+        file's ``manifest.json`` (plain JSON, written by :meth:`save`), so every value passes the constructor's
+        checks, and the weights and optimiser states are read with ``torch.load(..., weights_only=True)``. The model
+        acts as the saved one (same ``predict``, same next noise draws); SB3's ``data`` is not read.
+
+        :param path: the zip (``.zip`` is tried when the path has no suffix) or a file object
+        :param env: the env to run the model on (None: for ``predict`` only); its spaces must match the saved ones
+        :param device: the device for the networks
+        :param custom_objects: SB3's replacements for entries of ``data``; ignored with ``weights_only=True``,
+            which does not read ``data``
+        :param print_system_info: print the saved and the current system's versions
+        :param force_reset: with ``env``, reset the env before training (drop the saved last observation)
+        :param weights_only: rebuild from the manifest without unpickling anything; a file without a manifest
+            (SB3's own zips) raises :class:`sb3_ddpg_ext.manifest.NoManifestError` (a ``ValueError``), naming
+            ``weights_only=False`` as the way out for a file you trust
+        :param kwargs: attributes to change on loading (``learning_rate``, ``gamma``, ``noise_schedule``...),
+            checked as the constructor's arguments are
+        :return: the model
+        """
+        if weights_only:
+            return load_weights_only(  # type: ignore[no-any-return]
+                cls, path, env=env, device=device, print_system_info=print_system_info, force_reset=force_reset,
+                **kwargs,
+            )  # fmt: skip
+        return super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )

@@ -27,7 +27,7 @@ import importlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
@@ -36,6 +36,7 @@ from sb3_ddpg_ext.config import (
     safe_eval,
 )
 from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.manifest import ModelFileError
 from sb3_ddpg_ext.noise import from_sb3_noise, make_action_noise
 from sb3_ddpg_ext.schedules import parse_schedule
 
@@ -85,6 +86,9 @@ class ZooDDPG(DDPG):
     with the same parameters, so that ``noise_schedule`` applies and the noise is seeded from the model's seed.
     """
 
+    #: Let :meth:`load` unpickle (``--unsafe-pickle``); False: it loads weights-only
+    unsafe_pickle: ClassVar[bool] = False
+
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **_zoo_kwargs(kwargs))
 
@@ -97,14 +101,22 @@ class ZooDDPG(DDPG):
         custom_objects: dict[str, Any] | None = None,
         print_system_info: bool = False,
         force_reset: bool = True,
+        weights_only: bool | None = None,
         **kwargs: Any,
     ) -> "ZooDDPG":
         """
-        ``DDPG.load``, with the Zoo's keyword arguments read as the constructor reads them (schedule strings).
+        ``DDPG.load``, with the Zoo's keyword arguments read as the constructor reads them (schedule strings), and
+        **weights-only by default**: the Zoo's ``enjoy`` and ``train --trained-agent`` rebuild the model from the
+        file's manifest and never unpickle it (``DDPG.load(..., weights_only=True)``), unless ``python -m
+        sb3_ddpg_ext.zoo ... --unsafe-pickle`` was given (it sets :attr:`unsafe_pickle`).
 
         ``noise_schedule`` and ``param_noise`` (the Zoo's ``--trained-agent`` passes the YAML's values) reach the
         exploration controller through ``DDPG.load`` itself, exactly as for a plain ``DDPG.load`` call.
+
+        :param weights_only: None (default): weights-only unless :attr:`unsafe_pickle` is set
         """
+        if weights_only is None:
+            weights_only = not cls.unsafe_pickle
         model = super().load(
             path,
             env=env,
@@ -112,6 +124,7 @@ class ZooDDPG(DDPG):
             custom_objects=custom_objects,
             print_system_info=print_system_info,
             force_reset=force_reset,
+            weights_only=weights_only,
             **_zoo_kwargs(kwargs),
         )
         return model  # type: ignore[return-value]
@@ -214,12 +227,19 @@ def _script(command: str) -> Callable[[], None]:
     return getattr(module, function)
 
 
+#: Our flag (taken out before the Zoo sees the arguments): let enjoy and --trained-agent unpickle model files
+UNSAFE_PICKLE = "--unsafe-pickle"
+
 _USAGE = f"""usage: python -m sb3_ddpg_ext.zoo {{train,enjoy,plot_train,plot_from_file,all_plots}} [Zoo arguments]
 
 Registers the '{ALGO_KEY}' algorithm in the RL Baselines3 Zoo, then runs the Zoo's own script with the arguments
 given (see each script's --help). With --algo {ALGO_KEY} (the default here), train reads
 {DEFAULT_HYPERPARAMS} unless --conf-file names another file, and checks the file's entry and the --hyperparams
 values with the package's safe reader first.
+
+enjoy and train --trained-agent load {ALGO_KEY} models weights-only (from the file's manifest, never unpickling
+it); {UNSAFE_PICKLE} lets them unpickle, which a model file can use to run code: only for files you trust. Other
+algorithms' (SB3's) model files can only be unpickled, so they need {UNSAFE_PICKLE}.
 """
 
 
@@ -236,6 +256,7 @@ def _peek_arguments(arguments: list[str]) -> argparse.Namespace:
     parser.add_argument("--storage")
     parser.add_argument("--study-name")
     parser.add_argument("--trial-id", type=int)
+    parser.add_argument("-i", "--trained-agent", default="")
     return parser.parse_known_args(arguments)[0]
 
 
@@ -369,7 +390,8 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_USAGE)
         return 0 if argv else 2
-    command, arguments = argv[0], argv[1:]
+    command, arguments = argv[0], [arg for arg in argv[1:] if arg != UNSAFE_PICKLE]
+    unsafe_pickle = len(arguments) < len(argv) - 1
     if command not in ZOO_SCRIPTS:
         print(f"error: unknown script {command!r}; expected one of {list(ZOO_SCRIPTS)}\n\n{_USAGE}", file=sys.stderr)
         return 2
@@ -382,15 +404,47 @@ def main(argv: list[str] | None = None) -> int:
         except HyperparamsError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
+    refusal = None if unsafe_pickle else _unpickling_refusal(command, arguments)
+    if refusal is not None:
+        print(f"error: {refusal}", file=sys.stderr)
+        return 2
     saved_argv = sys.argv
     sys.argv = [f"{Path(sys.argv[0]).name} {command}", *arguments]
+    ZooDDPG.unsafe_pickle = unsafe_pickle
     try:
         script()
     except SystemExit as exit_:  # argparse's --help and errors
         return int(exit_.code or 0) if not isinstance(exit_.code, str) else 1
+    except ModelFileError as error:  # weights-only loading refused the file
+        print(f"error: {' '.join(str(error).split())} (here: {UNSAFE_PICKLE})", file=sys.stderr)
+        return 2
     finally:
         sys.argv = saved_argv
+        ZooDDPG.unsafe_pickle = False
     return 0
+
+
+def _unpickling_refusal(command: str, arguments: list[str]) -> str | None:
+    """
+    Why the Zoo's script would unpickle a model file here (another algorithm's, SB3's zips having no manifest),
+    or None.
+    """
+    if {"-h", "--help"} & set(arguments):
+        return None
+    peek = _peek_arguments(arguments)
+    algo = peek.algo or ALGO_KEY
+    if algo == ALGO_KEY:
+        return None  # ZooDDPG.load reads the manifest, weights-only
+    if command == "enjoy":
+        what = f"enjoy loads a {algo} model by unpickling it"
+    elif command == "train" and peek.trained_agent:
+        what = f"--trained-agent loads a {algo} model by unpickling it"
+    else:
+        return None
+    return (
+        f"{what}, which a model file can use to run code; pass {UNSAFE_PICKLE} to load it anyway "
+        f"(only files you trust), or use --algo {ALGO_KEY}, whose models load weights-only"
+    )
 
 
 if __name__ == "__main__":

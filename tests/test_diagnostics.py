@@ -20,7 +20,10 @@ from sb3_ddpg_ext.diagnostics import (
     overestimation_bias,
 )
 
-TINY = {"policy_kwargs": {"net_arch": [8, 8]}, "learning_starts": 20, "batch_size": 16, "buffer_size": 1000}
+
+def tiny():
+    """Small settings (a new dict each time: SB3 adds keys to policy_kwargs)."""
+    return {"policy_kwargs": {"net_arch": [8, 8]}, "learning_starts": 20, "batch_size": 16, "buffer_size": 1000}
 
 
 def test_discounted_returns_restart_at_episode_ends():
@@ -70,7 +73,7 @@ class ConstantRewardEnv(gym.Env):
 @pytest.mark.parametrize("algo", [DDPG, TD3, SAC])
 def test_evaluation_with_a_fixed_critic_gives_the_hand_computed_bias(algo, monkeypatch):
     env = make_vec_env(ConstantRewardEnv, n_envs=1, seed=0)
-    model = algo("MlpPolicy", env, gamma=0.9, seed=0, **TINY)
+    model = algo("MlpPolicy", env, gamma=0.9, seed=0, **tiny())
     monkeypatch.setattr(model.critic, "q1_forward", lambda obs, actions: th.full((obs.shape[0], 1), 3.0))
     result = evaluate_with_q(model, env, n_episodes=2)
     g = [sum(0.9**k for k in range(5 - t)) for t in range(5)]  # 4.0951, 3.439, 2.71, 1.9, 1
@@ -84,7 +87,7 @@ def test_evaluation_with_a_fixed_critic_gives_the_hand_computed_bias(algo, monke
 def test_q_histograms_and_twin_critic_gap_reach_tensorboard(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    model = TD3("MlpPolicy", "Pendulum-v1", seed=0, **TINY)
+    model = TD3("MlpPolicy", "Pendulum-v1", seed=0, **tiny())
     model.set_logger(configure(str(tmp_path), ["tensorboard", "csv"]))
     stats = QStatsCallback(log_freq=50)
     evaluation = OverestimationCallback(make_vec_env("Pendulum-v1", n_envs=1, seed=1), eval_freq=200, n_eval_episodes=1)
@@ -111,3 +114,13 @@ def test_train_diagnostics_flag(tmp_path, capsys):
     (progress,) = (tmp_path / "logs").glob("*/*/progress.csv")
     header = progress.read_text().splitlines()[0].split(",")
     assert {"diagnostics/q_mean", "diagnostics/overestimation_bias"} <= set(header)
+
+
+@pytest.mark.parametrize("algo", [DDPG, SAC])
+def test_q_stats_of_one_critic_and_of_sac(algo):
+    model = algo("MlpPolicy", "Pendulum-v1", seed=0, **tiny())
+    stats = QStatsCallback(log_freq=10**9)
+    model.learn(60, callback=stats)
+    recorded = stats.record()
+    assert recorded["q_min"] <= recorded["q_mean"] <= recorded["q_max"]
+    assert ("critic_gap_mean" in recorded) == (algo is SAC)  # DDPG has one critic, SAC two

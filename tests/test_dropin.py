@@ -13,6 +13,7 @@ from stable_baselines3.common.callbacks import (
     StopTrainingOnMaxEpisodes,
 )
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
 import sb3_ddpg_ext
@@ -98,6 +99,22 @@ def test_same_user_code_runs(algo, tmp_path):
     assert model.critic.q1_forward(obs, act).shape == (2, 1)
 
 
+def assert_same_training_state(a, b) -> None:
+    """Bit for bit the same parameters (targets included) and optimizer states (steps, moments, hyperparameters)."""
+    state_a, state_b = a.policy.state_dict(), b.policy.state_dict()
+    assert state_a.keys() == state_b.keys()
+    for name in state_a:
+        assert th.equal(state_a[name], state_b[name]), name
+    for opt_a, opt_b in ((a.actor.optimizer, b.actor.optimizer), (a.critic.optimizer, b.critic.optimizer)):
+        dict_a, dict_b = opt_a.state_dict(), opt_b.state_dict()
+        assert dict_a["param_groups"] == dict_b["param_groups"]
+        assert dict_a["state"].keys() == dict_b["state"].keys() and dict_a["state"]
+        for key, entry in dict_a["state"].items():
+            assert entry.keys() == dict_b["state"][key].keys()
+            for name, value in entry.items():
+                assert th.equal(th.as_tensor(value), th.as_tensor(dict_b["state"][key][name])), (key, name)
+
+
 @pytest.mark.parametrize("algo", BOTH, ids=["sb3", "ours"])
 def test_predict_identical_after_save_load(algo, tmp_path):
     model = algo("MlpPolicy", "Pendulum-v1", learning_starts=20, policy_kwargs=dict(net_arch=[16]), seed=2)
@@ -106,10 +123,18 @@ def test_predict_identical_after_save_load(algo, tmp_path):
     loaded = algo.load(tmp_path / "m.zip")
     obs = np.random.default_rng(0).uniform(-1, 1, size=(32, 3)).astype(np.float32)
     np.testing.assert_array_equal(model.predict(obs)[0], loaded.predict(obs)[0])
-    for p, q in zip(model.policy.parameters(), loaded.policy.parameters()):
-        assert th.equal(p, q)
-    # optimiser state came back too: one more identical update from both
-    assert loaded.actor.optimizer.state_dict()["state"].keys() == model.actor.optimizer.state_dict()["state"].keys()
+    assert_same_training_state(model, loaded)
+    # optimiser state came back too: one more update from both, on the same batches, gives identical models
+    loaded.replay_buffer = model.replay_buffer  # not saved with the model
+    before = [p.clone() for p in model.policy.parameters()]
+    for m in (model, loaded):
+        m.set_logger(configure(None, [""]))
+        np.random.seed(7)  # the batch indices
+        th.manual_seed(7)  # SB3's DDPG (TD3) draws its (zero) target policy noise
+        m.train(gradient_steps=2, batch_size=32)
+    assert loaded._n_updates == model._n_updates
+    assert all(not th.equal(p, p0) for p, p0 in zip(model.policy.parameters(), before))  # the update did change them
+    assert_same_training_state(model, loaded)
 
 
 def test_our_extra_options_survive_save_load(tmp_path):
@@ -117,7 +142,7 @@ def test_our_extra_options_survive_save_load(tmp_path):
         "MlpPolicy",
         "Pendulum-v1",
         actor_learning_rate=1e-4,
-        critic_learning_rate=1e-3,
+        critic_learning_rate=2e-3,  # not the default learning_rate (1e-3), so that losing it would show
         critic_weight_decay=1e-2,
         max_grad_norm=5.0,
         critic_loss="huber",
@@ -131,8 +156,13 @@ def test_our_extra_options_survive_save_load(tmp_path):
     loaded = sb3_ddpg_ext.DDPG.load(tmp_path / "m.zip")
     assert loaded.critic_weight_decay == 1e-2 and loaded.max_grad_norm == 5.0 and loaded.critic_loss == "huber"
     assert loaded.critic.optimizer.param_groups[0]["weight_decay"] == 1e-2
-    assert loaded.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert loaded.critic.action_layer == 1 and loaded.policy.layer_norm
+    # output_layer_init only initialises: what survives is the policy_kwargs (the weights are the trained ones)
+    assert loaded.policy_kwargs["output_layer_init"] == 3e-3
+    assert isinstance(loaded.action_noise, NormalActionNoise)
     loaded.set_env(make_vec_env("Pendulum-v1", n_envs=1))
     loaded.learn(20, reset_num_timesteps=False)
-    assert loaded.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    # after learning, the rates come from the loaded schedules (the optimizers' saved rates no longer count)
+    assert loaded._n_updates > model._n_updates
+    assert loaded.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert loaded.critic.optimizer.param_groups[0]["lr"] == pytest.approx(2e-3)

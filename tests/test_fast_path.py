@@ -465,12 +465,15 @@ def test_direct_sampler_is_replay_buffer_sample(optimize_memory_usage, n_envs):
     )  # fmt: skip
     rng = np.random.default_rng(0)
     gamma = 0.9
-    for fill in (13, 20):  # part-filled, then wrapped around
-        while buffer.pos < fill and not (buffer.full and fill == 20 and buffer.pos >= 7):
+    step = 0
+    for added in (13, 14):  # part-filled, then wrapped around
+        for _ in range(added):
             obs, next_obs = rng.normal(size=(2, n_envs, 3)).astype(np.float32)
-            done = rng.random(n_envs) < 0.3
-            infos = [{"TimeLimit.truncated": bool(rng.random() < 0.5)} for _ in range(n_envs)]
+            # every third step ends an episode: a termination at odd steps, a time-limit truncation at even ones
+            done = np.array([(step + env) % 3 == 0 for env in range(n_envs)])
+            infos = [{"TimeLimit.truncated": (step + env) % 2 == 0} for env in range(n_envs)]
             buffer.add(obs, next_obs, rng.uniform(-1, 1, (n_envs, 2)), rng.normal(size=n_envs), done, infos)
+            step += 1
         assert buffer.dones.any() and (optimize_memory_usage or buffer.timeouts.any())
         sampler = DirectSampler(buffer, 64, gamma)
         for seed in range(3):

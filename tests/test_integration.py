@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
+from conftest import SMALL
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EveryNTimesteps
 from stable_baselines3.common.env_util import make_vec_env
@@ -14,8 +15,6 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 from sb3_ddpg_ext import DDPG
-
-SMALL = dict(net_arch=[16, 16])
 
 
 def test_her_with_dict_observations(tmp_path):
@@ -156,21 +155,28 @@ def test_loggers_stdout_csv_tensorboard(tmp_path, capsys):
     )
     model.learn(420, log_interval=1, tb_log_name="ddpg_run")
     out = capsys.readouterr().out
-    assert "train/actor_loss" in out.replace(" ", "").replace("|", "") or "actor_loss" in out
+    # SB3's stdout table: the "train/" group, then its keys indented
+    assert "| train/" in out and "|    actor_loss" in out and "|    critic_loss" in out
     events = list((tmp_path / "tb").rglob("events.out.tfevents.*"))
     assert events, "tensorboard event file written"
+    assert events[0].parent.name == "ddpg_run_1"
+    # the summaries' tags are stored as plain strings in the event records
+    written = b"".join(path.read_bytes() for path in events)
+    for key in (b"train/actor_loss", b"train/critic_loss", b"train/q_mean", b"rollout/ep_rew_mean"):
+        assert key in written, key
     model.set_logger(configure(str(tmp_path / "csv"), ["csv"]))
     model.learn(210, log_interval=1, reset_num_timesteps=False)
     assert "train/critic_loss" in (tmp_path / "csv" / "progress.csv").read_text()
 
 
-def test_progress_bar():
+def test_progress_bar(capsys):
     model = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=10, policy_kwargs=SMALL, seed=0)
     model.learn(30, progress_bar=True)
     assert model.num_timesteps == 30
+    assert "30/30" in capsys.readouterr().out  # the bar, drawn to the end
 
 
-def test_device_auto_is_cpu_here():
+def test_device_auto_takes_cuda_when_available():
     model = DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=SMALL, device="auto")
     expected = "cuda" if th.cuda.is_available() else "cpu"
     assert model.device.type == expected

@@ -121,7 +121,7 @@ def test_space_file_narrows_fixes_and_widens(tmp_path):
         ("ou_theta: {low: 0.1, high: 0.3}\n", r"key 'ou_theta'.*no key for OU's theta"),
         ("batch_size: {low: 16.5, high: 64}\n", r"key 'batch_size'.*integer"),
         ("net_arch: {choices: [\"__import__('os')\"]}\n", r"key 'net_arch'"),
-        ("policy_kwargs: {choices: [\"dict(net_arch=[8])\"]}\n", r"key 'policy_kwargs'.*cannot be searched"),
+        ('policy_kwargs: {choices: ["dict(net_arch=[8])"]}\n', r"key 'policy_kwargs'.*cannot be searched"),
         ("gamma: {fixed: false}\n", r"key 'gamma'.*fixed: true"),
         ("bogus_key: {low: 1, high: 2}\n", r"key 'bogus_key'"),
     ],
@@ -160,6 +160,12 @@ def test_tiny_search_writes_yaml_csv_plots_and_the_yaml_trains(tmp_path, space_f
     best_file = str(output / "best_hyperparams.yml")
     train = ["train", "--env", "Pendulum-v1", "--hyperparams", best_file, "--n-timesteps", "200"]
     assert main([*train, "--n-eval-episodes", "1", "--no-progress-bar", "--log-folder", str(tmp_path / "logs")]) == 0
+    # ... and so does the Zoo, from the same file
+    from sb3_ddpg_ext import zoo
+
+    zoo_args = ["train", "--algo", "ddpg_ext", "--env", "Pendulum-v1", "--conf-file", best_file, "-n", "200"]
+    assert zoo.main([*zoo_args, "--eval-freq", "-1", "-f", str(tmp_path / "zoo")]) == 0
+    assert list((tmp_path / "zoo" / "ddpg_ext").glob("Pendulum-v1_1/Pendulum-v1.zip"))
     # Re-running the finished search runs nothing more
     assert main(tune_args(space_file, output)) == 0
     assert len(load(tiny(space_file, tmp_path)).trials) == 3
@@ -245,7 +251,9 @@ def test_a_study_holding_a_python_expression_is_refused_and_nothing_runs(tmp_pat
     else:
         distribution = optuna.distributions.CategoricalDistribution(["16", expression])
         study.add_trial(
-            optuna.trial.create_trial(params={"net_arch": expression}, distributions={"net_arch": distribution}, value=0)
+            optuna.trial.create_trial(
+                params={"net_arch": expression}, distributions={"net_arch": distribution}, value=0
+            )
         )
         key = "net_arch"
     assert main(tune_args(space_file, tmp_path / "out")) == 2
@@ -350,7 +358,8 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     command = [sys.executable, "-m", "sb3_ddpg_ext.cli", *args]
     survivor = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
-    victim = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=subprocess.DEVNULL)
+    victim_log = open(tmp_path / "victim.log", "w")  # noqa: SIM115
+    victim = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=victim_log)
     try:
         deadline, running = time.monotonic() + 180, None
         while time.monotonic() < deadline and running is None:
@@ -360,14 +369,15 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
                     (
                         t
                         for t in study.get_trials(deepcopy=False)
-                        if t.state.name == "RUNNING" and str(t.user_attrs.get("worker", "")).split(":")[1:2] == [str(victim.pid)]
+                        if t.state.name == "RUNNING"
+                        and str(t.user_attrs.get("worker", "")).split(":")[1:2] == [str(victim.pid)]
                     ),
                     None,
                 )
             except KeyError:
                 pass
             time.sleep(0.2)
-        assert running is not None, "the victim never ran a trial"
+        assert running is not None, f"the victim never ran a trial: {(tmp_path / 'victim.log').read_text()[-2000:]}"
         time.sleep(1.0)  # well into its trial
         victim.send_signal(signal.SIGKILL)
         victim.wait()

@@ -16,7 +16,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_ddpg_ext.compare.grid import DEFAULT_STUDY, POLL_INTERVAL, GridError, cell_state, cell_trials, open_study, plan_grid, worker_main
+from sb3_ddpg_ext.compare.grid import (
+    DEFAULT_STUDY,
+    POLL_INTERVAL,
+    GridError,
+    cell_state,
+    cell_trials,
+    open_study,
+    plan_grid,
+    worker_main,
+)
 from sb3_ddpg_ext.compare.methods import list_methods, resolve_method
 from sb3_ddpg_ext.compare.report import DEFAULT_REPS, write_report
 from sb3_ddpg_ext.compare.run import CellSpec, algo_key

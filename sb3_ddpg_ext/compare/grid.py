@@ -32,7 +32,7 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_ddpg_ext.compare.run import CellSpec, run_cell
 from sb3_ddpg_ext.engine import open_storage
 
-__all__ = ["CELL_STATES", "GridError", "cell_trials", "cell_state", "open_study", "plan_grid", "work", "worker_main"]
+__all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
 
 DEFAULT_STUDY = "compare"
 #: Seconds a worker waits between two looks at the study when it has nothing to take.
@@ -82,7 +82,11 @@ def cell_trials(study: optuna.Study) -> dict[str, list[FrozenTrial]]:
 def cell_state(trials: Iterable[FrozenTrial]) -> str:
     """:return: the state of a cell from its trials: done, running, waiting, failed or missing"""
     states = {trial.state for trial in trials}
-    for state, name in ((TrialState.COMPLETE, "done"), (TrialState.RUNNING, "running"), (TrialState.WAITING, "waiting")):
+    for state, name in (
+        (TrialState.COMPLETE, "done"),
+        (TrialState.RUNNING, "running"),
+        (TrialState.WAITING, "waiting"),
+    ):
         if state in states:
             return name
     return "failed" if states else "missing"
@@ -102,7 +106,11 @@ def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[
     plan: dict[str, list[str]] = {"enqueued": [], "done": [], "in_progress": []}
     for cell in cells:
         attrs = cell.to_attrs()
-        live = [t for t in existing.get(cell.key, []) if t.state in (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)]
+        live = [
+            t
+            for t in existing.get(cell.key, [])
+            if t.state in (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
+        ]
         for trial in live:
             different = [name for name, value in attrs.items() if trial.user_attrs.get(name) != value]
             if different:
@@ -145,12 +153,12 @@ def _claim_lock(storage: Any) -> Iterator[None]:
 
 def _take_waiting(study: optuna.Study) -> int | None:
     """Set a WAITING trial RUNNING, one taker at a time; :return: its id (None: none waiting)"""
-    storage = study._storage
+    storage: Any = study._storage  # RDBStorage (open_storage): it has the heartbeat
     with _claim_lock(storage):
         for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
             try:
                 if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
-                    storage.record_heartbeat(trial._trial_id)  # alive from the start: a stale check can fail it
+                    storage.record_heartbeat(trial._trial_id)  # beating from the start: if it dies now, it goes stale
                     return trial._trial_id
             except optuna.exceptions.UpdateFinishedTrialError:
                 continue

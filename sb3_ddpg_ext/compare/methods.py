@@ -70,7 +70,9 @@ def zoo_entry_name(entries: Mapping[str, Any], env_id: str) -> str | None:
     parsed = _version(env_id)
     if parsed is not None:
         name, version = parsed
-        others = [(abs(v - version), -v, key) for key in entries if (p := _version(key)) and p[0] == name for v in [p[1]]]
+        others = [
+            (abs(v - version), -v, key) for key in entries if (p := _version(key)) and p[0] == name for v in [p[1]]
+        ]
         if others:
             return min(others)[2]
     return "default" if "default" in entries else None

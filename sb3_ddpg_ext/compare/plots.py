@@ -109,7 +109,11 @@ def _panels(
 
 
 def plot_learning_curves(
-    records: Sequence[Any], path: "str | os.PathLike[str]", methods: Sequence[str] | None = None, reps: int = PLOT_REPS, seed: int = 0
+    records: Sequence[Any],
+    path: "str | os.PathLike[str]",
+    methods: Sequence[str] | None = None,
+    reps: int = PLOT_REPS,
+    seed: int = 0,
 ) -> Path:
     """:return: the PNG of the learning curves (IQM across seeds, 95% CI band)"""
     from rliable import metrics
@@ -120,7 +124,7 @@ def plot_learning_curves(
         "mean_return",
         lambda column: float(metrics.aggregate_iqm(column)),
         "evaluation return (IQM)",
-        "Deterministic evaluation return: IQM across seeds, 95% stratified-bootstrap CI (runs per method in brackets)",
+        "Evaluation return: IQM across seeds, 95% CI (runs in brackets)",
         methods,
         reps,
         seed,
@@ -128,7 +132,11 @@ def plot_learning_curves(
 
 
 def plot_bias(
-    records: Sequence[Any], path: "str | os.PathLike[str]", methods: Sequence[str] | None = None, reps: int = PLOT_REPS, seed: int = 0
+    records: Sequence[Any],
+    path: "str | os.PathLike[str]",
+    methods: Sequence[str] | None = None,
+    reps: int = PLOT_REPS,
+    seed: int = 0,
 ) -> Path:
     """:return: the PNG of the normalised overestimation bias (mean across seeds, 95% CI band)"""
     return _panels(
@@ -137,8 +145,7 @@ def plot_bias(
         "normalised_bias",
         lambda column: float(np.nanmean(column)) if np.isfinite(column).any() else float("nan"),
         "(Q - G) / |G|  (mean)",
-        "Critic's overestimation along evaluation episodes, (Q(s,a) - discounted return) / |mean return|: "
-        "mean across seeds, 95% CI",
+        "Critic bias (Q - G) / |G| on evaluation episodes: mean, 95% CI",
         methods,
         reps,
         seed,

@@ -87,7 +87,7 @@ class GridProgress:
                 self._progress.update(self._tasks[cell.key], completed=step)
             elif cell.key in self._tasks:
                 self._progress.remove_task(self._tasks.pop(cell.key))
-            if state != previous and previous is not None or (previous is None and state in ("running", "done")):
+            if (state != previous and previous is not None) or (previous is None and state in ("running", "done")):
                 self._print(self._line(state, label, cell_list, done))
             self._states[cell.key] = state
         self._progress.update(self._grid_task, completed=done)

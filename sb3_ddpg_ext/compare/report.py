@@ -88,7 +88,7 @@ class RunRecord:
 
 
 def area_under_curve(steps: Sequence[float], returns: Sequence[float]) -> float:
-    """:return: trapezoidal integral of ``returns`` over ``steps`` divided by the span (the value itself for one point)"""
+    """:return: trapezoidal integral of ``returns`` over ``steps`` over the span (the value itself for one point)"""
     steps_array, returns_array = np.asarray(steps, dtype=float), np.asarray(returns, dtype=float)
     if len(steps_array) == 1 or steps_array[-1] == steps_array[0]:
         return float(returns_array.mean())
@@ -107,7 +107,9 @@ def collect_runs(study: optuna.Study) -> list[RunRecord]:
         attrs = trial.user_attrs
         results = {key[len("result_") :]: value for key, value in attrs.items() if key.startswith("result_")}
         evaluations = results.pop("evaluations")
-        records.append(RunRecord(attrs["method"], attrs["env_id"], int(attrs["seed"]), trial.number, results, evaluations))
+        records.append(
+            RunRecord(attrs["method"], attrs["env_id"], int(attrs["seed"]), trial.number, results, evaluations)
+        )
     return sorted(records, key=lambda r: (r.env_id, r.method, r.seed))
 
 
@@ -274,14 +276,38 @@ def write_report(
     rows = []
     for record in records:
         for evaluation in record.evaluations:
-            rows.append({**evaluation, "method": record.method, "env": record.env_id, "seed": record.seed, "trial": record.trial})
+            rows.append(
+                {
+                    **evaluation,
+                    "method": record.method,
+                    "env": record.env_id,
+                    "seed": record.seed,
+                    "trial": record.trial,
+                }
+            )
     files = {"evaluations": output / "evaluations.csv", "runs": output / "runs.csv", "report": output / "report.md"}
     _write_csv(files["evaluations"], EVALUATION_COLUMNS, rows)
-    run_columns = ("method", "env", "seed", "trial", "final_return", "auc", "final_bias", "wall_time", "train_time", "eval_time", "steps_per_s", "n_timesteps")
+    run_columns = (
+        "method",
+        "env",
+        "seed",
+        "trial",
+        "final_return",
+        "auc",
+        "final_bias",
+        "wall_time",
+        "train_time",
+        "eval_time",
+        "steps_per_s",
+        "n_timesteps",
+    )
     _write_csv(
         files["runs"],
         run_columns,
-        [{**r.results, "method": r.method, "env": r.env_id, "seed": r.seed, "trial": r.trial, "auc": r.auc} for r in records],
+        [
+            {**r.results, "method": r.method, "env": r.env_id, "seed": r.seed, "trial": r.trial, "auc": r.auc}
+            for r in records
+        ],
     )
     summary = summarise(records, methods, reps, bootstrap_seed)
     atomic_write_text(output / "summary.json", json.dumps(summary, indent=1))
@@ -290,6 +316,8 @@ def write_report(
     if plots and records:
         from sb3_ddpg_ext.compare.plots import plot_bias, plot_learning_curves
 
-        files["learning_curves"] = plot_learning_curves(records, output / "learning_curves.png", methods, reps, bootstrap_seed)
+        files["learning_curves"] = plot_learning_curves(
+            records, output / "learning_curves.png", methods, reps, bootstrap_seed
+        )
         files["overestimation"] = plot_bias(records, output / "overestimation.png", methods, reps, bootstrap_seed)
     return files

@@ -34,7 +34,12 @@ def _algo_keys() -> dict[str, type]:
 
     from sb3_ddpg_ext.ddpg import DDPG
 
-    return {"ddpg_ext": DDPG, "sb3-ddpg": stable_baselines3.DDPG, "td3": stable_baselines3.TD3, "sac": stable_baselines3.SAC}
+    return {
+        "ddpg_ext": DDPG,
+        "sb3-ddpg": stable_baselines3.DDPG,
+        "td3": stable_baselines3.TD3,
+        "sac": stable_baselines3.SAC,
+    }
 
 
 #: The algorithm keys a cell may name (a study names no class to import).

@@ -85,7 +85,7 @@ class TuneSettings:
         :raises HyperparamsError: for a bad entry, space or budget
         """
         from sb3_ddpg_ext.build import resolve_config
-        from sb3_ddpg_ext.tuning.space import load_space
+        from sb3_ddpg_ext.tuning.space_file import load_space
 
         if self.n_trials < 1 or self.n_timesteps < 1 or self.n_eval_episodes < 1 or self.n_jobs < 1:
             raise TuningError("n_trials, n_timesteps, n_eval_episodes and n_jobs must be at least 1")

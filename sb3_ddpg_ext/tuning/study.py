@@ -12,6 +12,7 @@ and a completed trial is never run again.
 """
 
 import json
+import os
 import sys
 import threading
 import time
@@ -146,10 +147,14 @@ def check_stored_trials(study: Any, space: SearchSpace, config: ZooConfig) -> No
 
 
 def _sampler_seed(settings: TuneSettings, worker: int, n_existing: int) -> int:
-    """Distinct for each worker, machine and resumed run, reproducible for a single fresh run."""
+    """
+    Distinct for each worker process, machine and resumed run (two commands started at once on one machine must not
+    sample the same parameters), derived from ``--seed``. Which parameters a search samples is therefore not
+    reproducible; what each trial's parameters give is (its run is seeded by ``--seed``).
+    """
     import socket
 
-    return zlib.crc32(f"{settings.seed}:{worker}:{socket.gethostname()}:{n_existing}".encode())
+    return zlib.crc32(f"{settings.seed}:{worker}:{socket.gethostname()}:{os.getpid()}:{n_existing}".encode())
 
 
 def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | None = None) -> int:

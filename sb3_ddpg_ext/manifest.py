@@ -1,0 +1,367 @@
+"""
+Model files that cannot run code: the manifest that :meth:`sb3_ddpg_ext.DDPG.save` writes beside SB3's ``data``,
+and the weights-only loading that rebuilds a model from it (``DDPG.load(path, weights_only=True)``).
+
+SB3's ``data`` holds cloudpickle blobs, and loading it unpickles them: a zip whose ``data`` carries a payload (even
+under a key nothing reads) runs it. The manifest, ``manifest.json`` in the same zip, is JSON only: format and
+versions, the constructor's arguments in plain form (numbers, strings, booleans, lists; schedules as their string
+forms; ``policy_kwargs`` and ``replay_buffer_kwargs`` in the safe literal form of the YAML reader), the spaces, the
+action noise with its parameters, state and generator state, the exploration controller (schedule, parameter noise
+with its adapted std and generator), the counters and SB3's rollout state (last observation, episode starts,
+episode statistics). The perturbed actor of parameter noise, a set of tensors, is ``manifest_tensors.pt``.
+
+Weights-only loading reads the manifest, ``policy.pth``, ``actor.optimizer.pth``, ``critic.optimizer.pth`` and
+``manifest_tensors.pt`` (tensors with ``torch.load(..., weights_only=True)``) and never ``data``; it builds the
+model through the constructor, so every value of the file passes the constructor's checks. What the manifest could
+not write in plain form (a custom policy class, a learning rate that is an arbitrary function, a noise class of
+one's own, a class outside :data:`sb3_ddpg_ext.config.SAFE_NAMES`) is listed in its ``not_representable``, and
+weights-only loading refuses such a file, naming ``weights_only=False`` (which unpickles: for trusted files only).
+"""
+
+import io
+import json
+import os
+import zipfile
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.save_util import open_path
+from stable_baselines3.common.type_aliases import TrainFreq
+from stable_baselines3.common.utils import check_for_correct_spaces, get_device
+
+from sb3_ddpg_ext.manifest_codec import (
+    NotRepresentableError,
+    decode_schedule,
+    decode_space,
+    encode_schedule,
+    encode_space,
+    from_literal,
+    plain,
+    to_literal,
+)
+from sb3_ddpg_ext.manifest_state import (
+    COUNTERS,
+    decode_action_noise,
+    decode_param_noise,
+    decode_state,
+    encode_action_noise,
+    encode_param_noise,
+    encode_rollout,
+)
+from sb3_ddpg_ext.validation import check_bool, check_float, check_int, check_seed
+
+__all__ = [
+    "MANIFEST",
+    "ModelFileError",
+    "NoManifestError",
+    "build_manifest",
+    "has_manifest",
+    "load_weights_only",
+    "save_with_manifest",
+]
+
+MANIFEST = "manifest.json"
+TENSORS = "manifest_tensors.pt"
+FORMAT = "sb3_ddpg_ext.manifest"
+FORMAT_VERSION = 1
+MAX_MANIFEST_BYTES = 256 * 2**20
+_SCHEDULES = ("learning_rate", "actor_learning_rate", "critic_learning_rate")
+_PLAIN = (
+    "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "gradient_steps", "optimize_memory_usage",
+    "n_steps", "tensorboard_log", "verbose", "seed", "critic_weight_decay", "max_grad_norm", "critic_loss",
+    "train_impl",
+)  # fmt: skip
+_BUFFERS = ("ReplayBuffer", "DictReplayBuffer", "NStepReplayBuffer", "HerReplayBuffer")
+_TRUST = "load it with weights_only=False, which unpickles its data: only for files you trust"
+
+
+class ModelFileError(ValueError):
+    """A model file that weights-only loading cannot (or will not) rebuild; the message says why and what to do."""
+
+
+class NoManifestError(ModelFileError):
+    """A model file without a manifest (SB3's own zips, or saved by sb3-ddpg-ext before 0.2)."""
+
+
+# ----- writing -------------------------------------------------------------------------------------------------------
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+
+    from sb3_ddpg_ext import __version__
+
+    return {
+        "sb3_ddpg_ext": __version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": th.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gymnasium.__version__,
+    }
+
+
+def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """
+    :param model: a :class:`sb3_ddpg_ext.DDPG`
+    :return: the manifest (JSON values only) and the tensors that go beside it (parameter noise's perturbed actor)
+    """
+    missing: list[str] = []
+    approximations: list[str] = []
+    tensors: dict[str, Any] = {}
+
+    def attempt(name: str, encode: Any, *args: Any) -> Any:
+        try:
+            return encode(*args)
+        except NotRepresentableError as error:
+            missing.append(f"{name}: {error}")
+            return None
+
+    aliases = {policy: name for name, policy in model.policy_aliases.items()}
+    args: dict[str, Any] = {name: attempt(name, plain, getattr(model, name)) for name in _PLAIN}
+    args["stats_window_size"] = int(model._stats_window_size)
+    for name in _SCHEDULES:
+        args[name] = attempt(name, encode_schedule, getattr(model, name), approximations, name)
+    freq = model.train_freq
+    args["train_freq"] = [int(freq.frequency), freq.unit.value] if isinstance(freq, TrainFreq) else freq
+    buffer = model.replay_buffer_class
+    args["replay_buffer_class"] = None if buffer is None else getattr(buffer, "__name__", None)
+    if buffer is not None and (args["replay_buffer_class"] not in _BUFFERS or _buffer(buffer.__name__) is not buffer):
+        missing.append(f"replay_buffer_class: {buffer!r} is not one of {_BUFFERS}")
+    args["replay_buffer_kwargs"] = attempt("replay_buffer_kwargs", to_literal, model.replay_buffer_kwargs, "kwargs")
+    args["policy_kwargs"] = attempt("policy_kwargs", to_literal, model.policy_kwargs, "policy_kwargs")
+    exploration = model.exploration
+    omitted: list[str] = []
+    schedule = attempt("noise_schedule", encode_schedule, exploration.schedule, approximations, "noise_schedule")
+    rollout = attempt("rollout", encode_rollout, model, omitted)
+    manifest = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "versions": _versions(),
+        "algorithm": f"{type(model).__module__}.{type(model).__qualname__}",
+        "policy": aliases.get(model.policy_class),
+        "arguments": args,
+        "observation_space": attempt("observation_space", encode_space, model.observation_space),
+        "action_space": attempt("action_space", encode_space, model.action_space),
+        "n_envs": int(model.n_envs),
+        "action_noise": attempt("action_noise", encode_action_noise, model.action_noise),
+        "exploration": {
+            "noise_schedule": schedule,
+            "scale": float(exploration.scale),
+            "param_noise": attempt("param_noise", encode_param_noise, exploration.param_noise, tensors),
+        },
+        "counters": {name: int(getattr(model, name)) for name in COUNTERS},
+        "progress_remaining": float(model._current_progress_remaining),
+        "rollout": rollout,
+        "not_representable": missing,
+        "approximations": approximations,
+        "omitted": omitted,
+    }
+    if manifest["policy"] is None:
+        missing.append(f"policy: {model.policy_class!r} is not one of {sorted(model.policy_aliases)}")
+    return manifest, tensors
+
+
+def save_with_manifest(model: Any, path: Any, save: Any) -> None:
+    """
+    Write SB3's zip through ``save`` (SB3's ``BaseAlgorithm.save``), append the manifest to it, and put it at
+    ``path`` (a file or a writable file object, resolved as SB3 resolves it).
+
+    :param model: the model
+    :param path: where SB3's ``save`` would write
+    :param save: ``save(buffer)``, SB3's save bound to the model and its ``exclude``/``include``
+    """
+    manifest, tensors = build_manifest(model)
+    buffer = io.BytesIO()
+    save(buffer)
+    with zipfile.ZipFile(buffer, mode="a") as archive:
+        archive.writestr(MANIFEST, json.dumps(manifest, indent=1, allow_nan=False))
+        if tensors:
+            with archive.open(TENSORS, mode="w", force_zip64=True) as file:
+                th.save(tensors, file)
+    file = open_path(path, "w", verbose=0, suffix="zip")
+    try:
+        file.write(buffer.getvalue())
+    finally:
+        if isinstance(path, (str, os.PathLike)):
+            file.close()
+
+
+# ----- reading -------------------------------------------------------------------------------------------------------
+def _buffer(name: Any) -> Any:
+    from sb3_ddpg_ext.config.whitelist import _safe_tables
+
+    if name not in _BUFFERS or name not in _safe_tables()[0]:
+        raise ValueError(f"replay_buffer_class must be one of {_BUFFERS} or null, got {name!r}")
+    return _safe_tables()[0][name]
+
+
+def _decode_arguments(args: Any, tensors: dict[str, Any], exploration: Any) -> dict[str, Any]:
+    if not isinstance(args, dict):
+        raise TypeError(f"arguments must be an object, got {args!r}")
+    known = {*_PLAIN, *_SCHEDULES, "stats_window_size", "train_freq", "replay_buffer_class", "replay_buffer_kwargs"}
+    unknown = sorted(set(args) - known - {"policy_kwargs"})
+    if unknown:
+        raise ValueError(f"unknown arguments {unknown}")
+    out = {key: args[key] for key in _PLAIN if key in args}
+    # The constructor checks the numbers and choices; these few it leaves to SB3, which does not check them
+    if "seed" in out:
+        out["seed"] = check_seed("seed", out["seed"])
+    if "verbose" in out:
+        out["verbose"] = check_int("verbose", out["verbose"], minimum=0, maximum=2)
+    if "optimize_memory_usage" in out:
+        out["optimize_memory_usage"] = check_bool("optimize_memory_usage", out["optimize_memory_usage"])
+    if out.get("tensorboard_log") is not None and not isinstance(out["tensorboard_log"], str):
+        raise TypeError(f"tensorboard_log must be a string or null, got {out['tensorboard_log']!r}")
+    if "stats_window_size" in args:
+        out["stats_window_size"] = check_int("stats_window_size", args["stats_window_size"], minimum=1)
+    for key in _SCHEDULES:
+        if key in args:
+            out[key] = decode_schedule(args[key], key)
+    freq = args.get("train_freq", 1)
+    if isinstance(freq, list):
+        if len(freq) != 2 or freq[1] not in ("step", "episode"):
+            raise ValueError(f"train_freq must be [n, 'step' or 'episode'], got {freq!r}")
+        freq = (check_int("train_freq", freq[0], minimum=1), freq[1])
+    else:
+        freq = check_int("train_freq", freq, minimum=1)
+    out["train_freq"] = freq
+    out["replay_buffer_class"] = (
+        None if args.get("replay_buffer_class") is None else _buffer(args["replay_buffer_class"])
+    )
+    out["replay_buffer_kwargs"] = from_literal(args.get("replay_buffer_kwargs"), "replay_buffer_kwargs")
+    out["policy_kwargs"] = from_literal(args.get("policy_kwargs"), "policy_kwargs")
+    if not isinstance(exploration, dict):
+        raise TypeError(f"exploration must be an object, got {exploration!r}")
+    out["noise_schedule"] = decode_schedule(exploration.get("noise_schedule"), "noise_schedule")
+    out["param_noise"] = decode_param_noise(exploration.get("param_noise"), tensors)
+    return out
+
+
+def _read(path: Any, device: Any, names: list[str]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], str]:
+    file = open_path(path, "r", verbose=0, suffix="zip")
+    try:
+        with zipfile.ZipFile(file) as archive:
+            members = set(archive.namelist())
+            if MANIFEST not in members:
+                raise NoManifestError(
+                    f"{path} has no {MANIFEST} (an SB3 zip, or one saved before sb3-ddpg-ext 0.2), so it cannot be "
+                    f"loaded weights-only; {_TRUST}"
+                )
+            if archive.getinfo(MANIFEST).file_size > MAX_MANIFEST_BYTES:
+                raise ModelFileError(f"{path}: {MANIFEST} is larger than {MAX_MANIFEST_BYTES} bytes")
+            try:
+                manifest = json.loads(archive.read(MANIFEST), parse_constant=_refuse_constant)
+            except (ValueError, RecursionError) as error:
+                raise ModelFileError(f"{path}: {MANIFEST} is not valid JSON: {error}") from None
+            params = {}
+            for name in names + ([TENSORS[: -len(".pt")]] if TENSORS in members else []):
+                member = TENSORS if name == TENSORS[: -len(".pt")] else f"{name}.pth"
+                if member not in members:
+                    raise ModelFileError(f"{path} has no {member}")
+                with archive.open(member) as handle:
+                    try:
+                        params[name] = th.load(handle, map_location=device, weights_only=True)
+                    except Exception as error:  # torch's weights-only unpickler refuses anything but tensors
+                        raise ModelFileError(f"{path}: {member} cannot be read weights-only: {error}") from None
+            info = archive.read("system_info.txt").decode(errors="replace") if "system_info.txt" in members else ""
+    except zipfile.BadZipFile as error:
+        raise ModelFileError(f"{path} is not a zip file: {error}") from None
+    finally:
+        if isinstance(path, (str, os.PathLike)):
+            file.close()
+    tensors = params.pop(TENSORS[: -len(".pt")], {})
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ModelFileError(f"{path}: {MANIFEST} is not an sb3-ddpg-ext manifest")
+    return manifest, params, tensors if isinstance(tensors, dict) else {}, info
+
+
+def has_manifest(path: "str | os.PathLike[str]") -> bool:
+    """
+    :param path: a model zip
+    :return: whether it holds a manifest (so that ``DDPG.load(path, weights_only=True)`` can read it)
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return MANIFEST in archive.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not allowed")
+
+
+def load_weights_only(
+    cls: Any,
+    path: Any,
+    env: Any = None,
+    device: Any = "auto",
+    print_system_info: bool = False,
+    force_reset: bool = True,
+    **kwargs: Any,
+) -> Any:
+    """
+    Rebuild a model from its manifest and tensors, never unpickling ``data``. See ``DDPG.load``.
+
+    :param cls: the algorithm class (``DDPG`` or a subclass)
+    :param path: the zip (a path or a file object)
+    :param env: the env to run on (None: only for ``predict``; the spaces come from the manifest)
+    :param device: where the networks go
+    :param print_system_info: print the versions the file was saved with, and the current system's
+    :param force_reset: with ``env``, drop the saved last observation so that training starts with a reset
+    :param kwargs: arguments that replace the saved ones, set as ``DDPG.load`` sets them (then checked)
+    :return: the model
+    :raises NoManifestError: for a file without a manifest
+    :raises ModelFileError: for a manifest that cannot be rebuilt (the message names the value and the check)
+    """
+    names = ["policy", "actor.optimizer", "critic.optimizer"]
+    manifest, params, tensors, info = _read(path, get_device(device), names)
+    if print_system_info:
+        from stable_baselines3.common.utils import get_system_info
+
+        print(f"== SAVED MODEL ==\n{json.dumps(manifest.get('versions'))}\n{info}\n== CURRENT SYSTEM INFO ==")
+        get_system_info()
+    version = manifest.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= FORMAT_VERSION:
+        raise ModelFileError(f"{path}: manifest format {version!r}; this sb3-ddpg-ext reads 1 to {FORMAT_VERSION}")
+    if manifest.get("not_representable"):
+        raise ModelFileError(
+            f"{path} cannot be loaded weights-only: its manifest could not record "
+            f"{'; '.join(map(str, manifest['not_representable']))}; {_TRUST}"
+        )
+    try:
+        arguments = _decode_arguments(manifest.get("arguments"), tensors, manifest.get("exploration"))
+        policy = manifest.get("policy")
+        if policy not in cls.policy_aliases:
+            raise ValueError(f"policy must be one of {sorted(cls.policy_aliases)}, got {policy!r}")
+        observation_space = decode_space(manifest.get("observation_space"), "observation_space")
+        action_space = decode_space(manifest.get("action_space"), "action_space")
+        cls._check_action_space(action_space)
+        n_envs = check_int("n_envs", manifest.get("n_envs"), minimum=1)
+        action_noise = decode_action_noise(manifest.get("action_noise"))
+        scale = check_float("exploration's scale", manifest["exploration"].get("scale"), low=0.0)
+        if env is not None:
+            env = cls._wrap_env(env, arguments.get("verbose", 0))
+            check_for_correct_spaces(env, observation_space, action_space)
+            n_envs = env.num_envs
+        state = decode_state(manifest, observation_space, check_int("n_envs", manifest.get("n_envs"), minimum=1))
+        model = cls(
+            policy=policy, env=env, device=device, _init_setup_model=False, action_noise=action_noise, **arguments
+        )
+    except (TypeError, ValueError, KeyError, AssertionError) as error:
+        raise ModelFileError(f"{path}: cannot rebuild the model from its manifest: {error}") from error
+    if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != model.policy_kwargs:
+        raise ValueError(
+            "The specified policy kwargs do not equal the stored policy kwargs. "
+            f"Stored kwargs: {model.policy_kwargs}, specified kwargs: {kwargs['policy_kwargs']}"
+        )
+    if env is None:
+        model.observation_space, model.action_space, model.n_envs = observation_space, action_space, n_envs
+    elif force_reset:
+        state["_last_obs"] = None
+    model.exploration.scale = scale
+    model.__dict__.update(state)
+    model.__dict__.update(kwargs)  # as SB3's load does; _setup_model checks them
+    model._setup_model()
+    model.set_parameters(params, exact_match=True, device=device)
+    return model
