@@ -134,9 +134,6 @@ class ZooDDPG(DDPG):
 # Hyperparameter search (the Zoo's -optimize)
 # ---------------------------------------------------------------------------------------------------------------------
 
-_NET_ARCHS = {"small": [64, 64], "medium": [256, 256], "big": [400, 300]}
-
-
 def convert_ddpg_ext_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
     Turn the parameters an Optuna trial sampled (``trial.params``) into ``ddpg_ext`` hyperparameters, in the form
@@ -295,7 +292,9 @@ def _study_params(storage: str, study_name: str, trial_id: int, algo: str) -> di
 
     try:
         if storage.endswith(".log"):
-            backend = optuna.storages.journal.JournalFileBackend(storage)
+            from optuna.storages.journal import JournalFileBackend
+
+            backend = JournalFileBackend(storage)
             study = optuna.load_study(storage=optuna.storages.JournalStorage(backend), study_name=study_name)
         else:
             study = optuna.load_study(storage=storage_url(storage, "."), study_name=study_name)
