@@ -1,12 +1,10 @@
 """Deep Deterministic Policy Gradient on SB3's off-policy base."""
 
 import warnings
-from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
@@ -29,24 +27,21 @@ except ImportError:  # pragma: no cover - older SB3
 
 # CRITIC_LOSSES and TRAIN_IMPLS stay importable from here, where release 0.1.0 defined them
 from sb3_ddpg_ext import guard
-from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.arguments import UnsupportedActionSpaceError, check_action_space, check_ddpg_arguments  # noqa: F401
 from sb3_ddpg_ext.exploration import ExplorationController
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
 from sb3_ddpg_ext.manifest import load_weights_only, save_with_manifest
 from sb3_ddpg_ext.noise import AdaptiveParamNoise
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
-from sb3_ddpg_ext.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
+from sb3_ddpg_ext.validation import check_bool
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
 
-
-class UnsupportedActionSpaceError(ValueError, AssertionError):
-    """
-    The env's action space cannot be used by DDPG (not a bounded ``Box``).
-
-    A ``ValueError`` with a message naming the space; also an ``AssertionError``, the type SB3 raises for an
-    unsupported space, so that code (and SB3's own tests) written for SB3's DDPG catch it as before.
-    """
+_NOT_SAVED = (
+    "actor", "critic", "actor_target", "critic_target", "_critic_params", "actor_batch_norm_stats",
+    "critic_batch_norm_stats", "actor_batch_norm_stats_target", "critic_batch_norm_stats_target", "_fast_update",
+    "fast_path_fallback",
+)  # fmt: skip
 
 
 class DDPG(OffPolicyAlgorithm):
@@ -161,25 +156,9 @@ class DDPG(OffPolicyAlgorithm):
         train_impl: str = "fast",
         check_finite: bool = True,
     ):
-        # NumPy scalars come back as Python numbers, which SB3 gets instead (it refuses some NumPy scalars)
-        args = self._check_arguments(
-            dict(
-                learning_rate=learning_rate,
-                actor_learning_rate=actor_learning_rate,
-                critic_learning_rate=critic_learning_rate,
-                buffer_size=buffer_size,
-                learning_starts=learning_starts,
-                batch_size=batch_size,
-                tau=tau,
-                gamma=gamma,
-                gradient_steps=gradient_steps,
-                n_steps=n_steps,
-                critic_weight_decay=critic_weight_decay,
-                max_grad_norm=max_grad_norm,
-                critic_loss=critic_loss,
-                train_impl=train_impl,
-            )
-        )
+        # Every argument DDPG constrains, checked (sb3_ddpg_ext.arguments); NumPy scalars come back as Python
+        # numbers, which SB3 gets instead (it refuses some NumPy scalars)
+        args = self._check_arguments(locals())
         if env is not None and not isinstance(env, str):  # before SB3's own assertions on the space
             self._check_action_space(env.action_space)
         super().__init__(
@@ -224,54 +203,9 @@ class DDPG(OffPolicyAlgorithm):
         if _init_setup_model:
             self._setup_model()
 
-    @staticmethod
-    def _check_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
-        """
-        Check the type and range of each argument DDPG constrains (:mod:`sb3_ddpg_ext.validation`'s rules).
-
-        :param values: the arguments by name: the constructor's, or the attributes of the model being set up
-        :return: the checked arguments by name, NumPy scalars converted to Python numbers
-        :raises TypeError: for a value of the wrong type (a boolean where a number is meant included)
-        :raises ValueError: for a value out of its range
-        """
-        v = values
-        return {
-            "learning_rate": check_learning_rate("learning_rate", v["learning_rate"]),
-            "actor_learning_rate": check_learning_rate(
-                "actor_learning_rate", v["actor_learning_rate"], allow_none=True
-            ),
-            "critic_learning_rate": check_learning_rate(
-                "critic_learning_rate", v["critic_learning_rate"], allow_none=True
-            ),
-            "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1),
-            "learning_starts": check_int("learning_starts", v["learning_starts"], minimum=0),
-            "batch_size": check_int("batch_size", v["batch_size"], minimum=1),
-            "tau": check_float("tau", v["tau"], low=0.0, high=1.0, low_open=True),
-            "gamma": check_float("gamma", v["gamma"], low=0.0, high=1.0),
-            "gradient_steps": check_int("gradient_steps", v["gradient_steps"], minimum=-1),  # -1: as many as env steps
-            "n_steps": check_int("n_steps", v["n_steps"], minimum=1),
-            "critic_weight_decay": check_float("critic_weight_decay", v["critic_weight_decay"], low=0.0),
-            "max_grad_norm": (
-                None
-                if v["max_grad_norm"] is None
-                else check_float("max_grad_norm", v["max_grad_norm"], low=0.0, low_open=True)
-            ),
-            "critic_loss": check_choice("critic_loss", v["critic_loss"], CRITIC_LOSSES),
-            "train_impl": check_choice("train_impl", v["train_impl"], TRAIN_IMPLS),
-        }
-
-    @staticmethod
-    def _check_action_space(action_space: spaces.Space) -> None:
-        if not isinstance(action_space, spaces.Box):
-            raise UnsupportedActionSpaceError(
-                f"DDPG needs a continuous (gymnasium.spaces.Box) action space, got {action_space}; "
-                "for discrete actions use DQN or PPO"
-            )
-        if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-            raise UnsupportedActionSpaceError(
-                f"DDPG needs a bounded action space (its actor ends in tanh), got low={action_space.low}, "
-                f"high={action_space.high}; wrap the env in gymnasium.wrappers.ClipAction or give finite bounds"
-            )
+    # The argument checks live in sb3_ddpg_ext.arguments (on top of sb3_ddpg_ext.validation's rules)
+    _check_arguments = staticmethod(check_ddpg_arguments)
+    _check_action_space = staticmethod(check_action_space)
 
     def _setup_model(self) -> None:
         # The constructor's checks again, on the attributes: DDPG.load sets them from the saved data and its keyword
@@ -453,7 +387,7 @@ class DDPG(OffPolicyAlgorithm):
         self.logger.record("train/actor_loss", actor_loss)
         self.logger.record("train/critic_loss", critic_loss)
         self.logger.record("train/q_mean", q_mean)
-        if getattr(self, "check_finite", True):  # (models saved by 0.1.0 have no check_finite: on)
+        if self.check_finite:
             values = {"the critic loss": critic_loss, "the actor loss": actor_loss, "the mean Q-value": q_mean}
             guard.check_update(values, self._n_updates, self.num_timesteps)
 
@@ -467,7 +401,7 @@ class DDPG(OffPolicyAlgorithm):
         infos: list[dict[str, Any]],
     ) -> None:
         # A NaN reward or observation would make every weight NaN at the next update: stop before it is stored
-        if getattr(self, "check_finite", True):
+        if self.check_finite:
             guard.check_transition(reward, new_obs, self._n_updates, self.num_timesteps)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
@@ -488,7 +422,7 @@ class DDPG(OffPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
-        if getattr(self, "check_finite", True):  # the last update's weights, which no later loss has seen
+        if self.check_finite:  # the last update's weights, which no later loss has seen
             guard.check_weights(self.policy, self._n_updates, self.num_timesteps)
         return self
 
@@ -524,90 +458,43 @@ class DDPG(OffPolicyAlgorithm):
         super().dump_logs()
 
     def _excluded_save_params(self) -> list[str]:
-        return [
-            *super()._excluded_save_params(),
-            "actor",
-            "critic",
-            "actor_target",
-            "critic_target",
-            "_critic_params",
-            "actor_batch_norm_stats",
-            "critic_batch_norm_stats",
-            "actor_batch_norm_stats_target",
-            "critic_batch_norm_stats_target",
-            "_fast_update",
-            "fast_path_fallback",
-        ]
+        # The aliases into the policy, the batch-norm views and the fast update are rebuilt by _setup_model
+        return [*super()._excluded_save_params(), *_NOT_SAVED]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
         return state_dicts, []
 
-    def save(
-        self,
-        path: Any,
-        exclude: Any = None,
-        include: Any = None,
-    ) -> None:
+    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
         """
-        Save the model as SB3 does (a zip that SB3's own ``load`` reads), plus ``manifest.json``: the model in plain
-        JSON, from which ``load(path, weights_only=True)`` rebuilds it without unpickling (see
-        :mod:`sb3_ddpg_ext.manifest`).
+        SB3's ``save`` (a zip SB3's ``load`` reads), plus ``manifest.json``, the model in plain JSON, from which
+        ``load(path, weights_only=True)`` rebuilds it without unpickling (:mod:`sb3_ddpg_ext.manifest`).
 
-        :param path: the file (``.zip`` is added when it has no suffix) or a writable file object
-        :param exclude: names of attributes to leave out of ``data``, in addition to the default ones
-        :param include: names of attributes to save in ``data`` although they are excluded by default
+        :param path: the file (``.zip`` added when it has no suffix) or a writable file object
+        :param exclude: attributes to leave out of ``data``, beyond the default ones
+        :param include: attributes to save in ``data`` although excluded by default
         """
         save_with_manifest(self, path, lambda buffer: super(DDPG, self).save(buffer, exclude=exclude, include=include))
 
     @classmethod
     def load(  # type: ignore[override]
-        cls: type[SelfDDPG],
-        path: Any,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        weights_only: bool = False,
-        **kwargs: Any,
-    ) -> SelfDDPG:
+        cls: type[SelfDDPG], path: Any, env: GymEnv | None = None, device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None, print_system_info: bool = False, force_reset: bool = True,
+        weights_only: bool = False, **kwargs: Any,
+    ) -> SelfDDPG:  # fmt: skip
         """
-        Load a model from a zip file.
+        SB3's ``load``, which **unpickles** the file's ``data`` (a file made to do so runs code: only for files you
+        trust), or with ``weights_only=True`` a rebuild from the file's manifest through the constructor (every value
+        passes its checks), tensors read with ``torch.load(..., weights_only=True)``: nothing is unpickled, and the
+        model acts as the saved one (same ``predict``, same next noise draws). Parameters as SB3's ``load``, and:
 
-        With ``weights_only=False`` (the default, SB3's behaviour) this is SB3's ``load``, which **unpickles** the
-        file's ``data``: a file made to do so runs code. Load only files you trust that way.
-
-        With ``weights_only=True`` nothing is unpickled: the model is rebuilt through the constructor from the
-        file's ``manifest.json`` (plain JSON, written by :meth:`save`), so every value passes the constructor's
-        checks, and the weights and optimiser states are read with ``torch.load(..., weights_only=True)``. The model
-        acts as the saved one (same ``predict``, same next noise draws); SB3's ``data`` is not read.
-
-        :param path: the zip (``.zip`` is tried when the path has no suffix) or a file object
-        :param env: the env to run the model on (None: for ``predict`` only); its spaces must match the saved ones
-        :param device: the device for the networks
-        :param custom_objects: SB3's replacements for entries of ``data``; ignored with ``weights_only=True``,
-            which does not read ``data``
-        :param print_system_info: print the saved and the current system's versions
-        :param force_reset: with ``env``, reset the env before training (drop the saved last observation)
-        :param weights_only: rebuild from the manifest without unpickling anything; a file without a manifest
-            (SB3's own zips) raises :class:`sb3_ddpg_ext.manifest.NoManifestError` (a ``ValueError``), naming
-            ``weights_only=False`` as the way out for a file you trust
-        :param kwargs: attributes to change on loading (``learning_rate``, ``gamma``, ``noise_schedule``...),
-            checked as the constructor's arguments are
-        :return: the model
+        :param custom_objects: replacements for entries of ``data``; ignored with ``weights_only=True``
+        :param weights_only: rebuild from the manifest; a file without one (SB3's zips) raises
+            :class:`sb3_ddpg_ext.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``
+        :param kwargs: attributes to change (``gamma``, ``noise_schedule``...), checked as the constructor's arguments
         """
         if weights_only:
             return load_weights_only(  # type: ignore[no-any-return]
-                cls, path, env=env, device=device, print_system_info=print_system_info, force_reset=force_reset,
-                **kwargs,
-            )  # fmt: skip
-        return super().load(
-            path,
-            env=env,
-            device=device,
-            custom_objects=custom_objects,
-            print_system_info=print_system_info,
-            force_reset=force_reset,
-            **kwargs,
-        )
+                cls, path, env, device, print_system_info=print_system_info, force_reset=force_reset, **kwargs
+            )
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)

@@ -125,7 +125,7 @@ def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     args["train_freq"] = [int(freq.frequency), freq.unit.value] if isinstance(freq, TrainFreq) else freq
     buffer = model.replay_buffer_class
     args["replay_buffer_class"] = None if buffer is None else getattr(buffer, "__name__", None)
-    if buffer is not None and (args["replay_buffer_class"] not in _BUFFERS or _buffer(buffer.__name__) is not buffer):
+    if buffer is not None and not _is_safe_buffer(buffer):
         missing.append(f"replay_buffer_class: {buffer!r} is not one of {_BUFFERS}")
     args["replay_buffer_kwargs"] = attempt("replay_buffer_kwargs", to_literal, model.replay_buffer_kwargs, "kwargs")
     args["policy_kwargs"] = attempt("policy_kwargs", to_literal, model.policy_kwargs, "policy_kwargs")
@@ -193,6 +193,13 @@ def _buffer(name: Any) -> Any:
     if name not in _BUFFERS or name not in _safe_tables()[0]:
         raise ValueError(f"replay_buffer_class must be one of {_BUFFERS} or null, got {name!r}")
     return _safe_tables()[0][name]
+
+
+def _is_safe_buffer(buffer: Any) -> bool:
+    try:
+        return _buffer(getattr(buffer, "__name__", None)) is buffer
+    except ValueError:
+        return False
 
 
 def _decode_arguments(args: Any, tensors: dict[str, Any], exploration: Any) -> dict[str, Any]:
@@ -314,6 +321,8 @@ def load_weights_only(
     :raises NoManifestError: for a file without a manifest
     :raises ModelFileError: for a manifest that cannot be rebuilt (the message names the value and the check)
     """
+    if th.__version__ < "2.6":  # torch's weights-only unpickler could be escaped before 2.6 (CVE-2025-32434)
+        raise ModelFileError(f"weights-only loading needs torch >= 2.6, this is {th.__version__}; {_TRUST}")
     names = ["policy", "actor.optimizer", "critic.optimizer"]
     manifest, params, tensors, info = _read(path, get_device(device), names)
     if print_system_info:
@@ -348,7 +357,7 @@ def load_weights_only(
         model = cls(
             policy=policy, env=env, device=device, _init_setup_model=False, action_noise=action_noise, **arguments
         )
-    except (TypeError, ValueError, KeyError, AssertionError) as error:
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError, AssertionError) as error:
         raise ModelFileError(f"{path}: cannot rebuild the model from its manifest: {error}") from error
     if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != model.policy_kwargs:
         raise ValueError(

@@ -1,0 +1,75 @@
+"""
+The checks of :class:`sb3_ddpg_ext.DDPG`'s arguments: one call for the constructor and for ``_setup_model`` (which
+``DDPG.load`` runs after setting the saved values and its keyword arguments), so that a value reaching a model from
+a file, a zip's ``data`` or ``load(**kwargs)`` passes the same checks as a constructor argument. The rules themselves
+(NumPy scalars accepted, booleans refused where a number is meant, one message style) are
+:mod:`sb3_ddpg_ext.validation`'s.
+"""
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
+
+__all__ = ["UnsupportedActionSpaceError", "check_action_space", "check_ddpg_arguments"]
+
+
+class UnsupportedActionSpaceError(ValueError, AssertionError):
+    """
+    The env's action space cannot be used by DDPG (not a bounded ``Box``).
+
+    A ``ValueError`` with a message naming the space; also an ``AssertionError``, the type SB3 raises for an
+    unsupported space, so that code (and SB3's own tests) written for SB3's DDPG catch it as before.
+    """
+
+
+def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
+    """
+    Check the type and range of each argument DDPG constrains (:mod:`sb3_ddpg_ext.validation`'s rules).
+
+    :param values: the arguments by name: the constructor's, or the attributes of the model being set up
+    :return: the checked arguments by name, NumPy scalars converted to Python numbers
+    :raises TypeError: for a value of the wrong type (a boolean where a number is meant included)
+    :raises ValueError: for a value out of its range
+    """
+    v = values
+    return {
+        "learning_rate": check_learning_rate("learning_rate", v["learning_rate"]),
+        "actor_learning_rate": check_learning_rate("actor_learning_rate", v["actor_learning_rate"], allow_none=True),
+        "critic_learning_rate": check_learning_rate("critic_learning_rate", v["critic_learning_rate"], allow_none=True),
+        "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1),
+        "learning_starts": check_int("learning_starts", v["learning_starts"], minimum=0),
+        "batch_size": check_int("batch_size", v["batch_size"], minimum=1),
+        "tau": check_float("tau", v["tau"], low=0.0, high=1.0, low_open=True),
+        "gamma": check_float("gamma", v["gamma"], low=0.0, high=1.0),
+        "gradient_steps": check_int("gradient_steps", v["gradient_steps"], minimum=-1),  # -1: as many as env steps
+        "n_steps": check_int("n_steps", v["n_steps"], minimum=1),
+        "critic_weight_decay": check_float("critic_weight_decay", v["critic_weight_decay"], low=0.0),
+        "max_grad_norm": (
+            None
+            if v["max_grad_norm"] is None
+            else check_float("max_grad_norm", v["max_grad_norm"], low=0.0, low_open=True)
+        ),
+        "critic_loss": check_choice("critic_loss", v["critic_loss"], CRITIC_LOSSES),
+        "train_impl": check_choice("train_impl", v["train_impl"], TRAIN_IMPLS),
+        # (models saved by release 0.1.0 have no check_finite: the guard is on for them)
+        "check_finite": check_bool("check_finite", v.get("check_finite", True)),
+    }
+
+
+def check_action_space(action_space: spaces.Space) -> None:
+    """:raises UnsupportedActionSpaceError: for an action space that is not a bounded Box"""
+    if not isinstance(action_space, spaces.Box):
+        raise UnsupportedActionSpaceError(
+            f"DDPG needs a continuous (gymnasium.spaces.Box) action space, got {action_space}; "
+            "for discrete actions use DQN or PPO"
+        )
+    if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+        raise UnsupportedActionSpaceError(
+            f"DDPG needs a bounded action space (its actor ends in tanh), got low={action_space.low}, "
+            f"high={action_space.high}; wrap the env in gymnasium.wrappers.ClipAction or give finite bounds"
+        )
