@@ -22,7 +22,6 @@ What the Zoo hands to the algorithm class goes through :class:`ZooDDPG`, which r
 noise objects the Zoo builds from ``noise_type``/``noise_std`` for the package's (seeded, per-env, schedulable).
 """
 
-import argparse
 import importlib
 import sys
 from collections.abc import Callable
@@ -32,13 +31,18 @@ from typing import Any, ClassVar
 from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
     HyperparamsError,
-    ensure_env_registered,
-    safe_eval,
 )
 from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.manifest import ModelFileError
 from sb3_ddpg_ext.noise import from_sb3_noise, make_action_noise
 from sb3_ddpg_ext.schedules import parse_schedule
+from sb3_ddpg_ext.zoo_checks import (
+    ALGO_KEY,
+    UNSAFE_PICKLE,
+    _peek_arguments,
+    _unpickling_refusal,
+    check_train_arguments,
+)
 
 __all__ = [
     "ALGO_KEY",
@@ -49,8 +53,6 @@ __all__ = [
     "sample_ddpg_ext_params",
 ]
 
-#: The key of the algorithm in the Zoo's tables, its log folders (``logs/ddpg_ext/``) and its hyperparameter file.
-ALGO_KEY = "ddpg_ext"
 
 _SCHEDULE_KEYS = ("actor_learning_rate", "critic_learning_rate", "noise_schedule")
 
@@ -133,6 +135,7 @@ class ZooDDPG(DDPG):
 # ---------------------------------------------------------------------------------------------------------------------
 # Hyperparameter search (the Zoo's -optimize)
 # ---------------------------------------------------------------------------------------------------------------------
+
 
 def convert_ddpg_ext_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
@@ -224,9 +227,6 @@ def _script(command: str) -> Callable[[], None]:
     return getattr(module, function)
 
 
-#: Our flag (taken out before the Zoo sees the arguments): let enjoy and --trained-agent unpickle model files
-UNSAFE_PICKLE = "--unsafe-pickle"
-
 _USAGE = f"""usage: python -m sb3_ddpg_ext.zoo {{train,enjoy,plot_train,plot_from_file,all_plots}} [Zoo arguments]
 
 Registers the '{ALGO_KEY}' algorithm in the RL Baselines3 Zoo, then runs the Zoo's own script with the arguments
@@ -238,123 +238,6 @@ enjoy and train --trained-agent load {ALGO_KEY} models weights-only (from the fi
 it); {UNSAFE_PICKLE} lets them unpickle, which a model file can use to run code: only for files you trust. Other
 algorithms' (SB3's) model files can only be unpickled, so they need {UNSAFE_PICKLE}.
 """
-
-
-def _peek_arguments(arguments: list[str]) -> argparse.Namespace:
-    """The few Zoo arguments this module looks at, parsed the way the Zoo parses them."""
-    parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--algo")
-    parser.add_argument("--env")
-    parser.add_argument("-conf", "--conf-file")
-    parser.add_argument("-params", "--hyperparams", nargs="+")
-    parser.add_argument("--env-kwargs", nargs="+")
-    parser.add_argument("--eval-env-kwargs", nargs="+")
-    parser.add_argument("--gym-packages", nargs="+", default=[])
-    parser.add_argument("--storage")
-    parser.add_argument("--study-name")
-    parser.add_argument("--trial-id", type=int)
-    parser.add_argument("-i", "--trained-agent", default="")
-    return parser.parse_known_args(arguments)[0]
-
-
-def _parse_store_dict(option: str, values: list[str] | None) -> dict[str, Any]:
-    """``key:value`` pairs as the Zoo's ``StoreDict`` reads them, values parsed safely instead of ``eval``-ed."""
-    result: dict[str, Any] = {}
-    for item in values or []:
-        key, _, text = item.partition(":")
-        try:
-            result[key] = safe_eval(text)
-        except ValueError as error:
-            raise HyperparamsError(f"{error}", file=f"command line {option}", key=key) from None
-    return result
-
-
-def _zoo_entry_name(entries: dict[str, Any], env_id: str, file: str) -> str:
-    """The entry the Zoo's ``read_hyperparameters`` takes: the env's, ``atari`` for Atari envs, ``default``."""
-    import gymnasium as gym
-
-    if env_id in entries:
-        return env_id
-    entry_point = str(getattr(gym.envs.registry.get(env_id), "entry_point", ""))
-    if "AtariEnv" in entry_point and "atari" in entries:
-        return "atari"
-    if "default" in entries:
-        return "default"
-    raise HyperparamsError(f"no entry for {env_id!r} (nor 'atari' nor 'default')", file=file)
-
-
-def _study_params(storage: str, study_name: str, trial_id: int, algo: str) -> dict[str, Any]:
-    """A stored trial's parameters, converted as the Zoo converts them (they are checked by the caller)."""
-    import optuna
-    from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
-
-    from sb3_ddpg_ext.engine import StorageError, storage_url
-
-    try:
-        if storage.endswith(".log"):
-            from optuna.storages.journal import JournalFileBackend
-
-            backend = JournalFileBackend(storage)
-            study = optuna.load_study(storage=optuna.storages.JournalStorage(backend), study_name=study_name)
-        else:
-            study = optuna.load_study(storage=storage_url(storage, "."), study_name=study_name)
-        params = dict(study.trials[trial_id].params)
-    except (KeyError, IndexError) as error:
-        raise HyperparamsError(f"no trial {trial_id} in study {study_name!r}: {error}", file=storage) from None
-    except StorageError as error:
-        raise HyperparamsError(str(error), file=storage) from None
-    except Exception as error:  # sqlalchemy's connection errors and friends: one line, no traceback
-        raise HyperparamsError(f"cannot read study {study_name!r}: {error}".splitlines()[0], file=storage) from None
-    converter = HYPERPARAMS_CONVERTER.get(algo)
-    try:
-        return dict(converter(params)) if converter is not None else params
-    except HyperparamsError as error:  # a stored value the search space cannot have
-        source = f"trial {trial_id} of study {study_name!r} in {storage}"
-        raise HyperparamsError(error.message, file=source, key=error.key) from None
-
-
-def check_train_arguments(arguments: list[str]) -> None:
-    """
-    Check, with the safe reader, everything the Zoo's train would ``eval`` or import: the entry of the YAML file it
-    will read (``--conf-file``, or the Zoo's own file of the algorithm; the env's entry, ``atari`` or ``default``,
-    as the Zoo chooses), a stored trial's parameters (``--storage ... --study-name ... --trial-id N``), and the
-    ``--hyperparams``/``--env-kwargs`` values, for every algorithm (not only ``ddpg_ext``).
-
-    :param arguments: the train script's arguments (after our defaults)
-    :raises HyperparamsError: naming the file (or the option, or the study), the entry and the key
-    """
-    from rl_zoo3.utils import ALGOS
-
-    from sb3_ddpg_ext.config import load_hyperparams_file, parse_entry
-
-    peek = _peek_arguments(arguments)
-    algo = peek.algo or ALGO_KEY
-    if algo not in ALGOS:
-        raise HyperparamsError(f"unknown algorithm {algo!r}: expected one of {sorted(ALGOS)}", file="--algo")
-    for module in peek.gym_packages:
-        importlib.import_module(module)
-    overrides = _parse_store_dict("--hyperparams", peek.hyperparams)
-    _parse_store_dict("--env-kwargs", peek.env_kwargs)
-    _parse_store_dict("--eval-env-kwargs", peek.eval_env_kwargs)
-    conf = peek.conf_file
-    if conf is not None and not conf.endswith((".yml", ".yaml")):
-        return  # a Python file or package is code the user runs on purpose
-    if conf is None:  # the Zoo's own file for the algorithm
-        import rl_zoo3
-
-        conf = str(Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml")
-    env_id = peek.env or "CartPole-v1"  # the Zoo's default
-    ensure_env_registered(env_id)
-    entries = load_hyperparams_file(conf)
-    entry = _zoo_entry_name(entries, env_id, conf)
-    hyperparams = dict(entries[entry])
-    source = conf
-    if peek.storage and peek.study_name and peek.trial_id:  # the Zoo loads the trial only for a non-zero id
-        hyperparams.update(_study_params(peek.storage, peek.study_name, peek.trial_id, algo))
-        source = f"{conf} with trial {peek.trial_id} of study {peek.study_name!r}"
-    hyperparams.update(overrides)
-    algo_class = DDPG if algo == ALGO_KEY else ALGOS[algo]
-    parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
 
 
 def zoo_arguments(command: str, arguments: list[str]) -> list[str]:
@@ -421,29 +304,6 @@ def main(argv: list[str] | None = None) -> int:
         sys.argv = saved_argv
         ZooDDPG.unsafe_pickle = False
     return 0
-
-
-def _unpickling_refusal(command: str, arguments: list[str]) -> str | None:
-    """
-    Why the Zoo's script would unpickle a model file here (another algorithm's, SB3's zips having no manifest),
-    or None.
-    """
-    if {"-h", "--help"} & set(arguments):
-        return None
-    peek = _peek_arguments(arguments)
-    algo = peek.algo or ALGO_KEY
-    if algo == ALGO_KEY:
-        return None  # ZooDDPG.load reads the manifest, weights-only
-    if command == "enjoy":
-        what = f"enjoy loads a {algo} model by unpickling it"
-    elif command == "train" and peek.trained_agent:
-        what = f"--trained-agent loads a {algo} model by unpickling it"
-    else:
-        return None
-    return (
-        f"{what}, which a model file can use to run code; pass {UNSAFE_PICKLE} to load it anyway "
-        f"(only files you trust), or use --algo {ALGO_KEY}, whose models load weights-only"
-    )
 
 
 if __name__ == "__main__":

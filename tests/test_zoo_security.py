@@ -73,3 +73,18 @@ def test_a_poisoned_study_is_refused_before_the_zoo_loads_it(tmp_path, capsys):
 def test_an_unknown_algorithm_is_one_line(tmp_path, capsys):
     assert run_zoo_train(tmp_path, "--algo", "nope", "--env", "Pendulum-v1") == 2
     assert "unknown algorithm 'nope'" in capsys.readouterr().err
+
+
+def test_enjoy_refuses_a_run_folder_whose_yaml_would_run_code(tmp_path, capsys):
+    """The Zoo's enjoy reads config.yml with PyYAML's unsafe loader: a Python tag there is refused first."""
+    assert run_zoo_train(tmp_path, "--env", "Pendulum-v1", "-params", "policy_kwargs:dict(net_arch=[8])") == 0
+    config = tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1" / "Pendulum-v1" / "config.yml"
+    assert config.is_file()
+    sentinel = tmp_path / "SENTINEL"
+    config.write_text(config.read_text() + f"evil: !!python/object/apply:os.system ['touch {sentinel}']\n")
+    capsys.readouterr()
+    enjoy = ["enjoy", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "--no-render", "-n", "10"]
+    assert zoo.main(enjoy) == 2
+    err = capsys.readouterr().err
+    assert "config.yml" in err and "--unsafe-pickle" in err
+    assert not sentinel.exists()
