@@ -25,9 +25,9 @@ try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
-# CRITIC_LOSSES and TRAIN_IMPLS stay importable from here, where release 0.1.0 defined them
 from sb3_ddpg_ext import guard
 from sb3_ddpg_ext.arguments import UnsupportedActionSpaceError, check_action_space, check_ddpg_arguments  # noqa: F401
+from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
 from sb3_ddpg_ext.exploration import ExplorationController
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
 from sb3_ddpg_ext.manifest import load_weights_only, save_with_manifest

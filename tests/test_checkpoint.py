@@ -16,8 +16,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch as th
+from gymnasium.wrappers import RescaleAction
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.checkpoint import CheckpointCallback, continue_from_checkpoint, latest_checkpoint
@@ -117,7 +120,7 @@ class StopAt(BaseCallback):
         return self.num_timesteps < self.step
 
 
-def make_model(env) -> DDPG:
+def make_model(env, train_impl: str = "reference") -> DDPG:
     noise = OUNoise(np.zeros(1), 0.3 * np.ones(1))
     return DDPG(
         "MlpPolicy",
@@ -129,7 +132,7 @@ def make_model(env) -> DDPG:
         buffer_size=2000,
         policy_kwargs=dict(net_arch=[16, 16]),
         seed=3,
-        train_impl="reference",
+        train_impl=train_impl,
     )
 
 
@@ -143,6 +146,48 @@ def test_python_api_resumes_exactly(tmp_path):
     resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total
     assert same_weights(whole, resumed)
+
+
+def test_python_api_resumes_exactly_on_the_fast_path(tmp_path):
+    """
+    Resumed from step 500 (a fixed point: this test is deterministic), from which, when the fast path's actions were
+    SB3's only to rounding (see below), the resumed run drifted by an ulp (not every resume point shows it).
+    """
+    total = 600
+    whole = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), "fast")
+    whole.learn(total)
+    stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), "fast")
+    stopped.learn(total, callback=[CheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
+    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    assert resumed.num_timesteps == total and resumed._fast_update is not None
+    assert same_weights(whole, resumed)
+
+
+@pytest.mark.parametrize("bounds", [(-2.0, 2.0), (-0.3, 2.7)])
+def test_fast_acting_is_sb3s_bit_for_bit(bounds):
+    """
+    A resumed process takes its first action with SB3's ``_sample_action`` (the fast update is built by the first
+    ``train()``), the uninterrupted run with the fast path's ``sample_action``: the two must agree bit for bit, SB3's
+    ``unscale_action``/``scale_action`` round trip included, or the resumed run drifts from there by an ulp.
+    """
+    rescale = dict(min_action=bounds[0], max_action=bounds[1])
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=0, wrapper_class=RescaleAction, wrapper_kwargs=rescale)
+    noise = NormalActionNoise(np.zeros(1), 0.3 * np.ones(1))
+    model = DDPG("MlpPolicy", env, action_noise=noise, learning_starts=50, policy_kwargs=dict(net_arch=[16, 16]))
+    model.learn(60)
+    fast = model._fast_update
+    assert fast is not None
+    rng = np.random.default_rng(0)
+    for i in range(200):
+        model._last_obs = rng.normal(scale=3.0, size=(2, 3)).astype(np.float32)
+        for action_noise in (None, noise):
+            np.random.seed(i)
+            ours = fast.sample_action(model.policy, model._last_obs, action_noise, 2)
+            np.random.seed(i)
+            sb3 = OffPolicyAlgorithm._sample_action(model, 0, action_noise, 2)
+            assert ours is not None
+            for a, b in zip(ours, sb3):  # the env's action and the buffer's
+                assert a.dtype == b.dtype and np.array_equal(a, b)
 
 
 def test_checkpoint_without_the_buffer_says_it_is_not_exact(tmp_path):

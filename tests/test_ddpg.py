@@ -509,3 +509,10 @@ def test_predict_rescales_to_action_space():
         scaled = model.actor(th.as_tensor(obs)).numpy()
     np.testing.assert_allclose(action, 0.5 + (scaled + 1) / 2 * 2.5, rtol=1e-6)
     assert np.all((action >= 0.5) & (action <= 3.0))
+
+
+def test_release_0_1_names_still_importable_from_ddpg():
+    from sb3_ddpg_ext import constants, ddpg
+
+    assert ddpg.CRITIC_LOSSES is constants.CRITIC_LOSSES and ddpg.TRAIN_IMPLS is constants.TRAIN_IMPLS
+    assert issubclass(ddpg.UnsupportedActionSpaceError, ValueError)

@@ -526,3 +526,12 @@ def test_old_import_path():
 
     for name in fast.__all__:
         assert getattr(fast_update, name) is getattr(fast, name)
+
+
+def test_verbose_fallback_reason_is_printed_once(capsys):
+    model = filled_model("fast", policy_kwargs=dict(net_arch=[16], layer_norm=True), verbose=1)
+    capsys.readouterr()
+    for _ in range(3):
+        model.train(gradient_steps=1, batch_size=8)
+    out = capsys.readouterr().out
+    assert out.count("DDPG trains with the reference update") == 1 and model.fast_path_fallback in out

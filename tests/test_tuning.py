@@ -358,7 +358,7 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     command = [sys.executable, "-m", "sb3_ddpg_ext.cli", *args]
     survivor = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
-    victim_log = open(tmp_path / "victim.log", "w")  # noqa: SIM115
+    victim_log = open(tmp_path / "victim.log", "w")
     victim = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=victim_log)
     try:
         deadline, running = time.monotonic() + 180, None

@@ -156,7 +156,7 @@ def run_comparison(
     output.mkdir(parents=True, exist_ok=True)
     study = open_study(storage, output, study_name, heartbeat_interval, grace_period)
     plan = plan_grid(study, cells) if run else {"enqueued": [], "done": [], "in_progress": []}
-    if progress:
+    if progress and run:
         print(
             f"{len(cells)} runs: {len(plan['done'])} done, {len(plan['in_progress'])} in progress, "
             f"{len(plan['enqueued'])} enqueued; {n_jobs} worker(s) here; study {study_name!r} in "

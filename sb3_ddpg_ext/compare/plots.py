@@ -1,7 +1,8 @@
 """
 PNG plots of a comparison (matplotlib, Agg backend): learning curves, IQM of the evaluation return across seeds with
-its 95% stratified-bootstrap band, one panel per env; and the critic's normalised overestimation bias
-(``(Q - G) / |G|`` along evaluation episodes), mean across seeds with its band, one panel per env.
+its 95% stratified-bootstrap band, one panel per env; and the critic's overestimation bias (``Q - G`` along
+evaluation episodes, in the return's units), mean across seeds with its band, one panel per env. The normalised bias
+(``/ |mean G|``) is in the CSV, not plotted: it explodes where returns are near 0 (MountainCar, early HalfCheetah).
 """
 
 import math
@@ -138,14 +139,14 @@ def plot_bias(
     reps: int = PLOT_REPS,
     seed: int = 0,
 ) -> Path:
-    """:return: the PNG of the normalised overestimation bias (mean across seeds, 95% CI band)"""
+    """:return: the PNG of the overestimation bias ``Q - G`` (mean across seeds, 95% CI band)"""
     return _panels(
         records,
         path,
-        "normalised_bias",
+        "bias",
         lambda column: float(np.nanmean(column)) if np.isfinite(column).any() else float("nan"),
-        "(Q - G) / |G|  (mean)",
-        "Critic bias (Q - G) / |G| on evaluation episodes: mean, 95% CI",
+        "Q - G  (mean over states, mean across seeds)",
+        "Critic bias Q(s, a) - discounted return on evaluation episodes: mean, 95% CI",
         methods,
         reps,
         seed,

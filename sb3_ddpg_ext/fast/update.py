@@ -111,9 +111,12 @@ class FastMLPUpdate:
             and policy.squash_output
             and all(layer.activation in ("relu", "tanh") for layer in self.actor_layers)
         )
-        # BasePolicy.unscale_action is low + 0.5 * (a + 1) * (high - low): its constant factor once (see _unscale)
+        # BasePolicy.unscale_action is low + 0.5 * (a + 1) * (high - low): its constant factor once (see _unscale);
+        # BasePolicy.scale_action is 2 * ((a - low) / (high - low)) - 1: its range once (see _scale)
         self._action_space = cast(spaces.Box, policy.action_space)
-        self._action_half_range = 0.5 * (self._action_space.high - self._action_space.low)
+        self._action_range = self._action_space.high - self._action_space.low
+        self._action_half_range = 0.5 * self._action_range
+        self._sb3_scale = type(policy).scale_action is BasePolicy.scale_action and "scale_action" not in vars(policy)
         self._neg_mean_grads: dict[int, th.Tensor] = {}
         # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
         # forward, the critic's forward and backward, the actor's forward and backward through the critic
@@ -149,9 +152,12 @@ class FastMLPUpdate:
         What SB3's ``OffPolicyAlgorithm._sample_action`` returns once learning has started, without ``predict``.
 
         The actor's forward pass runs directly on its parameters, with the very ops ``nn.Linear``, ``nn.ReLU`` and
-        ``nn.Tanh`` run, and the rest is SB3's: the noise, the clipping, ``unscale_action`` for the env. SB3's
-        ``unscale_action``/``scale_action`` round trip between ``predict`` and the noise is left out (it changes
-        the action by a rounding error at most). The caller keeps the warm-up steps (uniform random actions) to SB3.
+        ``nn.Tanh`` run, and the rest is SB3's: ``predict``'s ``unscale_action``, ``_sample_action``'s
+        ``scale_action``, the noise, the clipping, ``unscale_action`` for the env. The result is SB3's bit for bit,
+        which exact resume needs: the round trip ``scale_action(unscale_action(a))`` changes ``a`` by a rounding
+        error, and a resumed process takes its first action with SB3's ``_sample_action`` (this object is built by
+        the first ``train()`` call), the uninterrupted run with this one. The caller keeps the warm-up steps
+        (uniform random actions) to SB3.
 
         :param policy: the model's policy now (if it is not the one this update was built for, None is returned)
         :param observation: the last observation of each env (the model's ``_last_obs``)
@@ -177,9 +183,9 @@ class FastMLPUpdate:
         for layer in self.actor_layers:
             h = th.addmm(layer.bias, h, layer.weight_t)  # what F.linear does on a batch
             h = h.relu_() if layer.activation == "relu" else h.tanh_()
-        # OffPolicyAlgorithm._sample_action for a Box action space. The actor's tanh output is already the scaled
-        # action: predict()'s unscale_action and _sample_action's scale_action undo each other (to rounding)
-        scaled_action = h.numpy().reshape((-1, *self._action_space.shape))
+        # predict()'s unscale_action, then OffPolicyAlgorithm._sample_action for a Box action space: scale_action
+        # (which undoes unscale_action only to rounding: kept, to give SB3's bits), noise, clipping, unscale_action
+        scaled_action = self._scale(self._unscale(h.numpy().reshape((-1, *self._action_space.shape))))
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self._unscale(scaled_action), scaled_action
@@ -195,6 +201,13 @@ class FastMLPUpdate:
         if space is not self._action_space:  # replaced: use SB3's formula on the new bounds
             return self.policy.unscale_action(scaled_action)
         return space.low + (scaled_action + 1.0) * self._action_half_range
+
+    def _scale(self, action: np.ndarray) -> np.ndarray:
+        """``policy.scale_action``, bit for bit: SB3's formula with ``high - low`` computed once."""
+        space = self.policy.action_space
+        if space is not self._action_space or not self._sb3_scale:  # replaced bounds or an overridden method
+            return self.policy.scale_action(action)
+        return 2.0 * ((action - space.low) / self._action_range) - 1.0
 
     def _grad_of_neg_mean(self, q: th.Tensor) -> th.Tensor:
         """d(-q.mean())/dq as autograd forms it (``-1 / numel`` in float32), kept per batch size."""

@@ -97,7 +97,10 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
     try:
         study = optuna.load_study(study_name=name, storage=storage)
     except KeyError:
-        study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+        try:
+            study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+        except Exception:  # created elsewhere at the same moment
+            study = optuna.load_study(study_name=name, storage=storage)
     if len(study.directions) != 1 or study.directions[0] != optuna.study.StudyDirection.MAXIMIZE:
         directions = ", ".join(d.name.lower() for d in study.directions)
         raise TuningError(
@@ -111,7 +114,11 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
                 f"study {name!r} in {where} was not made by sb3-ddpg-ext tune (it has trials, and no record of "
                 "its search): use another --study-name"
             )
-        study.set_user_attr(SETTINGS_ATTR, record)
+        try:
+            study.set_user_attr(SETTINGS_ATTR, record)
+        except Exception:  # another machine wrote it at the same moment (a unique-key race): read theirs
+            if study.user_attrs.get(SETTINGS_ATTR) is None:
+                raise
         stored = study.user_attrs.get(SETTINGS_ATTR) or {}
     for key, value in record.items():
         if stored.get(key) != value:
