@@ -7,7 +7,7 @@ __all__ = ["CRITIC_LOSSES", "NOISE_TYPES", "TRAIN_IMPLS"]
 
 #: Values of ``DDPG(critic_loss=...)``.
 CRITIC_LOSSES = ("mse", "huber")
-#: Values of ``DDPG(train_impl=...)``: the fast update (:mod:`sb3_ddpg_ext.fast_update`) or the reference one.
+#: Values of ``DDPG(train_impl=...)``: the fast update (:mod:`sb3_ddpg_ext.fast`) or the reference one.
 TRAIN_IMPLS = ("fast", "reference")
 #: Values of ``noise_type`` in hyperparameter files and of :func:`sb3_ddpg_ext.noise.make_action_noise`.
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")

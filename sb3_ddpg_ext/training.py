@@ -15,7 +15,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
-from sb3_ddpg_ext.build import BuiltRun, build_run
+from sb3_ddpg_ext.build import BuiltRun, build_run, make_env
 from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint
 from sb3_ddpg_ext.config import ZooConfig
 from sb3_ddpg_ext.errors import NonFiniteError
@@ -46,25 +46,32 @@ class TrainResult:
     eval_seed: int
 
 
-def evaluate(run: BuiltRun, n_eval_episodes: int) -> tuple[float, float]:
+def evaluate(run: BuiltRun, n_eval_episodes: int, fresh: bool = False) -> tuple[float, float]:
     """
     Evaluate a run's model with deterministic actions on its evaluation env (normalisation statistics synced from
     the training env first).
 
     :param run: the run (built with an evaluation env)
     :param n_eval_episodes: number of episodes, at least 1
+    :param fresh: on a new evaluation env seeded ``seeds.eval_env``, not on the run's (which periodic evaluations
+        have stepped): the final evaluation, which the saved model and the recorded seed reproduce
     :return: mean and std of the episodes' returns
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
-    assert run.eval_env is not None
-    train_env = run.model.get_env()
-    if isinstance(run.eval_env, VecNormalize) and train_env is not None:
-        sync_envs_normalization(train_env, run.eval_env)
-    mean, std = cast(
-        tuple[float, float],
-        evaluate_policy(run.model, run.eval_env, n_eval_episodes=n_eval_episodes, deterministic=True),
-    )
+    eval_env = make_env(run.config, n_envs=1, seed=run.seeds.eval_env, eval_env=True) if fresh else run.eval_env
+    assert eval_env is not None
+    try:
+        train_env = run.model.get_env()
+        if isinstance(eval_env, VecNormalize) and train_env is not None:
+            sync_envs_normalization(train_env, eval_env)
+        mean, std = cast(
+            tuple[float, float],
+            evaluate_policy(run.model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True),
+        )
+    finally:
+        if fresh:
+            eval_env.close()
     return float(mean), float(std)
 
 
@@ -193,7 +200,7 @@ def train_and_save(
         env = model.get_env()
         if isinstance(env, VecNormalize):
             env.save(str(folder.vecnormalize_file))
-        mean, std = evaluate(run, n_eval_episodes)
+        mean, std = evaluate(run, n_eval_episodes, fresh=True)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
         folder.complete(

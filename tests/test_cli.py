@@ -62,7 +62,7 @@ def test_train_writes_a_model_that_loads_and_evaluates_as_reported(tmp_path, tin
     assert "eval/mean_reward" in (run / "progress.csv").read_text().splitlines()[0]
 
     info = yaml.safe_load((run / "run.yml").read_text())
-    final = info["final_evaluation"]
+    final = info["results"]["final_evaluation"]
     assert info["seed"] == 3 and info["n_timesteps"] == 300 and info["entry"] == "Pendulum-v1"
     assert int(report.group(1)) == final["n_eval_episodes"] == 3
     assert float(report.group(2)) == pytest.approx(final["mean_return"], abs=0.051)

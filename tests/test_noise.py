@@ -6,6 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from conftest import SMALL
+from conftest import small_model as conftest_small_model
 from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -29,15 +31,11 @@ from sb3_ddpg_ext.noise import (
     noise_std,
 )
 
-SMALL = dict(net_arch=[16, 16])
-
 
 def small_model(env="Pendulum-v1", **kwargs) -> DDPG:
-    kwargs.setdefault("policy_kwargs", SMALL)
-    kwargs.setdefault("learning_starts", 10)
+    """conftest's small model, with the batch of 16 these tests were written with."""
     kwargs.setdefault("batch_size", 16)
-    kwargs.setdefault("seed", 0)
-    return DDPG("MlpPolicy", env, **kwargs)
+    return conftest_small_model(env, **kwargs)
 
 
 def pendulum_vec(*episode_lengths: int) -> DummyVecEnv:

@@ -185,7 +185,13 @@ class FastMLPUpdate:
             h = h.relu_() if layer.activation == "relu" else h.tanh_()
         # predict()'s unscale_action, then OffPolicyAlgorithm._sample_action for a Box action space: scale_action
         # (which undoes unscale_action only to rounding: kept, to give SB3's bits), noise, clipping, unscale_action
-        scaled_action = self._scale(self._unscale(h.numpy().reshape((-1, *self._action_space.shape))))
+        action = h.numpy().reshape((-1, *self._action_space.shape))
+        space = policy.action_space
+        if space is self._action_space and self._sb3_scale:  # _scale(_unscale(action)), inlined (a few us a step)
+            low = space.low
+            scaled_action = 2.0 * ((low + (action + 1.0) * self._action_half_range - low) / self._action_range) - 1.0
+        else:
+            scaled_action = self._scale(self._unscale(action))
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self._unscale(scaled_action), scaled_action
