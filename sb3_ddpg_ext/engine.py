@@ -137,13 +137,16 @@ def open_storage(
                 }
             else:  # pragma: no cover - older Optuna
                 retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=max_retry)}
-            return optuna.storages.RDBStorage(
+            storage = optuna.storages.RDBStorage(
                 full_url,
                 engine_kwargs=engine_kwargs,
                 heartbeat_interval=heartbeat_interval,
                 grace_period=grace_period,
                 **retry,
             )
+            if full_url.startswith("sqlite"):
+                _serialise_sqlite_transactions(storage.engine)
+            return storage
     except sqlalchemy.exc.OperationalError as error:
         reason = str(error.orig).strip().splitlines()[0] if error.orig is not None else str(error).splitlines()[0]
         raise StorageError(f"cannot reach the database at {_where(full_url)}: {reason}") from None
@@ -151,6 +154,26 @@ def open_storage(
         raise StorageError(f"bad storage URL {_redacted(url or full_url)!r}: {error}") from None
     except ImportError as error:
         raise StorageError(f"cannot open {_redacted(full_url)!r}: {error}") from None
+
+
+def _serialise_sqlite_transactions(engine: Any) -> None:
+    """
+    Make every transaction on the SQLite file ``BEGIN IMMEDIATE``: Optuna takes a WAITING trial with ``SELECT ... FOR
+    UPDATE``, which SQLite ignores, and its read-then-write transactions would otherwise let two worker processes
+    take the same trial (seen here). PostgreSQL and MySQL lock the row themselves. (SQLAlchemy's documented recipe for
+    pysqlite's transactions: the driver's own BEGIN is turned off, ours is sent instead.)
+    """
+    from sqlalchemy import event
+
+    @event.listens_for(engine, "connect")
+    def _no_driver_begin(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None
+
+    @event.listens_for(engine, "begin")
+    def _begin_immediate(connection: Any) -> None:
+        connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+    engine.dispose()  # connections opened while Optuna set the file up get the listeners when reopened
 
 
 def threads_per_worker(n_jobs: int, n_cpus: int | None = None) -> int:
