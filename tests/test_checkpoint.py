@@ -85,7 +85,8 @@ def test_sigkill_at_a_random_point_then_resume_is_bit_identical(tmp_path, impl):
     time.sleep(random.Random().uniform(0.0, 1.5))  # a random point after the first checkpoint
     process.send_signal(signal.SIGKILL)
     process.wait()
-    if process.returncode == 0:  # finished before the kill: nothing to resume, kill earlier next time
+    # Finished before the kill (or killed while exiting, after run.yml said completed): nothing to resume
+    if process.returncode == 0 or RunFolder(run).status == "completed":
         pytest.skip("the run finished before the random kill point")
     assert RunFolder(run).status == "running" and not (run / "model.zip").exists()
     resumed = subprocess.run(

@@ -265,8 +265,8 @@ def test_sample_action_is_sb3s():
     np.random.seed(5)
     sb3 = OffPolicyAlgorithm._sample_action(model, 0, model.action_noise, 1)
     assert fast is not None
-    for a, b in zip(fast, sb3):  # the same up to the rounding of SB3's unscale/scale round trip
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+    for a, b in zip(fast, sb3):  # bit for bit: the fast path keeps SB3's unscale/scale round trip
+        np.testing.assert_array_equal(a, b)
     # DDPG._sample_action takes it once learning has started...
     np.random.seed(5)
     for a, b in zip(model._sample_action(0, model.action_noise, 1), fast):
@@ -281,7 +281,7 @@ def test_sample_action_is_sb3s():
 
 
 def test_sample_action_with_asymmetric_bounds_and_two_envs():
-    """The left-out unscale/scale round trip is harmless for any Box bounds, with several envs."""
+    """SB3's unscale/scale round trip, kept, gives SB3's actions for any Box bounds, with several envs."""
     env = make_vec_env(
         "Pendulum-v1", n_envs=2, seed=0, wrapper_class=gym.wrappers.RescaleAction,
         wrapper_kwargs=dict(min_action=0.5, max_action=3.0),
@@ -293,7 +293,7 @@ def test_sample_action_with_asymmetric_bounds_and_two_envs():
     sb3 = OffPolicyAlgorithm._sample_action(model, 0, None, 2)
     assert fast is not None and fast[0].shape == (2, 1)
     for a, b in zip(fast, sb3):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(a, b)
     assert np.all((fast[0] >= 0.5) & (fast[0] <= 3.0))
 
 
