@@ -196,7 +196,8 @@ def make_action_noise(
         raise HyperparamsError(
             f"action noise needs a Box action space, got {action_space}", config.file, config.entry, "noise_type"
         )
-    return noise.make_action_noise(config.noise_type, config.noise_std, action_space, n_envs=n_envs, seed=seed)
+    extra = {} if config.noise_theta is None else {"theta": config.noise_theta}
+    return noise.make_action_noise(config.noise_type, config.noise_std, action_space, n_envs=n_envs, seed=seed, **extra)
 
 
 def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:

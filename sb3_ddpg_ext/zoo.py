@@ -34,7 +34,7 @@ from sb3_ddpg_ext.config import (
 )
 from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.manifest import ModelFileError
-from sb3_ddpg_ext.noise import from_sb3_noise, make_action_noise
+from sb3_ddpg_ext.noise import OUNoise, from_sb3_noise, make_action_noise
 from sb3_ddpg_ext.schedules import parse_schedule
 from sb3_ddpg_ext.zoo_checks import (
     ALGO_KEY,
@@ -70,10 +70,18 @@ def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
                 kwargs[key] = parse_schedule(kwargs[key])
             except ValueError as error:
                 raise HyperparamsError(str(error), key=key) from None
+    theta = kwargs.pop("noise_theta", None)  # ours: the Zoo does not know it and passes it on
     if "action_noise" in kwargs:
         # The Zoo builds SB3's noise from noise_type/noise_std: ours has the same parameters, and a scale the
         # schedule sets, and is seeded from the model's seed by the build path's rule (sb3_ddpg_ext.build.Seeds)
         kwargs["action_noise"] = from_sb3_noise(kwargs["action_noise"])
+    if theta is not None:
+        noise = kwargs.get("action_noise")
+        if not isinstance(noise, OUNoise):
+            raise HyperparamsError(
+                "is the Ornstein-Uhlenbeck noise's theta: give noise_type 'ornstein-uhlenbeck'", key="noise_theta"
+            )
+        kwargs["action_noise"] = OUNoise(noise.mean, noise.sigma, theta=theta, dt=noise.dt, n_envs=noise.n_envs)
     return kwargs
 
 

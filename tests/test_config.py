@@ -473,3 +473,24 @@ def test_every_entry_is_marked_tuned_or_untuned():
     docs = (REPO / "docs" / "hyperparams.rst").read_text()
     for env_id in tuned:
         assert env_id in docs, f"tuned entry {env_id} has no result in docs/hyperparams.rst"
+
+
+def test_noise_theta_is_the_ou_noises_theta(tmp_path):
+    from sb3_ddpg_ext.build import build_run
+
+    path = tmp_path / "theta.yml"
+    path.write_text(
+        "Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  noise_type: 'ornstein-uhlenbeck'\n"
+        "  noise_std: 0.3\n  noise_theta: 0.6\n"
+    )
+    run = build_run(read_hyperparams("Pendulum-v1", path), seed=0, with_eval_env=False)
+    assert run.model.action_noise.theta == 0.6
+    run.close()
+    path.write_text("Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  noise_type: 'normal'\n"
+                    "  noise_std: 0.3\n  noise_theta: 0.6\n")  # fmt: skip
+    with pytest.raises(HyperparamsError, match=r"key 'noise_theta'.*Ornstein-Uhlenbeck"):
+        read_hyperparams("Pendulum-v1", path)
+    path.write_text("Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  noise_type: 'ornstein-uhlenbeck'\n"
+                    "  noise_std: 0.3\n  noise_theta: -1\n")  # fmt: skip
+    with pytest.raises(HyperparamsError, match="key 'noise_theta'"):
+        read_hyperparams("Pendulum-v1", path)

@@ -83,7 +83,7 @@ def test_default_space_has_the_ddpg_dimensions_and_the_zoo_shares_it():
     assert {
         "actor_learning_rate", "critic_learning_rate", "tau", "gamma", "batch_size", "buffer_size",
         "learning_starts", "train_freq", "gradient_steps", "net_arch", "critic_weight_decay", "noise_type",
-        "noise_std", "noise_schedule", "noise_floor",
+        "noise_std", "noise_theta", "noise_schedule", "noise_floor",
     } <= names  # fmt: skip
     assert default_space()["actor_learning_rate"].log
     assert set(default_space()["noise_type"].choices) == {"normal", "ornstein-uhlenbeck"}
@@ -118,7 +118,7 @@ def test_space_file_narrows_fixes_and_widens(tmp_path):
     ("text", "match"),
     [
         ("actor_learning_rate: {low: -1.0, high: 1.0e-3, log: false}\n", r"key 'actor_learning_rate'"),
-        ("ou_theta: {low: 0.1, high: 0.3}\n", r"key 'ou_theta'.*no key for OU's theta"),
+        ("ou_theta: {low: 0.1, high: 0.3}\n", r"key 'ou_theta'.*called noise_theta"),
         ("batch_size: {low: 16.5, high: 64}\n", r"key 'batch_size'.*integer"),
         ("net_arch: {choices: [\"__import__('os')\"]}\n", r"key 'net_arch'"),
         ('policy_kwargs: {choices: ["dict(net_arch=[8])"]}\n', r"key 'policy_kwargs'.*cannot be searched"),
@@ -397,3 +397,18 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
     assert len(retried) == 1 and retried[0].state.name == "COMPLETE" and retried[0].params == killed.params
     assert all(trials[n].state.name == "COMPLETE" and trials[n].value == v for n, v in completed.items())
     assert math.isfinite(max(t.value for t in trials.values() if t.state.name == "COMPLETE"))
+
+
+def test_the_ou_theta_is_searched_and_reaches_the_noise():
+    """noise_theta is a dimension when the noise is OU; the trial's entry builds OU noise with that theta."""
+    from sb3_ddpg_ext.build import build_run
+
+    space = default_space()
+    assert space["noise_theta"].log
+    params = {"noise_type": "ornstein-uhlenbeck", "noise_std": 0.2, "noise_theta": 0.5}
+    config = resolve_config("Pendulum-v1").with_overrides(space.to_overrides(params))
+    run = build_run(config, seed=0, with_eval_env=False)
+    assert run.model.action_noise.theta == 0.5
+    run.close()
+    gaussian = space.to_overrides({"noise_type": "normal", "noise_std": 0.2})
+    assert gaussian["noise_theta"] is None  # an entry's theta does not survive a switch to Gaussian noise

@@ -60,6 +60,7 @@ class ZooConfig:
     :param model_kwargs: the algorithm's constructor arguments (parsed; action noise excluded)
     :param noise_type: ``"normal"``, ``"ornstein-uhlenbeck"`` or None
     :param noise_std: the noise's standard deviation (``sigma``)
+    :param noise_theta: the Ornstein-Uhlenbeck noise's rate of mean reversion (None: OUNoise's default, 0.15)
     :param normalize: ``VecNormalize`` keyword arguments, or None for no normalisation
     :param env_kwargs: keyword arguments of the env's constructor
     :param monitor_kwargs: keyword arguments of SB3's ``Monitor``
@@ -79,6 +80,7 @@ class ZooConfig:
     model_kwargs: dict[str, Any] = field(default_factory=dict)
     noise_type: str | None = None
     noise_std: float = 0.0
+    noise_theta: float | None = None
     normalize: dict[str, Any] | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     monitor_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -185,6 +187,14 @@ def parse_entry(
         noise_std = _float(where, "noise_std", raw["noise_std"], low=0.0)
     elif raw.get("noise_std") is not None:
         raise where.error("noise_std", "given without noise_type ('normal' or 'ornstein-uhlenbeck')")
+    noise_theta = None
+    if raw.get("noise_theta") is not None:
+        if noise_type != "ornstein-uhlenbeck":
+            raise where.error(
+                "noise_theta", "is the Ornstein-Uhlenbeck noise's theta: give noise_type 'ornstein-uhlenbeck'"
+            )
+        # theta * dt < 2 with OUNoise's dt of 0.01: the process stays bounded
+        noise_theta = _float(where, "noise_theta", raw["noise_theta"], low=0.0, high=199.0, low_open=True)
 
     normalize: dict[str, Any] | None = None
     if "normalize" in raw:
@@ -257,6 +267,7 @@ def parse_entry(
         model_kwargs=model_kwargs,
         noise_type=noise_type,
         noise_std=noise_std,
+        noise_theta=noise_theta,
         normalize=normalize,
         env_kwargs=env_kwargs,
         monitor_kwargs=monitor_kwargs,

@@ -246,7 +246,7 @@ _REJECTED = {
 #: Keys about the environment and the run, read by :class:`ZooConfig` and not passed to the algorithm (the Zoo's).
 ENV_KEYS = (
     "n_timesteps", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper", "frame_stack", "env_kwargs",
-    "monitor_kwargs", "callback", "noise_type", "noise_std",
+    "monitor_kwargs", "callback", "noise_type", "noise_std", "noise_theta",
 )  # fmt: skip
 
 

@@ -83,8 +83,7 @@ _INT_KEYS = (
 _HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
 _NOT_SEARCHABLE = {
     "n_timesteps": "the budget is --n-timesteps",
-    "ou_theta": "an entry has no key for OU's theta (noise_type and noise_std only), so the best entry could not "
-    "carry it; the OU noise keeps its default theta 0.15",
+    "ou_theta": "it is called noise_theta (the entry's key for the Ornstein-Uhlenbeck noise's theta)",
     "policy": "the policy is the entry's",
     "policy_kwargs": "search net_arch instead (the entry's other policy_kwargs are kept)",
     "replay_buffer_kwargs": "search n_sampled_goal and goal_selection_strategy instead",
@@ -195,6 +194,7 @@ def _default_dimensions() -> list[Dimension]:
         Dimension("critic_weight_decay", "categorical", choices=(0.0, 1e-4, 1e-3, 1e-2)),
         Dimension("noise_type", "categorical", choices=("normal", "ornstein-uhlenbeck")),
         Dimension("noise_std", "float", 0.05, 0.5),
+        Dimension("noise_theta", "float", 0.05, 1.0, log=True, when=("noise_type", ("ornstein-uhlenbeck",))),
         Dimension("noise_schedule", "categorical", choices=("constant", "linear", "cosine")),
         Dimension("noise_floor", "float", 0.0, 0.5, when=("noise_schedule", decaying)),
         Dimension("n_sampled_goal", "int", 1, 5),
@@ -322,6 +322,8 @@ class SearchSpace:
                 her[name] = value
             else:
                 out[name] = value
+        if out.get("noise_type") == "normal":
+            out["noise_theta"] = None  # an entry's OU theta does not apply to Gaussian noise
         if her:
             out["replay_buffer_kwargs"] = _merge_kwargs(base.get("replay_buffer_kwargs"), her, "replay_buffer_kwargs")
         for dim in self.dimensions:
