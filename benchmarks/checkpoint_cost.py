@@ -9,7 +9,6 @@ so the script takes seconds, not the hours of collecting a million steps.
 """
 
 import argparse
-import platform
 import shutil
 import tempfile
 import time
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.env_util import make_vec_env
+from throughput import cpu_model  # benchmarks/throughput.py, beside this script
 
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.checkpoint import load_checkpoint, save_checkpoint
@@ -24,16 +24,6 @@ from sb3_ddpg_ext.checkpoint import load_checkpoint, save_checkpoint
 
 def folder_size(path: Path) -> int:
     return sum(file.stat().st_size for file in path.rglob("*") if file.is_file())
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def main() -> None:

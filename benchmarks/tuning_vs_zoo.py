@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from throughput import cpu_model  # benchmarks/throughput.py, beside this script
 
 #: The default space, narrowed to what a few minutes of 2 CPU cores can search: a [64, 64] network (about 2.5x
 #: faster on CPU than the Zoo's [400, 300], and what the package's tuned Pendulum-v1 entry uses), smaller batches,
@@ -46,16 +47,6 @@ def zoo_entry_file() -> Path:
     import rl_zoo3
 
     return Path(rl_zoo3.__file__).parent / "hyperparams" / "ddpg.yml"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def train_over_seeds(config, seeds, n_eval_episodes, folder: Path) -> tuple[list[float], float]:
