@@ -79,10 +79,19 @@ def test_sigkill_at_a_random_point_then_resume_is_bit_identical(tmp_path, impl):
 
     run = tmp_path / "killed" / "ddpg_ext" / "Pendulum-v1_1"
     process = subprocess.Popen(train_command(entry, tmp_path / "killed"), stdout=subprocess.DEVNULL)
+    # A random point: a random checkpoint among the first ones (step 200 to 1000 of 1400), then a random fraction of
+    # the time to the next one, so the kill lands mid-run on a quiet machine as on a busy one
+    rng = random.Random()
+    target = rng.choice([200, 400, 600, 800, 1000])
+
+    def reached() -> int:
+        latest = latest_checkpoint(run / "checkpoints")
+        return -1 if latest is None else int(latest.name.split("_")[1])
+
     deadline = time.time() + 240
-    while latest_checkpoint(run / "checkpoints") is None and process.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(random.Random().uniform(0.0, 1.5))  # a random point after the first checkpoint
+    while reached() < target and process.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    time.sleep(rng.uniform(0.0, 0.2))
     process.send_signal(signal.SIGKILL)
     process.wait()
     # Finished before the kill (or killed while exiting, after run.yml said completed): nothing to resume
