@@ -153,6 +153,15 @@ def _unpickling_refusal(command: str, arguments: list[str]) -> str | None:
         refusal = _log_folder_refusal(peek, arguments, algo)
         if refusal is not None:
             return refusal
+    if command == "train" and peek.trained_agent:
+        # The Zoo loads the pickles it finds beside the agent: its replay buffer and the normalisation statistics
+        agent_dir = Path(peek.trained_agent).parent
+        for pickled in (agent_dir / "replay_buffer.pkl", agent_dir / (peek.env or "CartPole-v1") / "vecnormalize.pkl"):
+            if pickled.is_file():
+                return (
+                    f"--trained-agent unpickles {pickled}, which a file can use to run code; pass {UNSAFE_PICKLE} to "
+                    "load it (only files you trust), or move it away"
+                )
     if algo == ALGO_KEY:
         return None  # ZooDDPG.load reads the manifest, weights-only
     if command == "enjoy":

@@ -88,3 +88,16 @@ def test_enjoy_refuses_a_run_folder_whose_yaml_would_run_code(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "config.yml" in err and "--unsafe-pickle" in err
     assert not sentinel.exists()
+
+
+def test_trained_agent_refuses_the_pickles_beside_it(tmp_path, capsys):
+    """The Zoo's --trained-agent loads replay_buffer.pkl (and vecnormalize.pkl) found beside the agent: refused."""
+    assert run_zoo_train(tmp_path, "--env", "Pendulum-v1", "-params", "policy_kwargs:dict(net_arch=[8])") == 0
+    agent = tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1" / "Pendulum-v1.zip"
+    assert agent.is_file()
+    (agent.parent / "replay_buffer.pkl").write_bytes(b"not read")
+    capsys.readouterr()
+    assert run_zoo_train(tmp_path, "--env", "Pendulum-v1", "-i", str(agent)) == 2
+    err = capsys.readouterr().err
+    assert "replay_buffer.pkl" in err and "--unsafe-pickle" in err
+    assert not (tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_2").exists()
