@@ -13,10 +13,11 @@ the machine's cores.
   at 10-24 env steps/s against 86-158 on a quiet machine, so oversubscription costs far more than it gains).
 """
 
+import contextlib
 import multiprocessing
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -27,6 +28,7 @@ __all__ = [
     "open_storage",
     "run_workers",
     "set_worker_threads",
+    "sqlite_lock",
     "storage_url",
     "threads_per_worker",
 ]
@@ -137,13 +139,16 @@ def open_storage(
                 }
             else:  # pragma: no cover - older Optuna
                 retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=max_retry)}
-            storage = optuna.storages.RDBStorage(
-                full_url,
-                engine_kwargs=engine_kwargs,
-                heartbeat_interval=heartbeat_interval,
-                grace_period=grace_period,
-                **retry,
-            )
+            # Two processes creating the same new SQLite file at once both create its tables and one fails
+            # (alembic's version row, seen here): the file's lock makes them take turns
+            with sqlite_lock(full_url):
+                storage = optuna.storages.RDBStorage(
+                    full_url,
+                    engine_kwargs=engine_kwargs,
+                    heartbeat_interval=heartbeat_interval,
+                    grace_period=grace_period,
+                    **retry,
+                )
             if full_url.startswith("sqlite"):
                 _serialise_sqlite_transactions(storage.engine)
             return storage
@@ -154,6 +159,30 @@ def open_storage(
         raise StorageError(f"bad storage URL {_redacted(url or full_url)!r}: {error}") from None
     except ImportError as error:
         raise StorageError(f"cannot open {_redacted(full_url)!r}: {error}") from None
+
+
+@contextlib.contextmanager
+def sqlite_lock(url: str) -> Iterator[None]:
+    """
+    Hold an exclusive lock on ``FILE.lock`` beside an SQLite storage's file (nothing for other databases, which lock
+    rows themselves): for what SQLite's own locking does not serialise, creating the file's tables and (in
+    :mod:`sb3_ddpg_ext.compare`) taking a WAITING trial. An SQLite file is only shared on one machine, where a lock
+    file works.
+
+    :param url: the storage's URL
+    """
+    path = url.partition(":///")[2] if url.startswith("sqlite") else ""
+    if not path or path == ":memory:":
+        yield
+        return
+    import fcntl
+
+    with open(f"{path}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def _serialise_sqlite_transactions(engine: Any) -> None:

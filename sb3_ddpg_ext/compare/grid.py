@@ -17,20 +17,19 @@ per (method, env, seed) cell.
   (FAILED, user attribute ``skipped``): two planners racing on a shared database cannot double a run.
 """
 
-import contextlib
 import os
 import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.compare.run import CellSpec, run_cell
-from sb3_ddpg_ext.engine import open_storage
+from sb3_ddpg_ext.engine import open_storage, sqlite_lock
 
 __all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
 
@@ -129,26 +128,13 @@ def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[
     return plan
 
 
-@contextlib.contextmanager
-def _claim_lock(storage: Any) -> Iterator[None]:
+def _claim_lock(storage: Any) -> Any:
     """
     Serialise taking trials on an SQLite file: Optuna's WAITING -> RUNNING check is a ``SELECT ... FOR UPDATE``,
-    which SQLite ignores, so two processes could take the same trial (seen here). A lock file beside the database
-    closes the race on one machine, the only place an SQLite file is shared; PostgreSQL and MySQL lock the row.
+    which SQLite ignores, so two processes could take the same trial (seen here); the engine's lock file beside the
+    database closes the race on one machine (PostgreSQL and MySQL lock the row).
     """
-    url = str(getattr(storage, "url", ""))
-    path = url.partition(":///")[2] if url.startswith("sqlite") else ""
-    if not path or path == ":memory:":
-        yield
-        return
-    import fcntl
-
-    with open(f"{path}.lock", "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    return sqlite_lock(str(getattr(storage, "url", "")))
 
 
 def _take_waiting(study: optuna.Study) -> int | None:
