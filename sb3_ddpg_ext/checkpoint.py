@@ -31,7 +31,7 @@ The Python API, one call each way::
     model = continue_from_checkpoint("ckpt", DDPG, env, total)    # env built as before: the same run, to the end
 """
 
-import contextlib
+import copy
 import json
 import os
 import pickle
@@ -60,6 +60,7 @@ __all__ = [
     "continue_from_checkpoint",
     "latest_checkpoint",
     "load_checkpoint",
+    "read_state",
     "restore_env_state",
     "save_checkpoint",
 ]
@@ -164,6 +165,18 @@ def latest_checkpoint(directory: "str | os.PathLike[str]") -> Path | None:
         return None
     path = Path(directory) / pointer.read_text().strip()
     return path if (path / "state.json").is_file() else None
+
+
+def read_state(path: "str | os.PathLike[str]") -> dict[str, Any]:
+    """
+    :param path: a checkpoint's folder
+    :return: its ``state.json`` (step, what is exact)
+    :raises ValueError: for a checkpoint of another format
+    """
+    state = json.loads((Path(path) / "state.json").read_text())
+    if state.get("format") != FORMAT:
+        raise ValueError(f"{path}: unknown checkpoint format {state.get('format')!r}")
+    return state
 
 
 def save_checkpoint(
@@ -283,9 +296,7 @@ def load_checkpoint(
         if found is None:
             raise FileNotFoundError(f"no complete checkpoint in {str(path)!r}")
         path = found
-    state = json.loads((path / "state.json").read_text())
-    if state.get("format") != FORMAT:
-        raise ValueError(f"{path}: unknown checkpoint format {state.get('format')!r}")
+    state = read_state(path)
     with open(path / "envs.pkl", "rb") as file:
         envs = pickle.load(file)
     if envs["train"] is not None:
@@ -305,14 +316,9 @@ def load_checkpoint(
     rng = th.load(path / "rng.pt", weights_only=False)  # NumPy's state is a tuple with an array: our own file
     noise_state = None
     if model.action_noise is not None:
-        noise_state = {key: _copy(value) for key, value in vars(model.action_noise).items()}
+        # A copy: learn's reset of the noise writes into the noise's own state arrays
+        noise_state = copy.deepcopy(vars(model.action_noise))
     return model, RestoreCallback(rng, noise_state), state
-
-
-def _copy(value: Any) -> Any:
-    with contextlib.suppress(Exception):
-        return pickle.loads(pickle.dumps(value))
-    return value
 
 
 class CheckpointCallback(BaseCallback):

@@ -9,7 +9,6 @@ neither SB3 nor the Zoo resumes these files.
 
 import csv
 import io
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,34 +50,26 @@ class KeptLogs:
     evaluations: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def read(cls, run_dir: "str | os.PathLike[str]", checkpoint: Path) -> "KeptLogs":
+    def read(cls, run_dir: "str | os.PathLike[str]", step: int) -> "KeptLogs":
         """
         :param run_dir: the run's folder
-        :param checkpoint: the checkpoint resumed from (its ``state.json`` gives the step)
+        :param step: the step of the checkpoint resumed from
         :return: the logs up to it
         """
         run_dir = Path(run_dir)
-        step = int(json.loads((checkpoint / "state.json").read_text())["num_timesteps"])
         kept = cls(step)
         progress = run_dir / "progress.csv"
-        if progress.is_file():
-            lines = progress.read_text().splitlines(keepends=True)
-            if lines:
-                kept.progress_header = next(csv.reader([lines[0]]))
-                column = (
-                    kept.progress_header.index("time/total_timesteps")
-                    if "time/total_timesteps" in (kept.progress_header)
-                    else None
-                )
+        lines = progress.read_text().splitlines() if progress.is_file() else []
+        if lines:
+            kept.progress_header = next(csv.reader([lines[0]]))
+            if "time/total_timesteps" in kept.progress_header:
+                column = kept.progress_header.index("time/total_timesteps")
                 for line in lines[1:]:
                     values = next(csv.reader([line]), [])
-                    if column is None or column >= len(values) or not values[column]:
-                        continue
-                    if float(values[column]) <= step:
-                        kept.progress_rows.append(line if line.endswith("\n") else line + "\n")
-        for path in sorted(run_dir.glob("*.monitor.csv")):
-            lines = path.read_text().splitlines(keepends=True)
-            kept.monitor_rows[path.name] = [line if line.endswith("\n") else line + "\n" for line in lines[2:]]
+                    if column < len(values) and values[column] and float(values[column]) <= step:
+                        kept.progress_rows.append(line + "\n")
+        for path in sorted(run_dir.glob("*.monitor.csv")):  # the first two lines are Monitor's header
+            kept.monitor_rows[path.name] = [line + "\n" for line in path.read_text().splitlines()[2:]]
         evaluations = run_dir / "evaluations.npz"
         if evaluations.is_file():
             with np.load(evaluations) as data:

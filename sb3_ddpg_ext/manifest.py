@@ -24,7 +24,6 @@ import os
 import zipfile
 from typing import Any
 
-import numpy as np
 import torch as th
 from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import TrainFreq
@@ -49,6 +48,7 @@ from sb3_ddpg_ext.manifest_state import (
     encode_param_noise,
     encode_rollout,
 )
+from sb3_ddpg_ext.runs import versions
 from sb3_ddpg_ext.validation import check_bool, check_float, check_int, check_seed
 
 __all__ = [
@@ -85,21 +85,6 @@ class NoManifestError(ModelFileError):
 
 
 # ----- writing -------------------------------------------------------------------------------------------------------
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import stable_baselines3
-
-    from sb3_ddpg_ext import __version__
-
-    return {
-        "sb3_ddpg_ext": __version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "torch": th.__version__,
-        "numpy": np.__version__,
-        "gymnasium": gymnasium.__version__,
-    }
-
-
 def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """
     :param model: a :class:`sb3_ddpg_ext.DDPG`
@@ -136,7 +121,7 @@ def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     manifest = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "versions": _versions(),
+        "versions": versions(),  # the run folders' record of versions (sb3_ddpg_ext.runs)
         "algorithm": f"{type(model).__module__}.{type(model).__qualname__}",
         "policy": aliases.get(model.policy_class),
         "arguments": args,

@@ -35,11 +35,11 @@ import yaml
 
 __all__ = [
     "RUN_FILE",
-    "STATUSES",
     "RunFolder",
     "atomic_write_bytes",
     "atomic_write_text",
     "next_run_dir",
+    "plain",
     "versions",
 ]
 
@@ -48,7 +48,6 @@ HYPERPARAMS_FILE = "hyperparams.yml"
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoints"
-STATUSES = ("running", "completed", "failed")
 
 
 def atomic_write_bytes(path: "str | os.PathLike[str]", data: bytes) -> None:
@@ -204,7 +203,7 @@ class RunFolder:
 
     def write_info(self, info: Mapping[str, Any]) -> None:
         """:param info: the whole of ``run.yml`` (written atomically)"""
-        atomic_write_text(self.run_file, yaml.safe_dump(_plain(dict(info)), sort_keys=False))
+        atomic_write_text(self.run_file, yaml.safe_dump(plain(dict(info)), sort_keys=False))
 
     def update_info(self, **changes: Any) -> dict[str, Any]:
         """
@@ -234,6 +233,26 @@ class RunFolder:
             }
         )
 
+    def begin(self, config: Any, seed: int, **info: Any) -> None:
+        """
+        Start a run of an entry: write ``hyperparams.yml`` (the resolved entry) and ``run.yml`` (``status: running``,
+        what the run is, ``info``).
+
+        :param config: the checked entry (a :class:`~sb3_ddpg_ext.config.ZooConfig`)
+        :param seed: the run's seed
+        :param info: more to record, or values replacing the entry's (``n_timesteps``)
+        """
+        self.write_hyperparams(config.to_yaml())
+        described = {
+            "env_id": config.env_id,
+            "algorithm": f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
+            "hyperparams_file": config.file,
+            "entry": config.entry,
+            "seed": seed,
+            "n_timesteps": config.n_timesteps,
+        }
+        self.start(**{**described, **info})
+
     def complete(self, **results: Any) -> None:
         """:param results: the run's results (written under ``results``), with ``status: completed``"""
         self.update_info(status="completed", finished=_now(), results=results)
@@ -257,12 +276,12 @@ class RunFolder:
         atomic_write_text(self.hyperparams_file, text)
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
     """Values as YAML's safe dumper writes them (tuples as lists, NumPy scalars as Python numbers, paths as str)."""
     if isinstance(value, Mapping):
-        return {str(key): _plain(item) for key, item in value.items()}
+        return {str(key): plain(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(item) for item in value]
+        return [plain(item) for item in value]
     if isinstance(value, Path):
         return str(value)
     if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", None) == 0:

@@ -16,7 +16,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
 from sb3_ddpg_ext.build import BuiltRun, build_run, make_env
-from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint
+from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint, read_state
 from sb3_ddpg_ext.config import ZooConfig
 from sb3_ddpg_ext.errors import NonFiniteError
 from sb3_ddpg_ext.logs import KeptLogs
@@ -128,14 +128,9 @@ def train_and_save(
             resumed_from=None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
         )
     else:
-        folder.write_hyperparams(config.to_yaml())
-        folder.start(
-            env_id=config.env_id,
-            algorithm=f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
-            hyperparams_file=config.file,
-            entry=config.entry,
-            seed=seed,
-            n_timesteps=config.n_timesteps,
+        folder.begin(
+            config,
+            seed,
             eval_freq=eval_freq,
             n_eval_episodes=n_eval_episodes,
             save_freq=save_freq,
@@ -145,7 +140,7 @@ def train_and_save(
     run: BuiltRun | None = None
     try:
         # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
-        kept = KeptLogs.read(folder.path, checkpoint) if checkpoint is not None else None
+        kept = KeptLogs.read(folder.path, read_state(checkpoint)["num_timesteps"]) if checkpoint is not None else None
         run = build_run(
             config,
             seed=seed,

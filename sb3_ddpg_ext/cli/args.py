@@ -1,7 +1,6 @@
 """Argument types shared by the commands: each refuses a bad value with argparse's one-line error (exit 2)."""
 
 import argparse
-import os
 
 __all__ = ["device", "non_negative_int", "num_threads", "positive_int"]
 
@@ -61,11 +60,4 @@ def device(text: str) -> str:
             raise argparse.ArgumentTypeError(f"device {text!r}: MPS is not available here")
     elif parsed.type != "cpu":
         raise argparse.ArgumentTypeError(f"unsupported device {text!r}: expected auto, cpu, cuda, cuda:N or mps")
-    return text
-
-
-def existing_file(text: str) -> str:
-    """:return: the path of a readable file"""
-    if not os.path.isfile(text):
-        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
     return text

@@ -21,6 +21,7 @@ import yaml
 
 from sb3_ddpg_ext.build import build_run
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, parse_entry
+from sb3_ddpg_ext.config.entry import algorithm_class
 from sb3_ddpg_ext.diagnostics import EvaluationResult, OverestimationCallback
 from sb3_ddpg_ext.runs import RunFolder, atomic_write_text
 
@@ -29,27 +30,14 @@ __all__ = ["ALGO_KEYS", "CellSpec", "algo_key", "run_cell", "run_folder"]
 EVALUATIONS_FILE = "evaluations.json"
 
 
-def _algo_keys() -> dict[str, type]:
-    import stable_baselines3
-
-    from sb3_ddpg_ext.ddpg import DDPG
-
-    return {
-        "ddpg_ext": DDPG,
-        "sb3-ddpg": stable_baselines3.DDPG,
-        "td3": stable_baselines3.TD3,
-        "sac": stable_baselines3.SAC,
-    }
-
-
 #: The algorithm keys a cell may name (a study names no class to import).
 ALGO_KEYS = ("ddpg_ext", "sb3-ddpg", "td3", "sac")
 
 
 def algo_key(config: ZooConfig) -> str:
     """:return: the key of the config's algorithm (one of :data:`ALGO_KEYS`)"""
-    for key, algo_class in _algo_keys().items():
-        if config.algo_class is algo_class:
+    for key in ALGO_KEYS:  # the reader's own table of keys (sb3_ddpg_ext.config.entry.algorithm_class)
+        if config.algo_class is algorithm_class(key):
             return key
     raise HyperparamsError(f"a comparison runs DDPG, TD3 or SAC, not {config.algo_class.__name__}", config.file)
 
@@ -132,13 +120,10 @@ def run_cell(
     if folder.path.exists():  # an attempt killed or failed before
         shutil.rmtree(folder.path)
     folder.path.mkdir(parents=True)
-    folder.write_hyperparams(config.to_yaml())
-    folder.start(
-        env_id=spec.env_id,
+    folder.begin(
+        config,
+        spec.seed,
         method=spec.method,
-        algorithm=f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
-        hyperparams_file=spec.source,
-        seed=spec.seed,
         n_timesteps=spec.n_timesteps,
         eval_freq=spec.eval_freq,
         n_eval_episodes=spec.n_eval_episodes,

@@ -120,7 +120,12 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _algo_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
+def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
+    """
+    :param algo: an algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``) or a class
+    :return: the algorithm class
+    :raises ValueError: for an unknown key
+    """
     if isinstance(algo, type):
         return algo
     if algo in ("ddpg_ext", "ddpg"):
@@ -157,7 +162,7 @@ def parse_entry(
     :raises HyperparamsError: naming the file, the entry and the key, for unknown keys, wrong types or values and
         strings the safe parser rejects
     """
-    algo_class = _algo_class(algo)
+    algo_class = algorithm_class(algo)
     where = _Where(None if file is None else str(file), env_id if entry is None else entry)
     raw = dict(hyperparams)
     allowed = [name for name in _accepted_keywords(algo_class) or [] if name not in ("self", "env")]

@@ -163,9 +163,9 @@ class Objective:
             config = self.config.with_overrides(overrides)
         except HyperparamsError as error:
             return self._refuse(trial, error)
-        from sb3_ddpg_ext.runs import _plain
+        from sb3_ddpg_ext.runs import plain
 
-        trial.set_user_attr("hyperparams", _plain(overrides))
+        trial.set_user_attr("hyperparams", plain(overrides))
         try:
             return self._train(trial, config)
         except FloatingPointError as error:

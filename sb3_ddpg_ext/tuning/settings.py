@@ -102,7 +102,7 @@ class TuneSettings:
 
     def record(self, config: ZooConfig, space: Any) -> dict[str, Any]:
         """:return: what a study stores of this search, and a resumed one must share"""
-        from sb3_ddpg_ext.runs import _plain
+        from sb3_ddpg_ext.runs import plain
 
         return {
             "env_id": self.env_id,
@@ -110,7 +110,7 @@ class TuneSettings:
             "eval_freq": self.evaluation_freq,
             "n_eval_episodes": self.n_eval_episodes,
             "seed": self.seed,
-            "entry": _plain(config.hyperparams),
+            "entry": plain(config.hyperparams),
             "space": space.describe(),
         }
 
