@@ -68,6 +68,7 @@ def train(tmp_path: Path, *arguments: str) -> subprocess.CompletedProcess:
         (["--device", "nonsense"], ["unknown device 'nonsense'"]),
         (["--device", "cuda:7"], ["device 'cuda:7'"]),
         (["--preset", "nope"], ["--preset", "invalid choice"]),
+        (["--save-freq", "-1"], ["--save-freq", "expected a non-negative integer, got -1"]),
     ],
 )
 def test_bad_arguments(tmp_path, arguments, fragments):
@@ -199,3 +200,47 @@ def test_a_diverging_run_keeps_its_last_finite_checkpoint(tmp_path):
     assert "the last checkpoint, finite, is" in error
     model = DDPG.load(latest_checkpoint(folder.checkpoint_dir) / "model.zip")
     assert all(th.isfinite(param).all() for param in model.policy.parameters())
+
+
+def test_paths_outside_the_run_folder_with_the_flag(tmp_path):
+    outside = tmp_path / "outside"
+    callback = {"stable_baselines3.common.callbacks.CheckpointCallback": {"save_freq": 100, "save_path": str(outside)}}
+    path = entry(tmp_path, callback=[callback])
+    result = train(tmp_path, "--hyperparams", str(path), "--allow-paths-outside-run")
+    assert result.returncode == 0, result.stderr
+    assert list(outside.glob("rl_model_*_steps.zip"))
+
+
+@pytest.mark.parametrize(
+    ("change", "fragments"),
+    [
+        ({"seed": "__import__('os')"}, ["run.yml", "key 'seed'", "seed must be a non-negative integer"]),
+        ({"seed": -3}, ["key 'seed'"]),
+        ({"n_eval_episodes": 0}, ["key 'n_eval_episodes'", "at least 1"]),
+        ({"checkpoint_replay_buffer": "yes"}, ["key 'checkpoint_replay_buffer'"]),
+        ({"env_id": ["Pendulum-v1"]}, ["run.yml", "env_id must be an env id"]),
+        ({"env_id": "Pendulum-v7"}, ["unknown env id 'Pendulum-v7'"]),
+    ],
+)
+def test_resume_checks_the_run_folders_values(tmp_path, change, fragments):
+    """A run folder is input like any file: its run.yml passes the command line's checks before anything runs."""
+    folder = RunFolder(tmp_path / "run")
+    folder.path.mkdir()
+    folder.write_hyperparams(entry(tmp_path).read_text())
+    folder.write_info({"status": "running", "env_id": "Pendulum-v1", "seed": 0, "n_eval_episodes": 1, **change})
+    before = sorted(p.name for p in folder.path.iterdir())
+    assert_refused(sb3_ddpg_ext("train", "--resume", str(folder.path), cwd=tmp_path), *fragments)
+    assert sorted(p.name for p in folder.path.iterdir()) == before and folder.status == "running"
+
+
+def test_resume_refuses_an_unreadable_checkpoint(tmp_path):
+    folder = RunFolder(tmp_path / "run")
+    folder.path.mkdir()
+    folder.write_hyperparams(entry(tmp_path).read_text())
+    folder.write_info({"status": "running", "env_id": "Pendulum-v1", "seed": 0, "n_eval_episodes": 1})
+    checkpoint = folder.checkpoint_dir / "step_100"
+    checkpoint.mkdir(parents=True)
+    (checkpoint / "state.json").write_text("{not json")
+    (folder.checkpoint_dir / "latest").write_text("step_100\n")
+    assert_refused(sb3_ddpg_ext("train", "--resume", str(folder.path), cwd=tmp_path), "checkpoint cannot be read")
+    assert folder.status == "running"

@@ -11,11 +11,13 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.build import resolve_config
+from sb3_ddpg_ext.checkpoint import latest_checkpoint, read_state
 from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
 from sb3_ddpg_ext.presets import PRESETS, list_presets
 from sb3_ddpg_ext.runs import RunFolder
 from sb3_ddpg_ext.training import train_and_save
+from sb3_ddpg_ext.validation import check_bool, check_int, check_seed
 
 
 def set_num_threads(n: int) -> None:
@@ -39,13 +41,31 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
         raise HyperparamsError("this run is already completed: nothing to resume", file=args.resume)
     preset = info.get("preset")
     algo = PRESETS[preset].algo if isinstance(preset, str) and preset in PRESETS else "ddpg_ext"
+    if not isinstance(info.get("env_id"), str):
+        raise HyperparamsError(f"env_id must be an env id, got {info.get('env_id')!r}", file=folder.run_file)
     # The run's own resolved entry, read by the same safe reader as any file
-    config = resolve_config(str(info["env_id"]), folder.hyperparams_file, algo=algo)
-    settings: dict[str, Any] = {
-        key: info[key]
-        for key in ("seed", "eval_freq", "n_eval_episodes", "save_freq", "checkpoint_replay_buffer")
-        if key in info
+    config = resolve_config(info["env_id"], folder.hyperparams_file, algo=algo)
+    # ...and its settings by the command line's own rules
+    checks = {
+        "seed": lambda value: check_seed("seed", value, allow_none=False),
+        "eval_freq": lambda value: check_int("eval_freq", value),
+        "n_eval_episodes": lambda value: check_int("n_eval_episodes", value, minimum=1),
+        "save_freq": lambda value: check_int("save_freq", value, minimum=0),
+        "checkpoint_replay_buffer": lambda value: check_bool("checkpoint_replay_buffer", value),
     }
+    settings: dict[str, Any] = {}
+    for key, check in checks.items():
+        if key in info:
+            try:
+                settings[key] = check(info[key])
+            except (TypeError, ValueError) as error:
+                raise HyperparamsError(str(error), file=folder.run_file, key=key) from None
+    latest = latest_checkpoint(folder.checkpoint_dir)
+    if latest is not None:
+        try:
+            read_state(latest)
+        except (OSError, ValueError) as error:
+            raise HyperparamsError(f"the latest checkpoint cannot be read: {error}", file=latest) from None
     return config, folder, settings
 
 
