@@ -106,6 +106,8 @@ def test_bad_log_folder(tmp_path):
         ({"tau": True}, ["key 'tau'"]),
         ({"train_impl": "bogus"}, ["key 'train_impl'"]),
         ({"learning_rate": -1.0}, ["key 'learning_rate'"]),
+        ({"noise_type": "normal", "noise_std": 0.1, "noise_theta": 0.5}, ["key 'noise_theta'", "Ornstein-Uhlenbeck"]),
+        ({"noise_type": "ornstein-uhlenbeck", "noise_std": 0.1, "noise_theta": -1}, ["key 'noise_theta'"]),
     ],
 )
 def test_entries_the_env_or_algorithm_refuse(tmp_path, keys, fragments):
