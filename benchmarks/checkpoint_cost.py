@@ -19,7 +19,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from throughput import cpu_model  # benchmarks/throughput.py, beside this script
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.checkpoint import load_checkpoint, save_checkpoint
+from sb3_ddpg_ext.persistence.checkpoint import load_checkpoint, save_checkpoint
 
 
 def folder_size(path: Path) -> int:

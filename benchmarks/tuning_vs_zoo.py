@@ -51,7 +51,7 @@ def zoo_entry_file() -> Path:
 
 def train_over_seeds(config, seeds, n_eval_episodes, folder: Path) -> tuple[list[float], float]:
     """:return: each seed's final evaluation return, and the seconds the runs took"""
-    from sb3_ddpg_ext.training import train_and_save
+    from sb3_ddpg_ext.run.training import train_and_save
 
     returns, start = [], time.perf_counter()
     for seed in seeds:

@@ -5,7 +5,7 @@ import sys
 
 sys.path.insert(0, os.path.abspath(".."))
 
-from sb3_ddpg_ext import __version__
+from sb3_ddpg_ext.version import __version__
 
 project = "sb3-ddpg-ext"
 author = "sb3-ddpg-ext developers"
@@ -22,4 +22,4 @@ intersphinx_mapping: dict[str, tuple[str, None]] = {}
 nitpicky = False
 suppress_warnings = ["autodoc.import_object"]
 exclude_patterns = ["_build"]
-html_theme = "alabaster"
+html_theme = "sphinx_rtd_theme"

@@ -1,9 +1,10 @@
 """sb3-ddpg-ext: DDPG as a first-class Stable-Baselines3 algorithm."""
 
+from typing import Any
+
 from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.noise import AdaptiveParamNoise, GaussianNoise, OUNoise, make_action_noise
 from sb3_ddpg_ext.policies import CnnPolicy, DDPGPolicy, MlpPolicy, MultiInputPolicy
-from sb3_ddpg_ext.presets import PRESETS, get_preset, list_presets
 from sb3_ddpg_ext.schedules import (
     ConstantSchedule,
     CosineSchedule,
@@ -12,8 +13,7 @@ from sb3_ddpg_ext.schedules import (
     PiecewiseLinearSchedule,
     parse_schedule,
 )
-
-__version__ = "0.1.0"
+from sb3_ddpg_ext.version import __version__
 
 __all__ = [
     "DDPG",
@@ -36,3 +36,15 @@ __all__ = [
     "make_action_noise",
     "parse_schedule",
 ]
+
+# The presets are entries of the YAML reader (sb3_ddpg_ext.config): imported on first use, so that importing the
+# algorithm does not load the reader (PEP 562)
+_LAZY = ("PRESETS", "get_preset", "list_presets")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        from sb3_ddpg_ext import presets
+
+        return getattr(presets, name)
+    raise AttributeError(f"module 'sb3_ddpg_ext' has no attribute {name!r}")

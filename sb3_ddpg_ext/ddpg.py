@@ -25,23 +25,23 @@ try:  # SB3 >= 2.6 (get_schedule_fn is deprecated there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
-from sb3_ddpg_ext import guard
-from sb3_ddpg_ext.arguments import UnsupportedActionSpaceError, check_action_space, check_ddpg_arguments  # noqa: F401
-from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
-from sb3_ddpg_ext.exploration import ExplorationController
+from sb3_ddpg_ext.common import guard
+from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space, check_ddpg_arguments  # noqa: F401
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
+from sb3_ddpg_ext.common.validation import check_bool
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
-from sb3_ddpg_ext.manifest import load_weights_only, save_with_manifest
 from sb3_ddpg_ext.noise import AdaptiveParamNoise
+from sb3_ddpg_ext.noise.exploration import ExplorationController
+from sb3_ddpg_ext.persistence.manifest import load_weights_only, save_with_manifest
 from sb3_ddpg_ext.policies import Actor, CnnPolicy, Critic, DDPGPolicy, MlpPolicy, MultiInputPolicy
-from sb3_ddpg_ext.validation import check_bool
 
 SelfDDPG = TypeVar("SelfDDPG", bound="DDPG")
 
-_NOT_SAVED = (
-    "actor", "critic", "actor_target", "critic_target", "_critic_params", "actor_batch_norm_stats",
-    "critic_batch_norm_stats", "actor_batch_norm_stats_target", "critic_batch_norm_stats_target", "_fast_update",
-    "fast_path_fallback",
-)  # fmt: skip
+# The aliases into the policy, the batch-norm views and the fast update: rebuilt by _setup_model, never saved
+_NOT_SAVED = [
+    *("actor", "critic", "actor_target", "critic_target", "_critic_params", "_fast_update", "fast_path_fallback"),
+    *(f"{net}_batch_norm_stats{target}" for net in ("actor", "critic") for target in ("", "_target")),
+]
 
 
 class DDPG(OffPolicyAlgorithm):
@@ -101,13 +101,13 @@ class DDPG(OffPolicyAlgorithm):
         :class:`sb3_ddpg_ext.noise.GaussianNoise` (SB3's noise classes work, unscheduled). See ``docs/noise.rst``.
     :param param_noise: adaptive parameter-space noise (Plappert et al. 2018): an
         :class:`sb3_ddpg_ext.noise.AdaptiveParamNoise`, or a number, its target action std; None for none
-    :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast` (same
-        algorithm, the same numbers to float tolerance, several times faster) whenever the model fits it, else the
-        reference path; ``"reference"``: always the plain, autograd-based ``_train_reference``. See
-        ``docs/performance.rst``.
-    :param check_finite: stop training with a :class:`sb3_ddpg_ext.errors.NonFiniteError` naming the quantity, the
-        update and the env step when a loss, the mean Q-value, a weight, a reward or an observation is NaN or
-        infinite (:mod:`sb3_ddpg_ext.guard`; no extra device synchronisation per step); False: train on regardless
+    :param train_impl: ``"fast"`` (default): the gradient steps run in :mod:`sb3_ddpg_ext.fast` (same algorithm,
+        the same numbers to float tolerance, several times faster) whenever the model fits it, else the reference
+        path; ``"reference"``: always the plain autograd update of :meth:`train`. See ``docs/performance.rst``.
+    :param check_finite: stop training with a :class:`sb3_ddpg_ext.common.errors.NonFiniteError` naming the
+        quantity, the update and the env step when a loss, the mean Q-value, a weight, a reward or an observation is
+        NaN or infinite (:mod:`sb3_ddpg_ext.common.guard`; no extra device synchronisation per step); False: train on
+        regardless
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -115,6 +115,9 @@ class DDPG(OffPolicyAlgorithm):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
+    #: The action noise's generator is seeded from the model's seed by the class itself (and again on load), by the
+    #: rule of :class:`sb3_ddpg_ext.common.seeding.Seeds`
+    seeds_action_noise: ClassVar[bool] = True
     policy: DDPGPolicy
     actor: Actor
     actor_target: Actor
@@ -156,7 +159,7 @@ class DDPG(OffPolicyAlgorithm):
         train_impl: str = "fast",
         check_finite: bool = True,
     ):
-        # Every argument DDPG constrains, checked (sb3_ddpg_ext.arguments); NumPy scalars come back as Python
+        # Every argument DDPG constrains, checked (sb3_ddpg_ext.common.arguments); NumPy scalars come back as Python
         # numbers, which SB3 gets instead (it refuses some NumPy scalars)
         args = self._check_arguments(locals())
         if env is not None and not isinstance(env, str):  # before SB3's own assertions on the space
@@ -197,13 +200,13 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_loss = args["critic_loss"]
         self.train_impl = args["train_impl"]
         self.check_finite = check_bool("check_finite", check_finite)
-        # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.exploration)
+        # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise.exploration)
         self.exploration = ExplorationController(noise_schedule, param_noise)
 
         if _init_setup_model:
             self._setup_model()
 
-    # The argument checks live in sb3_ddpg_ext.arguments (on top of sb3_ddpg_ext.validation's rules)
+    # The argument checks live in sb3_ddpg_ext.common.arguments (on top of sb3_ddpg_ext.common.validation's rules)
     _check_arguments = staticmethod(check_ddpg_arguments)
     _check_action_space = staticmethod(check_action_space)
 
@@ -298,41 +301,11 @@ class DDPG(OffPolicyAlgorithm):
         """
         Run ``gradient_steps`` DDPG updates on minibatches from the replay buffer.
 
-        With ``train_impl="fast"`` the updates run in :class:`sb3_ddpg_ext.fast.FastMLPUpdate` when the model fits it
-        (MLP networks, Adam; see :func:`sb3_ddpg_ext.fast.unsupported_reason`), otherwise, and with
-        ``train_impl="reference"``, in :meth:`_train_reference`. Both compute the same update and log the same keys;
-        ``fast_path_fallback`` holds why the last call could not use the fast path (None if it could or was not asked).
-
-        :param gradient_steps: number of gradient steps
-        :param batch_size: minibatch size
-        """
-        fast = None
-        if self.train_impl == "fast" and gradient_steps > 0:
-            # The fast update of the last call if it still backs the policy, else a new one, else why none applies
-            fast, reason = get_fast_update(self.policy, self._fast_update)
-            if reason is not None and reason != self.fast_path_fallback and self.verbose >= 1:
-                print(f"DDPG trains with the reference update (train_impl='fast' does not apply: {reason})")
-            self._fast_update, self.fast_path_fallback = fast, reason
-        if fast is None:
-            self._train_reference(gradient_steps, batch_size)
-            return
-
-        # The update of _train_reference, step for step, on flat buffers without autograd (sb3_ddpg_ext.fast)
-        self.policy.set_training_mode(True)
-        self._update_learning_rate()
-        assert self.replay_buffer is not None
-        settings = UpdateSettings(
-            gamma=self.gamma, tau=self.tau, max_grad_norm=self.max_grad_norm, huber=self.critic_loss == "huber"
-        )
-        critic_loss, actor_loss, q_mean = fast.train(
-            self.replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env=self._vec_normalize_env
-        )
-        self._n_updates += gradient_steps
-        self._record_update(critic_loss, actor_loss, q_mean)
-
-    def _train_reference(self, gradient_steps: int, batch_size: int = 100) -> None:
-        """
-        The plain update, with autograd and ``optimizer.step()``: the reference the fast path is tested against.
+        The update below, top to bottom, is the reference. With ``train_impl="fast"`` (the default) the same update
+        runs in :class:`sb3_ddpg_ext.fast.FastMLPUpdate` when the model fits it (MLP networks, Adam; see
+        :func:`sb3_ddpg_ext.fast.unsupported_reason`): the same numbers to float tolerance, on flat buffers without
+        autograd. Both log the same keys; ``fast_path_fallback`` holds why the last call could not use the fast
+        path (None if it could or was not asked).
 
         :param gradient_steps: number of gradient steps
         :param batch_size: minibatch size
@@ -342,6 +315,21 @@ class DDPG(OffPolicyAlgorithm):
         self._update_learning_rate()
         assert self.replay_buffer is not None
 
+        # --- The fast path: this update, step for step, in sb3_ddpg_ext.fast -------------------------------------
+        fast = self._fast_path() if gradient_steps > 0 else None
+        if fast is not None:
+            settings = UpdateSettings(
+                gamma=self.gamma, tau=self.tau, max_grad_norm=self.max_grad_norm, huber=self.critic_loss == "huber"
+            )
+            # (critic loss, actor loss, mean Q), each the mean over the gradient steps
+            means = fast.train(
+                self.replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env=self._vec_normalize_env
+            )
+            self._n_updates += gradient_steps
+            self._record_update(*means)
+            return
+
+        # --- The reference path: autograd and optimizer.step() ------------------------------------------------------
         actor_losses, critic_losses, q_means = [], [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
@@ -380,6 +368,16 @@ class DDPG(OffPolicyAlgorithm):
             q_means.append(current_q.mean().item())
 
         self._record_update(float(np.mean(critic_losses)), float(np.mean(actor_losses)), float(np.mean(q_means)))
+
+    def _fast_path(self) -> FastMLPUpdate | None:
+        """The fast update of the last call if it still backs the policy, else a new one, else None (and why)."""
+        if self.train_impl != "fast":
+            return None
+        fast, reason = get_fast_update(self.policy, self._fast_update)
+        if reason is not None and reason != self.fast_path_fallback and self.verbose >= 1:
+            print(f"DDPG trains with the reference update (train_impl='fast' does not apply: {reason})")
+        self._fast_update, self.fast_path_fallback = fast, reason
+        return fast
 
     def _record_update(self, critic_loss: float, actor_loss: float, q_mean: float) -> None:
         """Log the update's losses and mean Q-value; with ``check_finite``, stop on one that is not finite."""
@@ -440,7 +438,8 @@ class DDPG(OffPolicyAlgorithm):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        # The schedule sets the noise scale; with parameter noise the perturbed actor acts (sb3_ddpg_ext.exploration)
+        # The schedule sets the noise scale; with parameter noise the perturbed actor acts
+        # (sb3_ddpg_ext.noise.exploration)
         self.exploration.before_action(self, learning_starts)
         if self.exploration.uses_perturbed_actor(self, learning_starts):
             return self.exploration.perturbed_action(self, action_noise, n_envs)
@@ -458,7 +457,6 @@ class DDPG(OffPolicyAlgorithm):
         super().dump_logs()
 
     def _excluded_save_params(self) -> list[str]:
-        # The aliases into the policy, the batch-norm views and the fast update are rebuilt by _setup_model
         return [*super()._excluded_save_params(), *_NOT_SAVED]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -468,7 +466,7 @@ class DDPG(OffPolicyAlgorithm):
     def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
         """
         SB3's ``save`` (a zip SB3's ``load`` reads), plus ``manifest.json``, the model in plain JSON, from which
-        ``load(path, weights_only=True)`` rebuilds it without unpickling (:mod:`sb3_ddpg_ext.manifest`).
+        ``load(path, weights_only=True)`` rebuilds it without unpickling (:mod:`sb3_ddpg_ext.persistence.manifest`).
 
         :param path: the file (``.zip`` added when it has no suffix) or a writable file object
         :param exclude: attributes to leave out of ``data``, beyond the default ones
@@ -478,10 +476,16 @@ class DDPG(OffPolicyAlgorithm):
 
     @classmethod
     def load(  # type: ignore[override]
-        cls: type[SelfDDPG], path: Any, env: GymEnv | None = None, device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None, print_system_info: bool = False, force_reset: bool = True,
-        weights_only: bool = False, **kwargs: Any,
-    ) -> SelfDDPG:  # fmt: skip
+        cls: type[SelfDDPG],
+        path: Any,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        weights_only: bool = False,
+        **kwargs: Any,
+    ) -> SelfDDPG:
         """
         SB3's ``load``, which **unpickles** the file's ``data`` (a file made to do so runs code: only for files you
         trust), or with ``weights_only=True`` a rebuild from the file's manifest through the constructor (every value
@@ -490,7 +494,7 @@ class DDPG(OffPolicyAlgorithm):
 
         :param custom_objects: replacements for entries of ``data``; ignored with ``weights_only=True``
         :param weights_only: rebuild from the manifest; a file without one (SB3's zips) raises
-            :class:`sb3_ddpg_ext.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``
+            :class:`sb3_ddpg_ext.persistence.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``
         :param kwargs: attributes to change (``gamma``, ``noise_schedule``...), checked as the constructor's arguments
         """
         if weights_only:

@@ -33,6 +33,7 @@ from typing import Any
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_ddpg_ext.common.seeding import Seeds
 from sb3_ddpg_ext.config import ZooConfig, parse_entry
 
 __all__ = ["PRESETS", "Preset", "apply_preset", "get_preset", "list_presets"]
@@ -213,13 +214,11 @@ def get_preset(
     :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
     :param n_envs: number of envs the noise is for
     :param seed: the seed the model will be built with: the SB3 algorithms' (``td3``) action noise is seeded from it
-        by the rule of :class:`sb3_ddpg_ext.build.Seeds` (:class:`sb3_ddpg_ext.DDPG` seeds its noise from the
+        by the rule of :class:`sb3_ddpg_ext.common.seeding.Seeds` (:class:`sb3_ddpg_ext.DDPG` seeds its noise from the
         model's seed by the same rule)
     :return: ``(algorithm class, kwargs)``
     :raises ValueError: for an unknown name, or a preset with noise and no action space
     """
-    from sb3_ddpg_ext.build import Seeds, make_action_noise  # the build path builds on the presets
-
     config = preset_config(name, policy=policy)
     kwargs = dict(config.model_kwargs)
     if config.noise_type is not None:
@@ -229,7 +228,7 @@ def get_preset(
                 "pass action_space=env.action_space"
             )
         noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
-        kwargs["action_noise"] = make_action_noise(config, action_space, n_envs=n_envs, seed=noise_seed)
+        kwargs["action_noise"] = config.make_action_noise(action_space, n_envs=n_envs, seed=noise_seed)
     return config.algo_class, kwargs
 
 

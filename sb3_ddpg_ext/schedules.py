@@ -32,7 +32,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from sb3_ddpg_ext.validation import check_float, is_number
+from sb3_ddpg_ext.common.validation import check_float, is_number
 
 __all__ = [
     "ConstantSchedule",

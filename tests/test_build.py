@@ -1,5 +1,5 @@
 """
-Every entry point builds through the one path (:mod:`sb3_ddpg_ext.build`): for the same entry and seed, the same
+Every entry point builds through the one path (:mod:`sb3_ddpg_ext.run.build`): for the same entry and seed, the same
 model arguments, the same seeds and the same first actions (random warm-up actions, then noisy policy actions).
 """
 
@@ -12,10 +12,11 @@ import torch as th
 from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_ddpg_ext import training
-from sb3_ddpg_ext.build import EVAL_SEED_OFFSET, Seeds, build_run, make_env, resolve_config
 from sb3_ddpg_ext.cli import main
+from sb3_ddpg_ext.common.seeding import EVAL_SEED_OFFSET, Seeds
 from sb3_ddpg_ext.presets import get_preset
+from sb3_ddpg_ext.run import lifecycle
+from sb3_ddpg_ext.run.build import build_run, make_env, resolve_config
 
 ENTRY = """
 Pendulum-v1:
@@ -69,7 +70,7 @@ def test_seeding_rule():
 
 def test_cli_train_builds_through_the_one_path(tmp_path, entry_file, monkeypatch):
     built, recorder = [], RecordActions()
-    real_build_run = training.build_run
+    real_build_run = lifecycle.build_run
 
     def spy(*args, **kwargs):
         run = real_build_run(*args, **kwargs)
@@ -77,7 +78,7 @@ def test_cli_train_builds_through_the_one_path(tmp_path, entry_file, monkeypatch
         built.append(run)
         return run
 
-    monkeypatch.setattr(training, "build_run", spy)
+    monkeypatch.setattr(lifecycle, "build_run", spy)
     arguments = ["train", "--hyperparams", str(entry_file), "--seed", str(SEED), "--log-folder", str(tmp_path)]
     assert main([*arguments, "--n-eval-episodes", "1", "--no-progress-bar"]) == 0
     config = resolve_config("Pendulum-v1", entry_file)

@@ -23,9 +23,9 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.checkpoint import CheckpointCallback, continue_from_checkpoint, latest_checkpoint
 from sb3_ddpg_ext.noise import OUNoise
-from sb3_ddpg_ext.runs import RunFolder
+from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, continue_from_checkpoint, latest_checkpoint
+from sb3_ddpg_ext.run.folder import RunFolder
 
 ENTRY = """
 Pendulum-v1:
@@ -70,6 +70,7 @@ def train_command(entry: Path, log_folder: Path, *extra: str) -> list[str]:
     ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("impl", ["reference", "fast"])
 def test_sigkill_at_a_random_point_then_resume_is_bit_identical(tmp_path, impl):
     entry = tmp_path / "entry.yml"
@@ -152,7 +153,7 @@ def test_python_api_resumes_exactly(tmp_path):
     whole.learn(total)
     stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1))
     stop = random.Random(0).randrange(250, 550)
-    stopped.learn(total, callback=[CheckpointCallback(100, tmp_path / "ckpt"), StopAt(stop)])
+    stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(stop)])
     resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total
     assert same_weights(whole, resumed)
@@ -167,7 +168,7 @@ def test_python_api_resumes_exactly_on_the_fast_path(tmp_path):
     whole = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), "fast")
     whole.learn(total)
     stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), "fast")
-    stopped.learn(total, callback=[CheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
+    stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
     resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total and resumed._fast_update is not None
     assert same_weights(whole, resumed)
@@ -202,7 +203,7 @@ def test_fast_acting_is_sb3s_bit_for_bit(bounds):
 
 def test_checkpoint_without_the_buffer_says_it_is_not_exact(tmp_path):
     model = make_model(make_vec_env("Pendulum-v1", n_envs=1, seed=1))
-    model.learn(200, callback=CheckpointCallback(100, tmp_path / "ckpt", include_replay_buffer=False))
+    model.learn(200, callback=RunCheckpointCallback(100, tmp_path / "ckpt", include_replay_buffer=False))
     checkpoint = latest_checkpoint(tmp_path / "ckpt")
     assert checkpoint is not None and not (checkpoint / "replay_buffer.pkl").exists()
     state = json.loads((checkpoint / "state.json").read_text())
@@ -213,7 +214,7 @@ def test_an_env_whose_state_cannot_be_saved_is_named(tmp_path):
     pytest.importorskip("Box2D")
     env = make_vec_env("LunarLanderContinuous-v3", n_envs=1, seed=0)
     model = DDPG("MlpPolicy", env, learning_starts=10, batch_size=8, buffer_size=500, policy_kwargs=dict(net_arch=[8]))
-    model.learn(120, callback=CheckpointCallback(50, tmp_path / "ckpt"))
+    model.learn(120, callback=RunCheckpointCallback(50, tmp_path / "ckpt"))
     state = json.loads((latest_checkpoint(tmp_path / "ckpt") / "state.json").read_text())
     assert state["exact"] is False and "LunarLander" in " ".join(state["not_exact_because"])
     resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("LunarLanderContinuous-v3", seed=0), 150)

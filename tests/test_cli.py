@@ -12,9 +12,9 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.build import make_env
 from sb3_ddpg_ext.cli import build_parser, main, next_run_dir
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, read_hyperparams
+from sb3_ddpg_ext.run.build import make_env
 
 TINY = """
 Pendulum-v1:
@@ -175,6 +175,7 @@ def test_console_script_and_zoo_subcommand(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_readme_command_reaches_the_tuned_result(tmp_path):
     """The README's command as is (20k steps, ~2-5 minutes on 2 cores): the tuned Pendulum-v1 entry."""
     result = subprocess.run(

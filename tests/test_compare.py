@@ -65,6 +65,7 @@ def table_row(report: str, env: str, method: str) -> list[str]:
     raise AssertionError(f"no row for {method}")
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::FutureWarning")
 def test_tiny_grid_report_matches_rliable_and_a_rerun_runs_only_new_seeds(tmp_path, tiny_file, capsys):
     output = tmp_path / "out"
@@ -114,6 +115,7 @@ def test_tiny_grid_report_matches_rliable_and_a_rerun_runs_only_new_seeds(tmp_pa
     assert table_row((output / "report.md").read_text(), "Pendulum-v1", "td3")[1] == "3"
 
 
+@pytest.mark.slow
 def test_sigkill_of_a_worker_then_rerun_finishes_the_grid_without_loss_or_double(tmp_path, tiny_file):
     output = tmp_path / "out"
     args = compare_args(

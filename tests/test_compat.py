@@ -1,28 +1,37 @@
-"""Models saved by release 0.1.0 load and act identically after the package's split (``tests/data/``)."""
+"""Models saved by release 0.1.0, and by the 0.1 layout before 0.2.0's regrouping, load and act identically
+(``tests/data/``)."""
 
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.noise import OUNoise
+from sb3_ddpg_ext.noise import AdaptiveParamNoise, GaussianNoise, OUNoise
 from sb3_ddpg_ext.schedules import LinearSchedule
 
 DATA = Path(__file__).parent / "data"
 
 
-def test_release_010_model_loads_and_acts_identically():
-    expected = np.load(DATA / "ddpg_v010_expected.npz")
-    model = DDPG.load(DATA / "ddpg_v010.zip", device="cpu")
+def load_and_check(name: str, **load_kwargs) -> DDPG:
+    """Load ``tests/data/<name>.zip`` and check it against ``<name>_expected.npz``: steps, noise scale, actions, the
+    next noise draws."""
+    expected = np.load(DATA / f"{name}_expected.npz")
+    model = DDPG.load(DATA / f"{name}.zip", device="cpu", **load_kwargs)
     assert model.num_timesteps == int(expected["num_timesteps"])
-    assert model.exploration.schedule == LinearSchedule(1, 0.1)
-    assert isinstance(model.action_noise, OUNoise)
     assert model.action_noise.scale == float(expected["noise_scale"])
     actions, _ = model.predict(expected["observations"], deterministic=True)
     np.testing.assert_array_equal(actions, expected["actions"])
     noise = np.stack([model.action_noise() for _ in range(len(expected["noise"]))])
     np.testing.assert_array_equal(noise, expected["noise"])
+    return model
+
+
+def test_release_010_model_loads_and_acts_identically():
+    model = load_and_check("ddpg_v010")
+    assert model.exploration.schedule == LinearSchedule(1, 0.1)
+    assert isinstance(model.action_noise, OUNoise)
 
 
 def test_release_010_model_trains_on():
@@ -31,3 +40,19 @@ def test_release_010_model_trains_on():
     assert model.num_timesteps == 260
     for param in model.policy.parameters():
         assert np.all(np.isfinite(param.detach().numpy()))
+
+
+# ----- a model saved by the last 0.1 layout (before the regrouping of 0.2.0): its pickles name
+# sb3_ddpg_ext.exploration, sb3_ddpg_ext.noise.action and .param; it has a manifest (tests/data/make_v011_fixture.py)
+@pytest.mark.parametrize("weights_only", [False, True])
+def test_model_saved_before_the_regrouping_loads_and_acts_identically(weights_only):
+    model = load_and_check("ddpg_v011", weights_only=weights_only)
+    assert isinstance(model.action_noise, GaussianNoise)
+    assert isinstance(model.exploration.param_noise, AdaptiveParamNoise)
+
+
+def test_old_exploration_path_is_the_new_class():
+    from sb3_ddpg_ext.exploration import ExplorationController as Old
+    from sb3_ddpg_ext.noise.exploration import ExplorationController
+
+    assert Old is ExplorationController

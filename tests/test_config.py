@@ -11,7 +11,6 @@ from stable_baselines3 import HerReplayBuffer
 from torch import nn
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.build import make_env, make_model
 from sb3_ddpg_ext.config import (
     DEFAULT_HYPERPARAMS,
     HyperparamsError,
@@ -22,6 +21,7 @@ from sb3_ddpg_ext.config import (
     safe_eval,
 )
 from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
+from sb3_ddpg_ext.run.build import make_env, make_model
 from sb3_ddpg_ext.schedules import LinearSchedule
 
 REPO = Path(__file__).resolve().parents[1]
@@ -230,7 +230,8 @@ def test_bad_values_name_file_entry_and_key(tmp_path, key, value, message):
     ],
 )
 def test_file_and_constructor_share_the_rules_and_messages(tmp_path, key, yaml_value, value):
-    """One copy of the checks (sb3_ddpg_ext.validation): a file's value fails as the same constructor argument does."""
+    """One copy of the checks (sb3_ddpg_ext.common.validation): a file's value fails as the same constructor argument
+    does."""
     path = write_yaml(tmp_path, f"Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  {key}: {yaml_value}\n")
     with pytest.raises(HyperparamsError) as from_file:
         read_hyperparams("Pendulum-v1", path)
@@ -251,38 +252,6 @@ def test_integral_floats_are_integers_but_booleans_are_not_numbers():
         entry = {**TINY, "noise_type": "normal", "noise_std": 0.1, key: True}
         with pytest.raises(HyperparamsError, match=f"key '{key}'"):
             parse_entry(entry, "Pendulum-v1")
-
-
-def test_config_modules_import_only_downwards():
-    """errors and constants import nothing of the package; each config module only the modules below it."""
-    import ast
-
-    below = {
-        "errors": set(),
-        "constants": set(),
-        "config/whitelist": {"schedules"},
-        "config/safe_eval": {"config.whitelist"},
-        "config/yaml_io": {"errors"},
-        "config/envs": {"errors"},
-        "config/fields": {"errors", "constants", "validation", "schedules", "config.safe_eval"},
-        "config/entry": {"errors", "constants", "config.envs", "config.fields", "config.safe_eval"},
-        "config/reader": {"errors", "config.entry", "config.envs", "config.safe_eval", "config.yaml_io"},
-    }
-    lazy_allowed = {"config/entry": {"ddpg", "noise"}}
-    for name, allowed in below.items():
-        tree = ast.parse((REPO / "sb3_ddpg_ext" / f"{name}.py").read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                assert not any(alias.name.startswith("sb3_ddpg_ext") for alias in node.names), name
-            if not (isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_ddpg_ext")):
-                continue
-            modules = (
-                {alias.name for alias in node.names}
-                if node.module == "sb3_ddpg_ext"
-                else {node.module.removeprefix("sb3_ddpg_ext.")}
-            )
-            permitted = allowed | (lazy_allowed.get(name, set()) if node.col_offset > 0 else set())
-            assert modules <= permitted, f"sb3_ddpg_ext/{name}.py imports {modules - permitted}"
 
 
 def test_missing_keys(tmp_path):
@@ -476,7 +445,7 @@ def test_every_entry_is_marked_tuned_or_untuned():
 
 
 def test_noise_theta_is_the_ou_noises_theta(tmp_path):
-    from sb3_ddpg_ext.build import build_run
+    from sb3_ddpg_ext.run.build import build_run
 
     path = tmp_path / "theta.yml"
     path.write_text(

@@ -512,7 +512,8 @@ def test_predict_rescales_to_action_space():
 
 
 def test_release_0_1_names_still_importable_from_ddpg():
-    from sb3_ddpg_ext import constants, ddpg
+    from sb3_ddpg_ext import ddpg
+    from sb3_ddpg_ext.common import constants
 
     assert ddpg.CRITIC_LOSSES is constants.CRITIC_LOSSES and ddpg.TRAIN_IMPLS is constants.TRAIN_IMPLS
     assert issubclass(ddpg.UnsupportedActionSpaceError, ValueError)

@@ -411,6 +411,7 @@ def test_wrapped_optimizer_step_falls_back():
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_learning_curves_agree_over_seeds():
     """Five seeds of Pendulum-v1, fast and reference path: the final returns agree within their confidence interval."""
     final = {}
@@ -519,13 +520,6 @@ def test_fast_package_does_not_import_the_algorithm():
             if isinstance(node, ast.ImportFrom):
                 names = [node.module or ""] + [f"{node.module}.{alias.name}" for alias in node.names]
             assert not any(name.startswith("sb3_ddpg_ext.ddpg") for name in names), (path.name, names)
-
-
-def test_old_import_path():
-    from sb3_ddpg_ext import fast, fast_update
-
-    for name in fast.__all__:
-        assert getattr(fast_update, name) is getattr(fast, name)
 
 
 def test_verbose_fallback_reason_is_printed_once(capsys):

@@ -29,6 +29,7 @@ def pendulum_model(seed: int) -> DDPG:
     )
 
 
+@pytest.mark.slow
 def test_pendulum_learns():
     model = pendulum_model(seed=0)
     model.learn(8000)
@@ -39,6 +40,7 @@ def test_pendulum_learns():
 
 
 @pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_pendulum_learns_more_seeds(seed):
     model = pendulum_model(seed=seed)
@@ -62,6 +64,7 @@ def success_rate(policy, env: gym.Env, n_episodes: int = 20) -> float:
     return float(np.mean(successes))
 
 
+@pytest.mark.slow
 def test_fetch_reach_her_learns():
     gymnasium_robotics = pytest.importorskip("gymnasium_robotics", reason="needs the robotics extra")
     gym.register_envs(gymnasium_robotics)

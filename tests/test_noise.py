@@ -410,7 +410,8 @@ def test_param_noise_as_a_number_with_action_noise_and_schedule():
     assert model.exploration.param_noise.target == pytest.approx(0.1 * (1 - 0.5 * 59 / 60))
 
 
-# --- argument types: NumPy scalars accepted, booleans refused (sb3_ddpg_ext.validation) ----------------------------
+# --- argument types: NumPy scalars accepted, booleans refused (sb3_ddpg_ext.common.validation)
+# ----------------------------
 
 
 def test_numpy_scalars_are_accepted_where_numbers_are():

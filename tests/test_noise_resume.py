@@ -13,7 +13,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_ddpg_ext.noise
 from sb3_ddpg_ext import DDPG, AdaptiveParamNoise, GaussianNoise, LinearSchedule, OUNoise
-from sb3_ddpg_ext.exploration import ExplorationController
+from sb3_ddpg_ext.noise.exploration import ExplorationController
 
 DATA = Path(__file__).parent / "data"
 

@@ -6,10 +6,10 @@ import pytest
 from stable_baselines3 import SAC, TD3
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.build import make_env, make_model
 from sb3_ddpg_ext.config import parse_entry
 from sb3_ddpg_ext.noise import GaussianNoise, OUNoise
 from sb3_ddpg_ext.presets import PRESETS, apply_preset, get_preset, list_presets, preset_config
+from sb3_ddpg_ext.run.build import make_env, make_model
 
 
 @pytest.fixture(scope="module")

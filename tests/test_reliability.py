@@ -15,10 +15,10 @@ import torch as th
 import yaml
 
 from sb3_ddpg_ext import DDPG
-from sb3_ddpg_ext.checkpoint import latest_checkpoint
 from sb3_ddpg_ext.cli import main
-from sb3_ddpg_ext.errors import NonFiniteError
-from sb3_ddpg_ext.runs import RunFolder
+from sb3_ddpg_ext.common.errors import NonFiniteError
+from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint
+from sb3_ddpg_ext.run.folder import RunFolder
 
 
 def sb3_ddpg_ext(*arguments: str, cwd: Path, subprocess_: bool = False) -> subprocess.CompletedProcess:

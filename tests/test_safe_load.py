@@ -26,8 +26,8 @@ from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckA
 from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_ddpg_ext import DDPG, AdaptiveParamNoise, GaussianNoise, OUNoise
-from sb3_ddpg_ext.manifest import MANIFEST, ModelFileError, NoManifestError
 from sb3_ddpg_ext.noise import BaseNoise
+from sb3_ddpg_ext.persistence.manifest import MANIFEST, ModelFileError, NoManifestError
 
 OBS = np.random.default_rng(0).uniform(-1, 1, size=(16, 3)).astype(np.float32)
 

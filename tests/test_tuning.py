@@ -18,10 +18,10 @@ import optuna
 import pytest
 import yaml
 
-from sb3_ddpg_ext.build import resolve_config
 from sb3_ddpg_ext.cli import main
 from sb3_ddpg_ext.config import HyperparamsError
-from sb3_ddpg_ext.engine import open_storage
+from sb3_ddpg_ext.distributed import open_storage
+from sb3_ddpg_ext.run.build import resolve_config
 from sb3_ddpg_ext.tuning import TuneSettings, TuningError, counts, default_space, load_space, open_study, tune
 from sb3_ddpg_ext.tuning.objective import Objective
 
@@ -138,6 +138,7 @@ def test_space_file_errors_name_the_key(tmp_path, text, match):
 # ----------------------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_tiny_search_writes_yaml_csv_plots_and_the_yaml_trains(tmp_path, space_file, capsys):
     output = tmp_path / "out"
     assert main(tune_args(space_file, output)) == 0
@@ -191,6 +192,7 @@ def test_a_diverging_trial_fails_with_its_reason_and_the_search_goes_on(tmp_path
         assert trial.user_attrs["fail_reason"].startswith("diverged: the evaluation at step 200 returned nan")
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     output = tmp_path / "out"
     args = [*tune_args(space_file, output, "--heartbeat-interval", "1", "--grace-period", "2")]
@@ -333,6 +335,7 @@ def postgres():
             pass
 
 
+@pytest.mark.slow
 def test_two_postgres_workers_add_up_to_the_count(tmp_path, space_file, postgres):
     name = f"test-two-workers-{uuid.uuid4().hex[:8]}"
     postgres.append(name)
@@ -347,6 +350,7 @@ def test_two_postgres_workers_add_up_to_the_count(tmp_path, space_file, postgres
     assert all(t.user_attrs["fail_reason"].startswith("not run") for t in study.trials if t.state.name == "FAIL")
 
 
+@pytest.mark.slow
 def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_path, space_file, postgres):
     name = f"test-kill-{uuid.uuid4().hex[:8]}"
     postgres.append(name)
@@ -401,7 +405,7 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
 
 def test_the_ou_theta_is_searched_and_reaches_the_noise():
     """noise_theta is a dimension when the noise is OU; the trial's entry builds OU noise with that theta."""
-    from sb3_ddpg_ext.build import build_run
+    from sb3_ddpg_ext.run.build import build_run
 
     space = default_space()
     assert space["noise_theta"].log

@@ -22,9 +22,9 @@ from rl_zoo3.utils import ALGOS  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from sb3_ddpg_ext import DDPG, zoo  # noqa: E402
-from sb3_ddpg_ext.build import make_env, make_model  # noqa: E402
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, load_hyperparams_file, missing_env_dependency, parse_entry  # noqa: E402
 from sb3_ddpg_ext.noise import GaussianNoise, OUNoise  # noqa: E402
+from sb3_ddpg_ext.run.build import make_env, make_model  # noqa: E402
 from sb3_ddpg_ext.schedules import LinearSchedule  # noqa: E402
 
 ENTRIES = load_hyperparams_file(DEFAULT_HYPERPARAMS)

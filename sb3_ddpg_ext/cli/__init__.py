@@ -2,7 +2,7 @@
 The ``sb3-ddpg-ext`` command: argument parsing only, every command a function of the package.
 
 =====================  ==============================================================================
-``train``              :func:`sb3_ddpg_ext.training.train_and_save` from an entry (``cli/train.py``)
+``train``              :func:`sb3_ddpg_ext.run.training.train_and_save` from an entry (``cli/train.py``)
 ``zoo``                the RL Zoo's scripts with ``ddpg_ext`` registered (``python -m sb3_ddpg_ext.zoo``)
 =====================  ==============================================================================
 
@@ -15,8 +15,8 @@ import importlib
 import sys
 
 from sb3_ddpg_ext.config import HyperparamsError
-from sb3_ddpg_ext.engine import StorageError
-from sb3_ddpg_ext.runs import next_run_dir
+from sb3_ddpg_ext.distributed import StorageError
+from sb3_ddpg_ext.run.folder import next_run_dir
 
 __all__ = ["COMMANDS", "build_parser", "main", "next_run_dir"]
 

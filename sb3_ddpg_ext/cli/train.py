@@ -1,7 +1,7 @@
 """
 ``sb3-ddpg-ext train --env Pendulum-v1``: train from the env's entry of ``hyperparams/ddpg_ext.yml`` (read by the
 safe reader, :mod:`sb3_ddpg_ext.config`), with a progress bar, logs to TensorBoard and csv, save the model with its
-resolved hyperparameters into a run folder (:mod:`sb3_ddpg_ext.runs`) and print the final evaluation.
+resolved hyperparameters into a run folder (:mod:`sb3_ddpg_ext.run.folder`) and print the final evaluation.
 """
 
 import argparse
@@ -10,14 +10,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_ddpg_ext.build import resolve_config
-from sb3_ddpg_ext.checkpoint import latest_checkpoint, read_state
 from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
+from sb3_ddpg_ext.common.validation import check_bool, check_int, check_seed
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
+from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint, read_state
 from sb3_ddpg_ext.presets import PRESETS, list_presets
-from sb3_ddpg_ext.runs import RunFolder
-from sb3_ddpg_ext.training import train_and_save
-from sb3_ddpg_ext.validation import check_bool, check_int, check_seed
+from sb3_ddpg_ext.run.build import resolve_config
+from sb3_ddpg_ext.run.folder import RunFolder
+from sb3_ddpg_ext.run.training import train_and_save
 
 
 def set_num_threads(n: int) -> None:
@@ -71,8 +71,9 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
 
 def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace) -> list[Any]:
     """The callbacks of ``--diagnostics``: Q statistics and the overestimation along evaluation episodes."""
-    from sb3_ddpg_ext.build import Seeds, make_env
+    from sb3_ddpg_ext.common.seeding import Seeds
     from sb3_ddpg_ext.diagnostics import OverestimationCallback, QStatsCallback
+    from sb3_ddpg_ext.run.build import make_env
 
     eval_freq = settings["eval_freq"] if settings["eval_freq"] > 0 else max(config.n_timesteps // 10, 1)
     return [

@@ -144,13 +144,13 @@ def run_comparison(
     :param progress: show the progress
     :param reps: bootstrap replications of the report's CIs
     :param bootstrap_seed: their seed
-    :param heartbeat_interval: see :func:`sb3_ddpg_ext.engine.open_storage`
-    :param grace_period: see :func:`sb3_ddpg_ext.engine.open_storage`
+    :param heartbeat_interval: see :func:`sb3_ddpg_ext.distributed.open_storage`
+    :param grace_period: see :func:`sb3_ddpg_ext.distributed.open_storage`
     :param poll_interval: seconds a worker waits between looks when other trials run
     :param run: False: write the report only
     :return: what it did
     """
-    from sb3_ddpg_ext.engine import run_workers
+    from sb3_ddpg_ext.distributed import run_workers
 
     output = Path(output_dir)
     output.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """
-The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.engine.open_storage`): one study, one trial
-per (method, env, seed) cell.
+The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.distributed.open_storage`): one study, one
+trial per (method, env, seed) cell.
 
 * **Planning** (:func:`plan_grid`): each cell of the grid that has no COMPLETE, WAITING or RUNNING trial is enqueued
   as a WAITING trial whose user attributes are the cell (:class:`~sb3_ddpg_ext.compare.run.CellSpec`: the resolved
@@ -29,7 +29,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.compare.run import CellSpec, run_cell
-from sb3_ddpg_ext.engine import open_storage, sqlite_lock
+from sb3_ddpg_ext.distributed import open_storage, sqlite_lock
 
 __all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
 
@@ -260,6 +260,6 @@ def worker_main(
     grace_period: int | None = None,
     poll_interval: float = POLL_INTERVAL,
 ) -> None:
-    """The target of :func:`sb3_ddpg_ext.engine.run_workers`: open the study and :func:`work`."""
+    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: open the study and :func:`work`."""
     study = open_study(storage_url, output_dir, study_name, heartbeat_interval, grace_period)
     work(study, output_dir, poll_interval=poll_interval)

@@ -23,10 +23,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from sb3_ddpg_ext.build import resolve_config
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, parse_entry
 from sb3_ddpg_ext.config.yaml_io import load_hyperparams_file
 from sb3_ddpg_ext.presets import list_presets
+from sb3_ddpg_ext.run.build import resolve_config
 
 __all__ = ["OWN_METHOD", "ZOO_METHODS", "list_methods", "resolve_method", "zoo_entry_name", "zoo_hyperparams_path"]
 

@@ -33,8 +33,8 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
+from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.compare.grid import cell_trials
-from sb3_ddpg_ext.runs import atomic_write_text
 
 __all__ = [
     "EVALUATION_COLUMNS",

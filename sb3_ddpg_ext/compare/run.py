@@ -2,7 +2,7 @@
 One run of a comparison: a (method, env, seed) cell built on the build path, trained with a deterministic evaluation
 and the critic's bias every ``eval_freq`` steps, timed, in its run folder ``OUTPUT/runs/<method>/<env>_seed<k>/``.
 
-The run folder (written through :class:`sb3_ddpg_ext.runs.RunFolder`) holds ``run.yml`` (status, results),
+The run folder (written through :class:`sb3_ddpg_ext.run.folder.RunFolder`) holds ``run.yml`` (status, results),
 ``hyperparams.yml`` (the resolved entry), ``evaluations.json`` (rewritten atomically after each evaluation) and the
 training env's Monitor file. The study holds the same results (the report reads them from there, so that runs made on
 other machines count).
@@ -19,11 +19,12 @@ from typing import Any
 
 import yaml
 
-from sb3_ddpg_ext.build import build_run
+from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, parse_entry
 from sb3_ddpg_ext.config.entry import algorithm_class
 from sb3_ddpg_ext.diagnostics import EvaluationResult, OverestimationCallback
-from sb3_ddpg_ext.runs import RunFolder, atomic_write_text
+from sb3_ddpg_ext.run.folder import RunFolder
+from sb3_ddpg_ext.run.lifecycle import RunLifecycle
 
 __all__ = ["ALGO_KEYS", "CellSpec", "algo_key", "run_cell", "run_folder"]
 
@@ -136,15 +137,14 @@ def run_cell(
         if on_evaluation is not None:
             on_evaluation(result)
 
-    run = None
-    try:
-        run = build_run(config, seed=spec.seed, run_dir=folder.path, verbose=0)
+    with RunLifecycle(folder) as run_life:
+        run = run_life.build(config, spec.seed, verbose=0)
         assert run.eval_env is not None
         evaluator = OverestimationCallback(
             run.eval_env, eval_freq=spec.eval_freq, n_eval_episodes=spec.n_eval_episodes, on_evaluation=evaluated
         )
         start = time.perf_counter()
-        run.model.learn(total_timesteps=spec.n_timesteps, callback=[*run.callbacks, evaluator], progress_bar=False)
+        run_life.learn(spec.n_timesteps, [*run.callbacks, evaluator], progress_bar=False)
         wall_time = time.perf_counter() - start
         eval_time = sum(float(evaluation["time"]) for evaluation in evaluations)
         train_time = max(wall_time - eval_time, 1e-9)
@@ -157,11 +157,5 @@ def run_cell(
             "steps_per_s": run.model.num_timesteps / train_time,
             "n_timesteps": int(run.model.num_timesteps),
         }
-        folder.complete(**results)
-    except BaseException as error:
-        folder.fail(error)
-        raise
-    finally:
-        if run is not None:
-            run.close()
+        run_life.complete(**results)
     return {**results, "evaluations": evaluations}

@@ -3,7 +3,7 @@ The checked entry (:class:`ZooConfig`) and :func:`parse_entry`, which checks eve
 strings safely.
 
 Every key is checked: an unknown key, a value of the wrong type or out of range are errors naming where they are (the
-ranges and messages are the constructor's, from :mod:`sb3_ddpg_ext.validation`). A :class:`ZooConfig` builds the
+ranges and messages are the constructor's, from :mod:`sb3_ddpg_ext.common.validation`). A :class:`ZooConfig` builds the
 envs, the action noise and the model the same way for every entry point of the package (``train``, ``compare``,
 ``tune``, the Zoo hand-over).
 """
@@ -14,30 +14,35 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import yaml
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
+from sb3_ddpg_ext import noise
+from sb3_ddpg_ext.common.constants import NOISE_TYPES
+from sb3_ddpg_ext.common.errors import HyperparamsError
+from sb3_ddpg_ext.common.files import to_yaml_safe
+from sb3_ddpg_ext.common.safe_eval import suggest
 from sb3_ddpg_ext.config.fields import (
-    _REJECTED,
     ENV_KEYS,
-    _accepted_keywords,
-    _check_keywords,
-    _check_model_key,
-    _check_policy_kwargs,
-    _choice,
-    _class_list,
-    _class_value,
-    _float,
-    _int,
-    _literal_mapping,
-    _policy_class,
-    _Where,
+    REJECTED_KEYS,
+    Where,
+    accepted_keywords,
+    check_keywords,
+    check_model_key,
+    check_policy_kwargs,
+    choice_value,
+    class_list,
+    class_value,
+    float_value,
+    int_value,
+    literal_mapping,
+    resolve_policy_class,
 )
-from sb3_ddpg_ext.config.safe_eval import _suggest
-from sb3_ddpg_ext.constants import NOISE_TYPES
+from sb3_ddpg_ext.ddpg import DDPG
 
 __all__ = ["ZooConfig", "parse_entry"]
 
@@ -104,20 +109,29 @@ class ZooConfig:
                 hyperparams[key] = value
         return parse_entry(hyperparams, self.env_id, algo=self.algo_class, file=self.file, entry=self.entry)
 
+    def make_action_noise(self, action_space: spaces.Space, n_envs: int = 1, seed: Any = None) -> ActionNoise | None:
+        """
+        The entry's action noise (``noise_type``, ``noise_std``, ``noise_theta``), sized to the action space: the
+        package's seeded, per-env, schedulable noise, for every algorithm.
+
+        :param action_space: the env's (Box) action space
+        :param n_envs: number of envs (each gets its own noise state)
+        :param seed: seed of the noise's generator (:meth:`sb3_ddpg_ext.common.seeding.Seeds.action_noise`)
+        :return: the noise, or None without ``noise_type``
+        :raises HyperparamsError: for an action space that is not a Box
+        """
+        if self.noise_type is None:
+            return None
+        if not isinstance(action_space, spaces.Box):
+            raise HyperparamsError(
+                f"action noise needs a Box action space, got {action_space}", self.file, self.entry, "noise_type"
+            )
+        extra = {} if self.noise_theta is None else {"theta": self.noise_theta}
+        return noise.make_action_noise(self.noise_type, self.noise_std, action_space, n_envs=n_envs, seed=seed, **extra)
+
     def to_yaml(self) -> str:
         """:return: the entry in the Zoo's format, ``{env_id: hyperparams}``, readable by :func:`read_hyperparams`"""
-        return yaml.safe_dump({self.env_id: _plain(self.hyperparams)}, sort_keys=False, default_flow_style=False)
-
-
-def _plain(value: Any) -> Any:
-    """Values as YAML can write them safely (tuples as lists)."""
-    if isinstance(value, dict):
-        return {key: _plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(item) for item in value]
-    if isinstance(value, (np.integer, np.floating)):
-        return value.item()
-    return value
+        return yaml.safe_dump({self.env_id: to_yaml_safe(self.hyperparams)}, sort_keys=False, default_flow_style=False)
 
 
 def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
@@ -129,8 +143,6 @@ def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
     if isinstance(algo, type):
         return algo
     if algo in ("ddpg_ext", "ddpg"):
-        from sb3_ddpg_ext.ddpg import DDPG
-
         return DDPG
     if algo in ("td3", "sac", "sb3-ddpg", "sb3_ddpg"):
         import stable_baselines3
@@ -163,33 +175,35 @@ def parse_entry(
         strings the safe parser rejects
     """
     algo_class = algorithm_class(algo)
-    where = _Where(None if file is None else str(file), env_id if entry is None else entry)
+    where = Where(None if file is None else str(file), env_id if entry is None else entry)
     raw = dict(hyperparams)
-    allowed = [name for name in _accepted_keywords(algo_class) or [] if name not in ("self", "env")]
+    allowed = [name for name in accepted_keywords(algo_class) or [] if name not in ("self", "env")]
     for key in raw:
         if not isinstance(key, str):
             raise where.error(None, f"keys must be strings, got {key!r}")
-        if key in _REJECTED:
-            raise where.error(key, f"not allowed in a hyperparameter file: {_REJECTED[key]}")
+        if key in REJECTED_KEYS:
+            raise where.error(key, f"not allowed in a hyperparameter file: {REJECTED_KEYS[key]}")
         if key not in allowed and key not in ENV_KEYS:
-            known = [*ENV_KEYS, *(name for name in allowed if name not in _REJECTED)]
-            raise where.error(key, f"unknown key for {algo_class.__name__}{_suggest(key, known)}")
+            known = [*ENV_KEYS, *(name for name in allowed if name not in REJECTED_KEYS)]
+            raise where.error(key, f"unknown key for {algo_class.__name__}{suggest(key, known)}")
 
     if "n_timesteps" not in raw:
         raise where.error("n_timesteps", "missing: every entry gives its training budget")
     if "policy" not in raw:
         raise where.error("policy", f"missing: give one of {sorted(getattr(algo_class, 'policy_aliases', {}))}")
-    n_timesteps = _int(where, "n_timesteps", raw["n_timesteps"], minimum=1)
-    n_envs = _int(where, "n_envs", raw.get("n_envs", 1), minimum=1)
-    frame_stack = None if raw.get("frame_stack") is None else _int(where, "frame_stack", raw["frame_stack"], minimum=1)
+    n_timesteps = int_value(where, "n_timesteps", raw["n_timesteps"], minimum=1)
+    n_envs = int_value(where, "n_envs", raw.get("n_envs", 1), minimum=1)
+    frame_stack = (
+        None if raw.get("frame_stack") is None else int_value(where, "frame_stack", raw["frame_stack"], minimum=1)
+    )
 
     noise_type = raw.get("noise_type")
     noise_std = 0.0
     if noise_type is not None:
-        _choice(where, "noise_type", noise_type, NOISE_TYPES)
+        choice_value(where, "noise_type", noise_type, NOISE_TYPES)
         if "noise_std" not in raw:
             raise where.error("noise_std", f"missing: noise_type {noise_type!r} needs noise_std")
-        noise_std = _float(where, "noise_std", raw["noise_std"], low=0.0)
+        noise_std = float_value(where, "noise_std", raw["noise_std"], low=0.0)
     elif raw.get("noise_std") is not None:
         raise where.error("noise_std", "given without noise_type ('normal' or 'ornstein-uhlenbeck')")
     noise_theta = None
@@ -199,7 +213,7 @@ def parse_entry(
                 "noise_theta", "is the Ornstein-Uhlenbeck noise's theta: give noise_type 'ornstein-uhlenbeck'"
             )
         # theta * dt < 2 with OUNoise's dt of 0.01: the process stays bounded
-        noise_theta = _float(where, "noise_theta", raw["noise_theta"], low=0.0, high=199.0, low_open=True)
+        noise_theta = float_value(where, "noise_theta", raw["noise_theta"], low=0.0, high=199.0, low_open=True)
 
     normalize: dict[str, Any] | None = None
     if "normalize" in raw:
@@ -207,10 +221,10 @@ def parse_entry(
         if isinstance(value, bool):
             normalize = {} if value else None
         else:
-            normalize = _literal_mapping(where, "normalize", value)
-            _check_keywords(where, "normalize", normalize, VecNormalize, exclude=("venv",))
+            normalize = literal_mapping(where, "normalize", value)
+            check_keywords(where, "normalize", normalize, VecNormalize, exclude=("venv",))
         if normalize is not None and "gamma" in raw:
-            normalize["gamma"] = _float(where, "gamma", raw["gamma"], low=0.0, high=1.0)  # as the Zoo does
+            normalize["gamma"] = float_value(where, "gamma", raw["gamma"], low=0.0, high=1.0)  # as the Zoo does
 
     from stable_baselines3.common.monitor import Monitor
 
@@ -220,40 +234,40 @@ def parse_entry(
             raise where.error(
                 "env_kwargs", f"expected a mapping of the env's keyword arguments, got {raw['env_kwargs']!r}"
             )
-        env_kwargs = _literal_mapping(where, "env_kwargs", raw["env_kwargs"])
+        env_kwargs = literal_mapping(where, "env_kwargs", raw["env_kwargs"])
     monitor_kwargs = {}
     if raw.get("monitor_kwargs") is not None:
-        monitor_kwargs = _literal_mapping(where, "monitor_kwargs", raw["monitor_kwargs"])
-        _check_keywords(where, "monitor_kwargs", monitor_kwargs, Monitor, exclude=("env", "filename"))
-    env_wrappers = _class_list(where, "env_wrapper", raw.get("env_wrapper"), gym.Wrapper, "a gymnasium wrapper class")
-    vec_env_wrappers = _class_list(
+        monitor_kwargs = literal_mapping(where, "monitor_kwargs", raw["monitor_kwargs"])
+        check_keywords(where, "monitor_kwargs", monitor_kwargs, Monitor, exclude=("env", "filename"))
+    env_wrappers = class_list(where, "env_wrapper", raw.get("env_wrapper"), gym.Wrapper, "a gymnasium wrapper class")
+    vec_env_wrappers = class_list(
         where, "vec_env_wrapper", raw.get("vec_env_wrapper"), VecEnvWrapper, "a VecEnvWrapper class"
     )
-    callbacks = _class_list(where, "callback", raw.get("callback"), BaseCallback, "an SB3 callback class")
+    callbacks = class_list(where, "callback", raw.get("callback"), BaseCallback, "an SB3 callback class")
 
     model_kwargs: dict[str, Any] = {}
-    policy_class = _policy_class(where, algo_class, raw["policy"])
+    policy_class = resolve_policy_class(where, algo_class, raw["policy"])
     model_kwargs["policy"] = raw["policy"] if "." not in raw["policy"] else policy_class
     for key, value in raw.items():
         if key in ENV_KEYS or key == "policy":
             continue
         if key == "policy_kwargs":
-            model_kwargs[key] = _check_policy_kwargs(where, policy_class, value)
+            model_kwargs[key] = check_policy_kwargs(where, policy_class, value)
         elif key == "replay_buffer_class":
             from stable_baselines3.common.buffers import ReplayBuffer
 
-            model_kwargs[key] = _class_value(
+            model_kwargs[key] = class_value(
                 where, key, value, ReplayBuffer, "a replay buffer class such as HerReplayBuffer"
             )
         elif key == "replay_buffer_kwargs":
-            model_kwargs[key] = _literal_mapping(where, key, value)
+            model_kwargs[key] = literal_mapping(where, key, value)
         else:
-            model_kwargs[key] = _check_model_key(where, key, value)
+            model_kwargs[key] = check_model_key(where, key, value)
     if "replay_buffer_kwargs" in model_kwargs:
         from stable_baselines3.common.buffers import ReplayBuffer
 
         buffer_class = model_kwargs.get("replay_buffer_class", ReplayBuffer)
-        _check_keywords(
+        check_keywords(
             where,
             "replay_buffer_kwargs",
             model_kwargs["replay_buffer_kwargs"],

@@ -8,7 +8,7 @@ import importlib
 
 import gymnasium as gym
 
-from sb3_ddpg_ext.errors import HyperparamsError
+from sb3_ddpg_ext.common.errors import HyperparamsError
 
 __all__ = ["ENV_PACKAGES", "ensure_env_registered", "missing_env_dependency"]
 

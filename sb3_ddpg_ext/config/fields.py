@@ -1,8 +1,8 @@
 """
-Checks of single keys of an entry: numbers, booleans, choices and schedules (on top of :mod:`sb3_ddpg_ext.validation`,
-the constructor's own checks, so that a file and a constructor call share the range rules and the messages), literal
-mappings, keyword arguments, class names and ``policy_kwargs``. Each raises a :class:`HyperparamsError` naming the
-file, the entry and the key.
+Checks of single keys of an entry: numbers, booleans, choices and schedules (on top of
+:mod:`sb3_ddpg_ext.common.validation`, the constructor's own checks, so that a file and a constructor call share the
+range rules and the messages), literal mappings, keyword arguments, class names and ``policy_kwargs``. Each raises a
+:class:`HyperparamsError` naming the file, the entry and the key.
 """
 
 import importlib
@@ -16,10 +16,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from torch import nn
 
 from sb3_ddpg_ext import schedules
-from sb3_ddpg_ext.config.safe_eval import _suggest, safe_eval
-from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
-from sb3_ddpg_ext.errors import HyperparamsError
-from sb3_ddpg_ext.validation import (
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.common.errors import HyperparamsError
+from sb3_ddpg_ext.common.safe_eval import safe_eval, suggest
+from sb3_ddpg_ext.common.validation import (
     check_bool,
     check_choice,
     check_float,
@@ -32,7 +32,7 @@ __all__ = ["ALLOWED_MODULES", "ENV_KEYS"]
 
 
 @dataclass(frozen=True)
-class _Where:
+class Where:
     """Where a value comes from: the file (or another source) and the entry, named in errors with the key."""
 
     file: str | None
@@ -52,8 +52,9 @@ def _string_number_hint(value: Any) -> str:
     return ""
 
 
-def _checked(where: _Where, key: str, check: Callable[..., Any], value: Any, *args: Any, **kwargs: Any) -> Any:
-    """``check(key, value, ...)`` of :mod:`sb3_ddpg_ext.validation`, its errors re-raised naming the file and entry."""
+def _checked(where: Where, key: str, check: Callable[..., Any], value: Any, *args: Any, **kwargs: Any) -> Any:
+    """``check(key, value, ...)`` of :mod:`sb3_ddpg_ext.common.validation`, its errors re-raised naming the file and
+    entry."""
     try:
         return check(key, value, *args, **kwargs)
     except TypeError as error:
@@ -62,30 +63,30 @@ def _checked(where: _Where, key: str, check: Callable[..., Any], value: Any, *ar
         raise where.error(key, str(error)) from None
 
 
-def _int(where: _Where, key: str, value: Any, minimum: int | None = None) -> int:
+def int_value(where: Where, key: str, value: Any, minimum: int | None = None) -> int:
     if isinstance(value, (float, np.floating)) and float(value).is_integer():
         value = int(value)  # !!float 1e6 for n_timesteps, as the Zoo writes it
     return _checked(where, key, check_int, value, minimum=minimum)
 
 
-def _float(
-    where: _Where, key: str, value: Any, low: float | None = None, high: float | None = None, low_open: bool = False
+def float_value(
+    where: Where, key: str, value: Any, low: float | None = None, high: float | None = None, low_open: bool = False
 ) -> float:
     return _checked(where, key, check_float, value, low=low, high=high, low_open=low_open)
 
 
-def _bool(where: _Where, key: str, value: Any) -> bool:
+def _bool(where: Where, key: str, value: Any) -> bool:
     return _checked(where, key, check_bool, value)
 
 
-def _choice(where: _Where, key: str, value: Any, choices: Iterable[Any]) -> Any:
+def choice_value(where: Where, key: str, value: Any, choices: Iterable[Any]) -> Any:
     return _checked(where, key, check_choice, value, choices)
 
 
-def _schedule(where: _Where, key: str, value: Any, zoo_form_only: bool = False) -> Any:
+def _schedule(where: Where, key: str, value: Any, zoo_form_only: bool = False) -> Any:
     """A number, or a schedule string (``lin_0.001``...), turned into a schedule object."""
     if is_number(value):
-        return _float(where, key, value, low=0.0)
+        return float_value(where, key, value, low=0.0)
     if not isinstance(value, str):
         raise where.error(key, f"expected a number or a schedule string such as 'lin_0.001', got {value!r}")
     if zoo_form_only:
@@ -108,12 +109,12 @@ def _schedule(where: _Where, key: str, value: Any, zoo_form_only: bool = False) 
         raise where.error(key, str(error)) from None
 
 
-def _learning_rate(where: _Where, key: str, value: Any, zoo_form_only: bool = False) -> Any:
+def _learning_rate(where: Where, key: str, value: Any, zoo_form_only: bool = False) -> Any:
     """A learning rate as :func:`_schedule` reads it, checked as the constructor checks learning rates."""
     return _checked(where, key, check_learning_rate, _schedule(where, key, value, zoo_form_only))
 
 
-def _literal_mapping(where: _Where, key: str, value: Any) -> dict[str, Any]:
+def literal_mapping(where: Where, key: str, value: Any) -> dict[str, Any]:
     """A YAML mapping, or a string such as ``"dict(a=1)"`` parsed by :func:`safe_eval`."""
     if isinstance(value, str):
         try:
@@ -132,7 +133,7 @@ def _parameters(func: Callable[..., Any]) -> dict[str, inspect.Parameter]:
     return dict(inspect.signature(func).parameters)
 
 
-def _accepted_keywords(target: Callable[..., Any]) -> list[str] | None:
+def accepted_keywords(target: Callable[..., Any]) -> list[str] | None:
     """
     The keyword arguments a function or class accepts; for a class whose ``__init__`` passes ``**kwargs`` on, those
     of its bases too (as ``MultiInputPolicy`` does to ``DDPGPolicy``). None when anything is accepted.
@@ -151,20 +152,20 @@ def _accepted_keywords(target: Callable[..., Any]) -> list[str] | None:
     return None
 
 
-def _check_keywords(
-    where: _Where, key: str, given: Mapping[str, Any], target: Callable[..., Any], exclude: tuple = ()
+def check_keywords(
+    where: Where, key: str, given: Mapping[str, Any], target: Callable[..., Any], exclude: tuple = ()
 ) -> None:
-    accepted = _accepted_keywords(target)
+    accepted = accepted_keywords(target)
     if accepted is None:
         return
     allowed = [name for name in accepted if name not in ("self", *exclude)]
     for name in given:
         if name not in allowed:
             shown = getattr(target, "__qualname__", str(target))
-            raise where.error(key, f"unknown argument {name!r} for {shown}{_suggest(name, allowed)}")
+            raise where.error(key, f"unknown argument {name!r} for {shown}{suggest(name, allowed)}")
 
 
-def _class_value(where: _Where, key: str, value: Any, base: type, what: str, allow_string: bool = True) -> type:
+def class_value(where: Where, key: str, value: Any, base: type, what: str, allow_string: bool = True) -> type:
     if isinstance(value, str) and allow_string:
         try:
             value = safe_eval(value)
@@ -193,7 +194,7 @@ ALLOWED_MODULES = (
 )
 
 
-def _import_class(where: _Where, key: str, name: Any, base: type, what: str) -> type:
+def _import_class(where: Where, key: str, name: Any, base: type, what: str) -> type:
     if not isinstance(name, str) or "." not in name or not all(part.isidentifier() for part in name.split(".")):
         raise where.error(
             key, f"expected the dotted name of {what}, such as 'gymnasium.wrappers.TimeLimit', got {name!r}"
@@ -213,7 +214,7 @@ def _import_class(where: _Where, key: str, name: Any, base: type, what: str) -> 
     return value
 
 
-def _class_list(where: _Where, key: str, value: Any, base: type, what: str) -> list[tuple[type, dict[str, Any]]]:
+def class_list(where: Where, key: str, value: Any, base: type, what: str) -> list[tuple[type, dict[str, Any]]]:
     """``name``, ``[name, ...]`` or ``[{name: {kwarg: value}}, ...]`` as the Zoo writes wrappers and callbacks."""
     if value is None:
         return []
@@ -225,15 +226,15 @@ def _class_list(where: _Where, key: str, value: Any, base: type, what: str) -> l
             if len(item) != 1:
                 raise where.error(key, f"each item is a name or a one-key mapping {{name: {{kwargs}}}}, got {item!r}")
             item, kwargs = next(iter(item.items()))
-            kwargs = _literal_mapping(where, key, kwargs or {})
+            kwargs = literal_mapping(where, key, kwargs or {})
         cls = _import_class(where, key, item, base, what)
-        _check_keywords(where, key, kwargs, cls, exclude=("env", "venv"))
+        check_keywords(where, key, kwargs, cls, exclude=("env", "venv"))
         result.append((cls, kwargs))
     return result
 
 
 # Keys the command line sets, and action_noise, which files give as noise_type and noise_std.
-_REJECTED = {
+REJECTED_KEYS = {
     "env": "the environment is the entry's id (or --env)",
     "seed": "give it on the command line (--seed)",
     "verbose": "give it on the command line (--verbose)",
@@ -250,7 +251,7 @@ ENV_KEYS = (
 )  # fmt: skip
 
 
-def _policy_class(where: _Where, algo_class: type[BaseAlgorithm], value: Any) -> type:
+def resolve_policy_class(where: Where, algo_class: type[BaseAlgorithm], value: Any) -> type:
     from stable_baselines3.common.policies import BasePolicy
 
     aliases = getattr(algo_class, "policy_aliases", {})
@@ -258,21 +259,21 @@ def _policy_class(where: _Where, algo_class: type[BaseAlgorithm], value: Any) ->
         return aliases[value]
     if isinstance(value, str) and "." in value:
         return _import_class(where, "policy", value, BasePolicy, "a policy class")
-    raise where.error("policy", f"expected one of {sorted(aliases)}, got {value!r}{_suggest(str(value), aliases)}")
+    raise where.error("policy", f"expected one of {sorted(aliases)}, got {value!r}{suggest(str(value), aliases)}")
 
 
-def _check_policy_kwargs(where: _Where, policy_class: type, value: Any) -> dict[str, Any]:
+def check_policy_kwargs(where: Where, policy_class: type, value: Any) -> dict[str, Any]:
     import torch as th
 
-    kwargs = _literal_mapping(where, "policy_kwargs", value)
+    kwargs = literal_mapping(where, "policy_kwargs", value)
     exclude = ("observation_space", "action_space", "lr_schedule")
-    _check_keywords(where, "policy_kwargs", kwargs, policy_class, exclude=exclude)
+    check_keywords(where, "policy_kwargs", kwargs, policy_class, exclude=exclude)
     if "activation_fn" in kwargs:
-        _class_value(
+        class_value(
             where, "policy_kwargs", kwargs["activation_fn"], nn.Module, "an activation class such as nn.ReLU", False
         )
     if "optimizer_class" in kwargs:
-        _class_value(where, "policy_kwargs", kwargs["optimizer_class"], th.optim.Optimizer, "an optimiser class", False)
+        class_value(where, "policy_kwargs", kwargs["optimizer_class"], th.optim.Optimizer, "an optimiser class", False)
     if "net_arch" in kwargs:
         arch = kwargs["net_arch"]
         layers = list(arch.values()) if isinstance(arch, dict) else [arch]
@@ -290,24 +291,24 @@ def _check_policy_kwargs(where: _Where, policy_class: type, value: Any) -> dict[
     return kwargs
 
 
-def _check_model_key(where: _Where, key: str, value: Any) -> Any:
+def check_model_key(where: Where, key: str, value: Any) -> Any:
     """Type and range of the algorithms' arguments that have one; others pass through as written."""
     if key in ("buffer_size", "batch_size", "n_steps", "stats_window_size", "policy_delay", "target_update_interval"):
-        return _int(where, key, value, minimum=1)
+        return int_value(where, key, value, minimum=1)
     if key in ("learning_starts",):
-        return _int(where, key, value, minimum=0)
+        return int_value(where, key, value, minimum=0)
     if key == "gradient_steps":
-        return _int(where, key, value, minimum=-1)
+        return int_value(where, key, value, minimum=-1)
     if key == "sde_sample_freq":
-        return _int(where, key, value, minimum=-1)
+        return int_value(where, key, value, minimum=-1)
     if key == "tau":
-        return _float(where, key, value, low=0.0, high=1.0, low_open=True)
+        return float_value(where, key, value, low=0.0, high=1.0, low_open=True)
     if key == "gamma":
-        return _float(where, key, value, low=0.0, high=1.0)
+        return float_value(where, key, value, low=0.0, high=1.0)
     if key in ("critic_weight_decay", "target_policy_noise", "target_noise_clip"):
-        return _float(where, key, value, low=0.0)
+        return float_value(where, key, value, low=0.0)
     if key == "max_grad_norm":
-        return None if value is None else _float(where, key, value, low=0.0, low_open=True)
+        return None if value is None else float_value(where, key, value, low=0.0, low_open=True)
     if key in ("optimize_memory_usage", "use_sde", "use_sde_at_warmup"):
         return _bool(where, key, value)
     if key == "learning_rate":
@@ -317,25 +318,25 @@ def _check_model_key(where: _Where, key: str, value: Any) -> Any:
     if key == "noise_schedule":
         return None if value is None else _schedule(where, key, value)
     if key == "critic_loss":
-        return _choice(where, key, value, CRITIC_LOSSES)
+        return choice_value(where, key, value, CRITIC_LOSSES)
     if key == "train_impl":
-        return _choice(where, key, value, TRAIN_IMPLS)
+        return choice_value(where, key, value, TRAIN_IMPLS)
     if key == "train_freq":
         if isinstance(value, (list, tuple)):
             if len(value) != 2 or value[1] not in ("step", "episode"):
                 raise where.error(key, f"expected an integer or [n, 'step' | 'episode'], got {value!r}")
-            return (_int(where, key, value[0], minimum=1), value[1])
-        return _int(where, key, value, minimum=1)
+            return (int_value(where, key, value[0], minimum=1), value[1])
+        return int_value(where, key, value, minimum=1)
     if key == "ent_coef":
         if is_number(value):
-            return _float(where, key, value, low=0.0)
+            return float_value(where, key, value, low=0.0)
         if value == "auto" or (isinstance(value, str) and value.startswith("auto_") and _is_float_string(value[5:])):
             return value
         raise where.error(key, f"expected a number, 'auto' or 'auto_<initial value>', got {value!r}")
     if key == "param_noise":
-        return None if value is None else _float(where, key, value, low=0.0, low_open=True)
+        return None if value is None else float_value(where, key, value, low=0.0, low_open=True)
     if key == "target_entropy":
-        return value if value == "auto" else _float(where, key, value)
+        return value if value == "auto" else float_value(where, key, value)
     return value  # other arguments pass as written (strings are never evaluated)
 
 

@@ -10,11 +10,11 @@ from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_ddpg_ext.common.errors import HyperparamsError
+from sb3_ddpg_ext.common.safe_eval import suggest
 from sb3_ddpg_ext.config.entry import ZooConfig, parse_entry
 from sb3_ddpg_ext.config.envs import ensure_env_registered
-from sb3_ddpg_ext.config.safe_eval import _suggest
 from sb3_ddpg_ext.config.yaml_io import DEFAULT_HYPERPARAMS, load_hyperparams_file
-from sb3_ddpg_ext.errors import HyperparamsError
 
 __all__ = ["check_file", "read_hyperparams", "select_entry"]
 
@@ -35,7 +35,7 @@ def select_entry(entries: Mapping[str, Any], env_id: str, file: "str | os.PathLi
         return "default"
     listed = ", ".join(sorted(entries)) or "none"
     raise HyperparamsError(
-        f"no entry for {env_id!r} and no 'default' entry{_suggest(env_id, list(entries))}; entries: {listed}", file=file
+        f"no entry for {env_id!r} and no 'default' entry{suggest(env_id, list(entries))}; entries: {listed}", file=file
     )
 
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from sb3_ddpg_ext.errors import HyperparamsError
+from sb3_ddpg_ext.common.errors import HyperparamsError
 
 __all__ = [
     "DEFAULT_HYPERPARAMS",

@@ -1,8 +1,8 @@
 """
 The fast DDPG update behind :meth:`sb3_ddpg_ext.DDPG.train` (``train_impl="fast"``, the default).
 
-It is the update of ``DDPG._train_reference`` (Bellman target from the target networks, critic regression, actor
-ascent on ``Q(s, mu(s))`` with the critic held fixed, soft target updates) for the common case where actor and
+It is the update of the reference path of ``DDPG.train`` (Bellman target from the target networks, critic regression,
+actor ascent on ``Q(s, mu(s))`` with the critic held fixed, soft target updates) for the common case where actor and
 critic are plain MLPs (``nn.Linear`` followed by ``ReLU`` or ``Tanh``) on flat observations. There PyTorch's eager
 autograd and ``torch.optim`` spend more time on bookkeeping than on arithmetic, so this package does without them:
 

@@ -6,9 +6,10 @@ Exploration noise for DDPG: Ornstein-Uhlenbeck and Gaussian action noise, and ad
 * :mod:`sb3_ddpg_ext.noise.param`: adaptive parameter-space noise (torch);
 * :mod:`sb3_ddpg_ext.noise.base`: their base class, seeding and argument checks.
 
-The controller that drives them from the model's progress is :class:`sb3_ddpg_ext.exploration.ExplorationController`.
-It is also importable from here, where release 0.1.0 had it (its saved models name it so), but only lazily: the
-controller imports the noise, so this package cannot import the controller when it loads.
+The controller that drives them from the model's progress is
+:class:`sb3_ddpg_ext.noise.exploration.ExplorationController`. It is also importable from here, where release 0.1.0 had
+it (its saved models name it so), but only lazily: the controller imports the noise, so this package cannot import the
+controller when it loads.
 """
 
 from typing import TYPE_CHECKING, Any
@@ -25,7 +26,7 @@ from sb3_ddpg_ext.noise.action import (
 from sb3_ddpg_ext.noise.param import AdaptiveParamNoise
 
 if TYPE_CHECKING:
-    from sb3_ddpg_ext.exploration import ExplorationController
+    from sb3_ddpg_ext.noise.exploration import ExplorationController
 
 __all__ = [
     "NOISE_TYPES",
@@ -40,7 +41,7 @@ __all__ = [
 ]
 
 # Names that moved to other modules, for the old import paths and the pickles of release 0.1.0 (PEP 562)
-_MOVED = {"ExplorationController": "sb3_ddpg_ext.exploration"}
+_MOVED = {"ExplorationController": "sb3_ddpg_ext.noise.exploration"}
 
 
 def __getattr__(name: str) -> Any:

@@ -41,9 +41,9 @@ from stable_baselines3.common.noise import (
     VectorizedActionNoise,
 )
 
-from sb3_ddpg_ext.constants import NOISE_TYPES
-from sb3_ddpg_ext.noise.base import BaseNoise, SeedLike, _as_array
-from sb3_ddpg_ext.validation import check_float, check_int, is_integer
+from sb3_ddpg_ext.common.constants import NOISE_TYPES
+from sb3_ddpg_ext.common.validation import check_float, check_int, is_integer
+from sb3_ddpg_ext.noise.base import BaseNoise, SeedLike, as_array
 
 __all__ = [
     "NOISE_TYPES",
@@ -166,7 +166,7 @@ class OUNoise(BaseNoise):
         :param kwargs: ``initial_noise``, ``n_envs``, ``seed``, ``dtype``, as for :class:`OUNoise`
         :return: the noise
         """
-        std = _as_array("stationary_std", stationary_std, low=0.0)
+        std = as_array("stationary_std", stationary_std, low=0.0)
         theta, dt = _check_theta_dt(theta, dt)
         if theta == 0:
             raise ValueError(

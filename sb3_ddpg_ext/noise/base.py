@@ -2,7 +2,7 @@
 What the action noise and the parameter noise share: seeding from the model's seed, the checks of their array
 arguments, and :class:`BaseNoise`, the base class of the action noises (own generator, one state per env, a scale).
 
-The scalar checks are :mod:`sb3_ddpg_ext.validation`'s (NumPy scalars accepted, booleans refused).
+The scalar checks are :mod:`sb3_ddpg_ext.common.validation`'s (NumPy scalars accepted, booleans refused).
 """
 
 from collections.abc import Iterable
@@ -12,24 +12,14 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 
-from sb3_ddpg_ext.validation import check_float, check_int, check_seed, is_integer
+from sb3_ddpg_ext.common.validation import check_float, check_int, check_seed, is_integer
 
 __all__ = ["BaseNoise", "SeedLike"]
-
-# Distinct streams derived from the model's seed, so that the action noise and the parameter noise do not draw
-# the same numbers (and neither draws NumPy's global ones).
-_ACTION_NOISE_STREAM = 0x0A17
-_PARAM_NOISE_STREAM = 0x9A2A
 
 SeedLike = int | np.random.SeedSequence | None
 
 
-def _seed_sequence(model_seed: int, stream: int) -> np.random.SeedSequence:
-    """The seed of one noise stream, derived from the model's seed."""
-    return np.random.SeedSequence(entropy=abs(int(model_seed)), spawn_key=(stream,))
-
-
-def _check_seed(seed: Any) -> SeedLike:
+def check_seed_like(seed: Any) -> SeedLike:
     """A noise's seed: a non-negative integer (Python or NumPy), a numpy ``SeedSequence``, or None."""
     if seed is None or isinstance(seed, np.random.SeedSequence):
         return seed
@@ -38,17 +28,17 @@ def _check_seed(seed: Any) -> SeedLike:
     return check_seed("seed", seed)
 
 
-def _positive_int(name: str, value: Any) -> int:
+def positive_int(name: str, value: Any) -> int:
     """An integer >= 1 (Python or NumPy, not a boolean)."""
     return check_int(name, value, minimum=1)
 
 
-def _as_array(name: str, value: Any, low: float | None = None) -> np.ndarray:
+def as_array(name: str, value: Any, low: float | None = None) -> np.ndarray:
     """
     A number or an array of numbers as a float64 array, finite and at least ``low``.
 
-    A scalar goes through :func:`~sb3_ddpg_ext.validation.check_float` (NumPy scalars accepted, booleans refused);
-    an array (or a list) must hold finite numbers, not booleans.
+    A scalar goes through :func:`~sb3_ddpg_ext.common.validation.check_float` (NumPy scalars accepted, booleans
+    refused); an array (or a list) must hold finite numbers, not booleans.
     """
     if not isinstance(value, np.ndarray) and np.ndim(value) == 0:
         return np.array(check_float(name, value, low=low), dtype=np.float64)
@@ -78,16 +68,16 @@ class BaseNoise(ActionNoise):
 
     def __init__(self, mean: ArrayLike, n_envs: int = 1, seed: SeedLike = None, dtype: DTypeLike = np.float32):
         super().__init__()
-        mean_array = _as_array("mean", mean)
+        mean_array = as_array("mean", mean)
         if mean_array.ndim == 0:
             raise ValueError(
                 f"mean must be an array with one value per action dimension, got the scalar {mean!r}; "
                 "write e.g. np.zeros(env.action_space.shape)"
             )
         self._mu = mean_array
-        self._n_envs = _positive_int("n_envs", n_envs)
+        self._n_envs = positive_int("n_envs", n_envs)
         self._dtype = dtype
-        self._seed = _check_seed(seed)
+        self._seed = check_seed_like(seed)
         self._rng = np.random.default_rng(self._seed)
         # Seeded explicitly (here or by ``seed()``, e.g. from the model's seed): the model then leaves it alone
         self.seeded = self._seed is not None
@@ -96,7 +86,7 @@ class BaseNoise(ActionNoise):
         self._scale = 1.0
 
     def _broadcast(self, name: str, value: ArrayLike, low: float | None = None) -> np.ndarray:
-        array = _as_array(name, value, low=low)
+        array = as_array(name, value, low=low)
         try:
             return np.broadcast_to(array, self._mu.shape).copy()
         except ValueError as error:
@@ -151,7 +141,7 @@ class BaseNoise(ActionNoise):
 
         :param seed: an integer, a numpy ``SeedSequence``, or ``None`` for fresh entropy
         """
-        self._seed = _check_seed(seed)
+        self._seed = check_seed_like(seed)
         self._rng = np.random.default_rng(self._seed)
         self.seeded = True
         self.reset()
@@ -162,7 +152,7 @@ class BaseNoise(ActionNoise):
 
         :param n_envs: the new number of envs
         """
-        self._n_envs = _positive_int("n_envs", n_envs)
+        self._n_envs = positive_int("n_envs", n_envs)
         self._resize()
         self.reset()
 

@@ -13,8 +13,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_ddpg_ext.noise.base import SeedLike, _check_seed, _positive_int
-from sb3_ddpg_ext.validation import check_float
+from sb3_ddpg_ext.common.validation import check_float
+from sb3_ddpg_ext.noise.base import SeedLike, check_seed_like, positive_int
 
 __all__ = ["AdaptiveParamNoise"]
 
@@ -64,12 +64,12 @@ class AdaptiveParamNoise:
         self.initial_std = check_float("initial_std", initial_std, low=0.0, low_open=True)
         self.target_action_std = check_float("target_action_std", target_action_std, low=0.0, low_open=True)
         self.adaptation_coefficient = check_float("adaptation_coefficient", adaptation_coefficient, 1.0, low_open=True)
-        self.adaptation_interval = _positive_int("adaptation_interval", adaptation_interval)
-        self.batch_size = None if batch_size is None else _positive_int("batch_size", batch_size)
+        self.adaptation_interval = positive_int("adaptation_interval", adaptation_interval)
+        self.batch_size = None if batch_size is None else positive_int("batch_size", batch_size)
         self.std = self.initial_std
         self.target = self.target_action_std
         self.last_distance = math.nan
-        self._seed = _check_seed(seed)
+        self._seed = check_seed_like(seed)
         self._rng = np.random.default_rng(self._seed)
         self.seeded = self._seed is not None
         self._last_adaptation: int | None = None
@@ -85,7 +85,7 @@ class AdaptiveParamNoise:
 
         :param seed: an integer, a numpy ``SeedSequence``, or ``None`` for fresh entropy
         """
-        self._seed = _check_seed(seed)
+        self._seed = check_seed_like(seed)
         self._rng = np.random.default_rng(self._seed)
         self.seeded = True
 

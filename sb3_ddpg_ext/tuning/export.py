@@ -25,8 +25,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from sb3_ddpg_ext.common.files import atomic_write_bytes, atomic_write_text
 from sb3_ddpg_ext.config import ZooConfig, read_hyperparams
-from sb3_ddpg_ext.runs import atomic_write_bytes, atomic_write_text
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
 __all__ = ["BEST_FILE", "CSV_FILE", "PLOTS", "best_entry", "export_study"]

@@ -9,7 +9,8 @@ The order matters:
 2. the sampled parameters become a YAML-form entry (:meth:`SearchSpace.to_overrides`), checked by the package's
    reader (``ZooConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
    (FAILED, ``fail_reason`` in its user attributes) and stops the worker with the error, before anything is built;
-3. only then the run is built (:func:`sb3_ddpg_ext.build.build_run`, seeded by :class:`sb3_ddpg_ext.build.Seeds`).
+3. only then the run is built (:func:`sb3_ddpg_ext.run.build.build_run`, seeded by
+   :class:`sb3_ddpg_ext.common.seeding.Seeds`), through the run lifecycle (:mod:`sb3_ddpg_ext.run.lifecycle`).
 
 During training the model is evaluated on the run's separate evaluation env with deterministic actions every
 ``eval_freq`` steps once learning has started (evaluations of a policy that has not trained tell the pruner
@@ -26,32 +27,15 @@ from typing import Any
 import optuna
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_ddpg_ext.build import BuiltRun, build_run
+from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
-from sb3_ddpg_ext.training import evaluate
+from sb3_ddpg_ext.run.build import BuiltRun
+from sb3_ddpg_ext.run.lifecycle import RunLifecycle
+from sb3_ddpg_ext.run.training import evaluate
 from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, counts, learning_starts_of
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
-__all__ = ["Objective", "TrialEvaluation", "check_finite"]
-
-_LOSS_KEYS = ("train/actor_loss", "train/critic_loss")
-
-
-def check_finite(model: Any) -> None:
-    """
-    :param model: the algorithm
-    :raises FloatingPointError: naming the first non-finite weight tensor or loss
-    """
-    import torch as th
-
-    for name, parameter in model.policy.named_parameters():
-        if not bool(th.isfinite(parameter).all()):
-            raise FloatingPointError(f"non-finite weights in {name}")
-    logged = getattr(getattr(model, "logger", None), "name_to_value", {}) or {}
-    for key in _LOSS_KEYS:
-        value = logged.get(key)
-        if value is not None and not math.isfinite(float(value)):
-            raise FloatingPointError(f"{key} is {value}")
+__all__ = ["Objective", "TrialEvaluation"]
 
 
 class TrialEvaluation(BaseCallback):
@@ -90,7 +74,7 @@ class TrialEvaluation(BaseCallback):
     def evaluate(self) -> float:
         """Evaluate now, report, and decide whether to prune. :return: the mean return"""
         step = int(self.run.model.num_timesteps)
-        check_finite(self.run.model)
+        guard.check_model(self.run.model)
         mean, std = evaluate(self.run, self.n_eval_episodes)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the evaluation at step {step} returned {mean} +/- {std}")
@@ -163,9 +147,9 @@ class Objective:
             config = self.config.with_overrides(overrides)
         except HyperparamsError as error:
             return self._refuse(trial, error)
-        from sb3_ddpg_ext.runs import plain
+        from sb3_ddpg_ext.common.files import to_yaml_safe
 
-        trial.set_user_attr("hyperparams", plain(overrides))
+        trial.set_user_attr("hyperparams", to_yaml_safe(overrides))
         try:
             return self._train(trial, config)
         except FloatingPointError as error:
@@ -186,18 +170,15 @@ class Objective:
 
     def _train(self, trial: optuna.Trial, config: ZooConfig) -> float:
         settings = self.settings
-        run = build_run(config, seed=settings.seed, with_eval_env=True, verbose=0, device=settings.device)
-        try:
+        with RunLifecycle() as run_life:
+            run = run_life.build(config, settings.seed, with_eval_env=True, verbose=0, device=settings.device)
             callback = TrialEvaluation(
                 trial, run, settings.evaluation_freq, settings.n_eval_episodes, learning_starts_of(config)
             )
-            run.model.learn(total_timesteps=config.n_timesteps, callback=[*run.callbacks, callback])
+            run_life.learn(config.n_timesteps, [*run.callbacks, callback])
             if callback.pruned:
                 raise optuna.TrialPruned(f"pruned at step {callback.last_step} (mean return {callback.last_value:.1f})")
             if callback.last_step != run.model.num_timesteps:
                 callback.evaluate()  # the final evaluation (its pruning decision no longer matters)
-            check_finite(run.model)
             assert callback.last_value is not None
             return callback.last_value
-        finally:
-            run.close()

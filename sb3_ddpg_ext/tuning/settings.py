@@ -43,7 +43,7 @@ class TuneSettings:
     :param pruner: ``"median"``, ``"halving"``, ``"hyperband"``, ``"none"``, or an Optuna pruner (picklable)
     :param eval_freq: evaluate every this many steps (None: a fifth of the budget)
     :param n_eval_episodes: episodes of each evaluation
-    :param seed: the seed of every trial's run (:class:`sb3_ddpg_ext.build.Seeds`), and of the samplers
+    :param seed: the seed of every trial's run (:class:`sb3_ddpg_ext.common.seeding.Seeds`), and of the samplers
     :param device: PyTorch device of the trials
     :param heartbeat_interval: seconds between heartbeats of a running trial
     :param grace_period: seconds without a heartbeat after which a trial counts as dead
@@ -84,7 +84,7 @@ class TuneSettings:
         :return: the entry trials start from (with ``n_timesteps``) and the search space, both checked
         :raises HyperparamsError: for a bad entry, space or budget
         """
-        from sb3_ddpg_ext.build import resolve_config
+        from sb3_ddpg_ext.run.build import resolve_config
         from sb3_ddpg_ext.tuning.space_file import load_space
 
         if self.n_trials < 1 or self.n_timesteps < 1 or self.n_eval_episodes < 1 or self.n_jobs < 1:
@@ -102,7 +102,7 @@ class TuneSettings:
 
     def record(self, config: ZooConfig, space: Any) -> dict[str, Any]:
         """:return: what a study stores of this search, and a resumed one must share"""
-        from sb3_ddpg_ext.runs import plain
+        from sb3_ddpg_ext.common.files import to_yaml_safe
 
         return {
             "env_id": self.env_id,
@@ -110,7 +110,7 @@ class TuneSettings:
             "eval_freq": self.evaluation_freq,
             "n_eval_episodes": self.n_eval_episodes,
             "seed": self.seed,
-            "entry": plain(config.hyperparams),
+            "entry": to_yaml_safe(config.hyperparams),
             "space": space.describe(),
         }
 

@@ -71,7 +71,7 @@ DEFAULT_NET_ARCHS: tuple[list[int], ...] = ([64, 64], [256, 256], [400, 300])
 #: ``noise_schedule`` kinds and the schedule string of a decay from 1 to the floor ``F``.
 SCHEDULE_KINDS = {"constant": None, "linear": "lin", "cosine": "cos", "exponential": "exp"}
 
-_INT_KEYS = (
+INT_KEYS = (
     "batch_size",
     "buffer_size",
     "learning_starts",
@@ -80,19 +80,19 @@ _INT_KEYS = (
     "n_sampled_goal",
     "n_steps",
 )
-_HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
-_NOT_SEARCHABLE = {
+HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
+NOT_SEARCHABLE = {
     "n_timesteps": "the budget is --n-timesteps",
     "ou_theta": "it is called noise_theta (the entry's key for the Ornstein-Uhlenbeck noise's theta)",
     "policy": "the policy is the entry's",
     "policy_kwargs": "search net_arch instead (the entry's other policy_kwargs are kept)",
     "replay_buffer_kwargs": "search n_sampled_goal and goal_selection_strategy instead",
 }
-_SPEC_KEYS = ("low", "high", "log", "choices", "fixed")
+SPEC_KEYS = ("low", "high", "log", "choices", "fixed")
 _ARCH = re.compile(r"^[1-9][0-9]{0,5}(x[1-9][0-9]{0,5}){0,7}$")
 
 
-def _arch_name(value: Any) -> str:
+def arch_name(value: Any) -> str:
     """``[64, 64]`` as ``"64x64"``."""
     if not (isinstance(value, list) and value and all(type(v) is int and 0 < v < 1_000_000 for v in value)):
         raise ValueError(f"a net_arch choice is a list of positive integers such as [64, 64], got {value!r}")
@@ -178,7 +178,7 @@ class Dimension:
         return max(numbers) if numbers and len(numbers) == len(self.choices) else None
 
 
-def _default_dimensions() -> list[Dimension]:
+def default_dimensions() -> list[Dimension]:
     decaying = tuple(kind for kind in SCHEDULE_KINDS if kind != "constant")
     return [
         Dimension("actor_learning_rate", "float", 1e-5, 3e-3, log=True),
@@ -190,7 +190,7 @@ def _default_dimensions() -> list[Dimension]:
         Dimension("learning_starts", "categorical", choices=(100, 1000, 10_000)),
         Dimension("train_freq", "categorical", choices=(1, 2, 4, 8)),
         Dimension("gradient_steps", "same", same_as="train_freq"),
-        Dimension("net_arch", "categorical", choices=tuple(_arch_name(list(a)) for a in DEFAULT_NET_ARCHS)),
+        Dimension("net_arch", "categorical", choices=tuple(arch_name(list(a)) for a in DEFAULT_NET_ARCHS)),
         Dimension("critic_weight_decay", "categorical", choices=(0.0, 1e-4, 1e-3, 1e-2)),
         Dimension("noise_type", "categorical", choices=("normal", "ornstein-uhlenbeck")),
         Dimension("noise_std", "float", 0.05, 0.5),
@@ -318,7 +318,7 @@ class SearchSpace:
                 out["noise_schedule"] = None if prefix is None else f"{prefix}_1_{floor!r}"
             elif name == "noise_floor":
                 continue  # part of noise_schedule
-            elif name in _HER_DIMENSIONS:
+            elif name in HER_DIMENSIONS:
                 her[name] = value
             else:
                 out[name] = value
@@ -336,7 +336,7 @@ class SearchSpace:
         return self._by_name[name].largest if name in self._by_name else None
 
 
-def _uses_her(config: ZooConfig | None) -> bool:
+def uses_her(config: ZooConfig | None) -> bool:
     buffer = None if config is None else config.model_kwargs.get("replay_buffer_class")
     return buffer is not None and buffer.__name__ == "HerReplayBuffer"
 
@@ -346,5 +346,5 @@ def default_space(her: bool = False) -> SearchSpace:
     :param her: include HER's dimensions (``n_sampled_goal``, ``goal_selection_strategy``)
     :return: the default DDPG search space
     """
-    dims = [d for d in _default_dimensions() if her or d.name not in _HER_DIMENSIONS]
+    dims = [d for d in default_dimensions() if her or d.name not in HER_DIMENSIONS]
     return SearchSpace(tuple(dims))

@@ -11,16 +11,16 @@ from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, load_hyperparams_file
 from sb3_ddpg_ext.tuning.space import (
-    _HER_DIMENSIONS,
-    _INT_KEYS,
-    _NOT_SEARCHABLE,
-    _SPEC_KEYS,
+    HER_DIMENSIONS,
+    INT_KEYS,
+    NOT_SEARCHABLE,
     SCHEDULE_KINDS,
+    SPEC_KEYS,
     Dimension,
     SearchSpace,
-    _arch_name,
-    _default_dimensions,
-    _uses_her,
+    arch_name,
+    default_dimensions,
+    uses_her,
 )
 
 __all__ = ["load_space"]
@@ -37,7 +37,7 @@ def _numeric(name: str, spec: Mapping[str, Any], old: Dimension | None, where: s
             raise HyperparamsError(f"bounds must be finite numbers, got {bound!r}", file=where, key=name)
     if type(log) is not bool:
         raise HyperparamsError(f"log must be true or false, got {log!r}", file=where, key=name)
-    is_int = name in _INT_KEYS or (old is None and type(low) is int and type(high) is int)
+    is_int = name in INT_KEYS or (old is None and type(low) is int and type(high) is int)
     if is_int and not (float(low).is_integer() and float(high).is_integer()):
         raise HyperparamsError(
             f"{name} is an integer: give integer bounds, got {low!r}, {high!r}", file=where, key=name
@@ -57,7 +57,7 @@ def _categorical(name: str, choices: Any, old: Dimension | None, where: str) -> 
         raise HyperparamsError(f"choices must be a non-empty list, got {choices!r}", file=where, key=name)
     try:
         if name == "net_arch":
-            stored = [_arch_name(c) for c in choices]
+            stored = [arch_name(c) for c in choices]
         else:
             stored = list(choices)
             for choice in stored:
@@ -86,20 +86,20 @@ def load_space(
     :return: the space
     :raises HyperparamsError: for a malformed file or a value the entry's checks refuse (naming the file and key)
     """
-    her = _uses_her(config) if her is None else her
-    dims = {d.name: d for d in _default_dimensions()}
+    her = uses_her(config) if her is None else her
+    dims = {d.name: d for d in default_dimensions()}
     if not her:
-        for name in _HER_DIMENSIONS:
+        for name in HER_DIMENSIONS:
             dims.pop(name)
     fixed: list[str] = []
     where = None if path is None else str(path)
     changes = {} if path is None else load_hyperparams_file(path)
     for name, spec in changes.items():
-        if name in _NOT_SEARCHABLE:
-            raise HyperparamsError(f"cannot be searched: {_NOT_SEARCHABLE[name]}", file=where, key=name)
-        unknown = sorted(set(spec) - set(_SPEC_KEYS))
+        if name in NOT_SEARCHABLE:
+            raise HyperparamsError(f"cannot be searched: {NOT_SEARCHABLE[name]}", file=where, key=name)
+        unknown = sorted(set(spec) - set(SPEC_KEYS))
         if unknown:
-            raise HyperparamsError(f"unknown settings {unknown}: expected {list(_SPEC_KEYS)}", file=where, key=name)
+            raise HyperparamsError(f"unknown settings {unknown}: expected {list(SPEC_KEYS)}", file=where, key=name)
         old = dims.get(name)
         if "fixed" in spec:
             if spec["fixed"] is not True or len(spec) > 1:

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
-from sb3_ddpg_ext.engine import open_storage, run_workers
+from sb3_ddpg_ext.distributed import open_storage, run_workers
 from sb3_ddpg_ext.tuning.objective import Objective
 from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR, TuneSettings, TuningError, counts, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
@@ -77,9 +77,9 @@ def make_pruner(pruner: Any, settings: TuneSettings) -> Any:
 def _where(settings: TuneSettings) -> str:
     if settings.storage is None:
         return str(Path(settings.output_dir) / "study.db")
-    from sb3_ddpg_ext.engine import _redacted
+    from sb3_ddpg_ext.distributed import redacted
 
-    return _redacted(settings.storage)
+    return redacted(settings.storage)
 
 
 def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: SearchSpace) -> Any:
@@ -206,13 +206,13 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
 
 
 def _worker(worker: int, settings: TuneSettings, in_process: bool) -> None:
-    """The target of :func:`sb3_ddpg_ext.engine.run_workers`: errors become one line and exit status 2."""
+    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: errors become one line and exit status 2."""
     try:
         work(settings, worker)
     except (HyperparamsError, OSError, RuntimeError) as error:
         if in_process:
             raise
-        from sb3_ddpg_ext.runs import atomic_write_text
+        from sb3_ddpg_ext.common.files import atomic_write_text
 
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         atomic_write_text(Path(settings.output_dir) / _ERROR_FILE.format(worker), message)

@@ -23,11 +23,12 @@ What cannot be resumed exactly is said, never silent: an env whose state cannot 
 ``LunarLander`` holds C++ objects; a ``SubprocVecEnv``) is reset on resume, and ``state.json`` and the resume's
 messages say that the run is no longer exact. Resuming unpickles ``envs.pkl`` and ``replay_buffer.pkl``: resume
 only your own runs. The model itself is read weights-only when it is a :class:`sb3_ddpg_ext.DDPG` with a manifest
-(:mod:`sb3_ddpg_ext.manifest`: nothing of ``model.zip`` is unpickled), else with the algorithm's own ``load``.
+(:mod:`sb3_ddpg_ext.persistence.manifest`: nothing of ``model.zip`` is unpickled), else with the algorithm's own
+``load``.
 
 The Python API, one call each way::
 
-    model.learn(total, callback=CheckpointCallback(save_freq=10_000, directory="ckpt"))   # killed somewhere
+    model.learn(total, callback=RunCheckpointCallback(save_freq=10_000, directory="ckpt"))   # killed somewhere
     model = continue_from_checkpoint("ckpt", DDPG, env, total)    # env built as before: the same run, to the end
 """
 
@@ -48,14 +49,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
-from sb3_ddpg_ext import guard
+from sb3_ddpg_ext.common import guard
+from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.manifest import has_manifest
-from sb3_ddpg_ext.runs import atomic_write_text
+from sb3_ddpg_ext.persistence.manifest import has_manifest
 
 __all__ = [
-    "CheckpointCallback",
     "RestoreCallback",
+    "RunCheckpointCallback",
     "capture_env_state",
     "continue_from_checkpoint",
     "latest_checkpoint",
@@ -321,10 +322,11 @@ def load_checkpoint(
     return model, RestoreCallback(rng, noise_state), state
 
 
-class CheckpointCallback(BaseCallback):
+class RunCheckpointCallback(BaseCallback):
     """
     Writes a checkpoint (:func:`save_checkpoint`) every ``save_freq`` env steps, at the start of a rollout: between
-    two updates, where the run can be resumed exactly.
+    two updates, where the run can be resumed exactly. Unlike SB3's ``CheckpointCallback`` (a model zip every N
+    calls), a checkpoint holds everything an exact resume needs (model, replay buffer, generators, envs' state).
 
     :param save_freq: env steps between checkpoints (counted over all envs)
     :param directory: where checkpoints go
@@ -386,7 +388,7 @@ def continue_from_checkpoint(
     :param algo_class: the algorithm
     :param env: the training env, built as the run's was (same entry, same seed)
     :param total_timesteps: the run's whole budget (not what is left)
-    :param callback: more callbacks (a :class:`CheckpointCallback` to go on checkpointing, an eval callback...)
+    :param callback: more callbacks (a :class:`RunCheckpointCallback` to go on checkpointing, an eval callback...)
     :param eval_env: the evaluation env, built as the run's was
     :param load_kwargs: more arguments of ``load`` (``device``)
     :param learn_kwargs: more arguments of ``learn`` (``log_interval``, ``progress_bar``...)

@@ -54,7 +54,7 @@ def _build_safe_names() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
 _SAFE: tuple[dict[str, Any], dict[str, Callable[..., Any]]] | None = None
 
 
-def _safe_tables() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
+def safe_tables() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
     """:return: the names (values) and the callables of the whitelist, built on first use"""
     global _SAFE
     if _SAFE is None:
@@ -62,7 +62,7 @@ def _safe_tables() -> tuple[dict[str, Any], dict[str, Callable[..., Any]]]:
     return _SAFE
 
 
-def _names_help() -> str:
+def names_help() -> str:
     """:return: a summary of the whitelist, for messages"""
     return (
         "activation functions such as nn.ReLU, optimisers such as th.optim.Adam, HerReplayBuffer, dict(...), schedules"
@@ -73,15 +73,15 @@ class _SafeNames(Mapping):
     """Read-only view of the names :func:`safe_eval` accepts (built on first use)."""
 
     def __getitem__(self, key: str) -> Any:
-        names, callables = _safe_tables()
+        names, callables = safe_tables()
         return names[key] if key in names else callables[key]
 
     def __iter__(self) -> Iterator[str]:
-        names, callables = _safe_tables()
+        names, callables = safe_tables()
         return iter([*names, *callables])
 
     def __len__(self) -> int:
-        names, callables = _safe_tables()
+        names, callables = safe_tables()
         return len(names) + len(callables)
 
 

@@ -6,15 +6,7 @@ Every command of the package builds here: ``sb3-ddpg-ext train``, the presets (:
 the Zoo hand-over (as far as the Zoo lets it: :class:`sb3_ddpg_ext.zoo.ZooDDPG` checks what the Zoo passes with the
 same reader), tuning and comparison. The same entry and seed therefore give the same model everywhere.
 
-**The seeding rule** (:class:`Seeds`), one for every algorithm:
-
-* the model: ``seed`` (SB3 seeds its torch, NumPy and Python generators and the training env's action space);
-* the training envs: ``seed``, ``seed + 1``, ... (SB3's ``make_vec_env``);
-* the evaluation env: ``seed + EVAL_SEED_OFFSET``, so that it never replays a training episode;
-* the action noise: its own generator, seeded from ``seed`` on a stream of its own
-  (:meth:`Seeds.action_noise`): :class:`sb3_ddpg_ext.DDPG` derives it from the model's seed itself,
-  and the SB3 algorithms (TD3) get the same seed from here, so the same seed gives the same noise whatever the
-  algorithm or the entry point.
+Runs are seeded by the rule of :class:`sb3_ddpg_ext.common.seeding.Seeds`.
 """
 
 import os
@@ -28,67 +20,20 @@ import gymnasium as gym
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 
-from sb3_ddpg_ext import noise
+from sb3_ddpg_ext.common.seeding import Seeds
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, read_hyperparams
-from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.noise.base import _ACTION_NOISE_STREAM, _seed_sequence
+from sb3_ddpg_ext.presets import apply_preset
 
 __all__ = [
-    "EVAL_SEED_OFFSET",
     "BuiltRun",
-    "Seeds",
     "build_run",
-    "make_action_noise",
     "make_callbacks",
     "make_env",
     "make_model",
     "resolve_config",
 ]
-
-#: The evaluation env is seeded with the run's seed plus this (apart from the training envs' seeds).
-EVAL_SEED_OFFSET = 10_000
-
-
-@dataclass(frozen=True)
-class Seeds:
-    """
-    The seeds of one run, all derived from one number (see the module's documentation).
-
-    :param seed: the run's seed
-    """
-
-    seed: int
-
-    @property
-    def model(self) -> int:
-        """Seed of the algorithm (torch, NumPy, Python, the action space)."""
-        return self.seed
-
-    @property
-    def train_env(self) -> int:
-        """Seed of the first training env (the others get the next ones)."""
-        return self.seed
-
-    @property
-    def eval_env(self) -> int:
-        """Seed of the evaluation env."""
-        return self.seed + EVAL_SEED_OFFSET
-
-    def action_noise(self, algo_class: type[BaseAlgorithm]) -> Any:
-        """
-        Seed to build the action noise with: None for :class:`sb3_ddpg_ext.DDPG`, which seeds it from the model's seed
-        itself (and again on load), the same value computed here for the other algorithms.
-
-        :param algo_class: the algorithm
-        :return: the seed (a NumPy ``SeedSequence``) or None
-        """
-        if issubclass(algo_class, DDPG):
-            return None
-        # The stream DDPG's exploration controller seeds its action noise from (sb3_ddpg_ext.exploration)
-        return _seed_sequence(self.seed, _ACTION_NOISE_STREAM)
 
 
 def resolve_config(
@@ -111,8 +56,6 @@ def resolve_config(
     :return: the config
     :raises HyperparamsError: for anything the reader refuses (the message names the source and the key)
     """
-    from sb3_ddpg_ext.presets import apply_preset  # presets build on this module
-
     config = read_hyperparams(env_id, hyperparams, algo=algo)
     if preset is not None:
         config = apply_preset(config, preset)
@@ -177,29 +120,6 @@ def make_env(
     return env
 
 
-def make_action_noise(
-    config: ZooConfig, action_space: spaces.Space, n_envs: int = 1, seed: Any = None
-) -> ActionNoise | None:
-    """
-    The action noise of ``noise_type`` and ``noise_std``, sized to the action space (the package's seeded, per-env,
-    schedulable noise, for every algorithm).
-
-    :param config: the entry
-    :param action_space: the env's (Box) action space
-    :param n_envs: number of envs (each gets its own noise state)
-    :param seed: seed of the noise's generator (see :meth:`Seeds.action_noise`)
-    :return: the noise, or None without ``noise_type``
-    """
-    if config.noise_type is None:
-        return None
-    if not isinstance(action_space, spaces.Box):
-        raise HyperparamsError(
-            f"action noise needs a Box action space, got {action_space}", config.file, config.entry, "noise_type"
-        )
-    extra = {} if config.noise_theta is None else {"theta": config.noise_theta}
-    return noise.make_action_noise(config.noise_type, config.noise_std, action_space, n_envs=n_envs, seed=seed, **extra)
-
-
 def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:
     """Policy and replay buffer choices that cannot work with the env's observation space, named by their key."""
     from stable_baselines3.common.buffers import DictReplayBuffer
@@ -234,7 +154,7 @@ def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:
 
 def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
     """
-    The algorithm, built from the entry for ``env``, seeded by the rule of :class:`Seeds`.
+    The algorithm, built from the entry for ``env``, seeded by the rule of :class:`~sb3_ddpg_ext.common.seeding.Seeds`.
 
     :param config: the entry
     :param env: the training env (see :func:`make_env`)
@@ -246,7 +166,7 @@ def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None
     _check_fits_env(config, env)
     n_envs = env.num_envs if isinstance(env, VecEnv) else 1
     noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
-    action_noise = make_action_noise(config, env.action_space, n_envs=n_envs, seed=noise_seed)
+    action_noise = config.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed)
     arguments = {**config.model_kwargs, **kwargs}
     if action_noise is not None:
         arguments["action_noise"] = action_noise
@@ -334,10 +254,11 @@ def build_run(
     Build the envs, the model and the callbacks of one run.
 
     :param config: the entry (see :func:`resolve_config`)
-    :param seed: the run's seed (see :class:`Seeds`)
+    :param seed: the run's seed (see :class:`~sb3_ddpg_ext.common.seeding.Seeds`)
     :param run_dir: the run's folder: the training envs' Monitor files and the callbacks' paths go there (None: no
         Monitor files)
-    :param with_eval_env: also build the evaluation env (seeded ``seed + EVAL_SEED_OFFSET``)
+    :param with_eval_env: also build the evaluation env (seeded ``seed + EVAL_SEED_OFFSET``,
+        :mod:`sb3_ddpg_ext.common.seeding`)
     :param extra_callbacks: callbacks to run after the entry's
     :param allow_paths_outside_run: let the entry's callbacks write outside the run folder (see
         :func:`make_callbacks`)

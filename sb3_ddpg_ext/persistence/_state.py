@@ -1,5 +1,5 @@
 """
-The state part of :mod:`sb3_ddpg_ext.manifest`: the action noise (parameters, per-env state, generator), the
+The state part of :mod:`sb3_ddpg_ext.persistence.manifest`: the action noise (parameters, per-env state, generator), the
 parameter noise (adapted std and target, generator, the perturbed actor's weights as tensors beside the manifest)
 and SB3's rollout state (last observation, episode starts, episode statistics), in JSON form and back.
 
@@ -15,21 +15,21 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise, VectorizedActionNoise
 
-from sb3_ddpg_ext.manifest_codec import (
+from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, is_number
+from sb3_ddpg_ext.noise.action import GaussianNoise, OUNoise
+from sb3_ddpg_ext.noise.base import BaseNoise
+from sb3_ddpg_ext.noise.param import AdaptiveParamNoise
+from sb3_ddpg_ext.persistence._codec import (
     NotRepresentableError,
-    _expect,
     decode_array,
     decode_float,
     decode_generator,
     encode_array,
     encode_float,
     encode_generator,
-    plain,
+    expect,
+    json_scalar,
 )
-from sb3_ddpg_ext.noise.action import GaussianNoise, OUNoise
-from sb3_ddpg_ext.noise.base import BaseNoise
-from sb3_ddpg_ext.noise.param import AdaptiveParamNoise
-from sb3_ddpg_ext.validation import check_bool, check_float, check_int, is_number
 
 __all__ = ["decode_action_noise", "decode_param_noise", "decode_state", "encode_action_noise", "encode_param_noise"]
 
@@ -49,7 +49,8 @@ def _encode_obs(obs: Any) -> Any:
 
 
 def encode_rollout(model: Any, omitted: list[str]) -> dict[str, Any]:
-    """SB3's rollout state; episode statistics that are not plain are left out (logs only) and listed in ``omitted``."""
+    """SB3's rollout state; episode statistics that are not plain JSON scalars are left out (logs only) and listed in
+    ``omitted``."""
     rollout: dict[str, Any] = {
         "_last_obs": _encode_obs(model._last_obs),
         "_last_original_obs": _encode_obs(model._last_original_obs),
@@ -59,7 +60,7 @@ def encode_rollout(model: Any, omitted: list[str]) -> dict[str, Any]:
         buffer_items = getattr(model, name, None) or []
         try:
             rollout[name] = [
-                {str(k): plain(v) for k, v in item.items()} if isinstance(item, Mapping) else plain(item)
+                {str(k): json_scalar(v) for k, v in item.items()} if isinstance(item, Mapping) else json_scalar(item)
                 for item in buffer_items
             ]
         except NotRepresentableError as error:  # episode statistics for the logs only: never blocks loading
@@ -218,7 +219,7 @@ def _state(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
 def decode_action_noise(value: Any, what: str = "action_noise") -> Any:
     if value is None:
         return None
-    kind = _expect(value, dict, what).get("class")
+    kind = expect(value, dict, what).get("class")
     optional = value.get("initial_noise")
     initial = None if optional is None else decode_array(optional, f"{what}'s initial_noise")
     if kind in ("GaussianNoise", "OUNoise"):
@@ -240,7 +241,7 @@ def decode_action_noise(value: Any, what: str = "action_noise") -> Any:
         if type(base) not in (NormalActionNoise, OrnsteinUhlenbeckActionNoise):
             raise ValueError(f"{what}: SB3's VectorizedActionNoise of its Normal or OU noise only")
         vectorized = VectorizedActionNoise(base, check_int(f"{what}'s n_envs", value.get("n_envs"), minimum=1))
-        states = _expect(value.get("states"), list, f"{what}'s states")
+        states = expect(value.get("states"), list, f"{what}'s states")
         if len(states) != vectorized.n_envs:
             raise ValueError(f"{what}: {len(states)} states for {vectorized.n_envs} envs")
         for i, (member, state) in enumerate(zip(vectorized.noises, states)):

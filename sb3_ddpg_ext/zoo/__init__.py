@@ -33,15 +33,15 @@ from sb3_ddpg_ext.config import (
     HyperparamsError,
 )
 from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.manifest import ModelFileError
 from sb3_ddpg_ext.noise import OUNoise, from_sb3_noise, make_action_noise
+from sb3_ddpg_ext.persistence.manifest import ModelFileError
 from sb3_ddpg_ext.schedules import parse_schedule
-from sb3_ddpg_ext.zoo_checks import (
+from sb3_ddpg_ext.zoo.checks import (
     ALGO_KEY,
     UNSAFE_PICKLE,
-    _peek_arguments,
-    _unpickling_refusal,
     check_train_arguments,
+    peek_arguments,
+    unpickling_refusal,
 )
 
 __all__ = [
@@ -73,7 +73,8 @@ def _zoo_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     theta = kwargs.pop("noise_theta", None)  # ours: the Zoo does not know it and passes it on
     if "action_noise" in kwargs:
         # The Zoo builds SB3's noise from noise_type/noise_std: ours has the same parameters, and a scale the
-        # schedule sets, and is seeded from the model's seed by the build path's rule (sb3_ddpg_ext.build.Seeds)
+        # schedule sets, and is seeded from the model's seed by the build path's rule
+        # (sb3_ddpg_ext.common.seeding.Seeds)
         kwargs["action_noise"] = from_sb3_noise(kwargs["action_noise"])
     if theta is not None:
         noise = kwargs.get("action_noise")
@@ -257,7 +258,7 @@ def zoo_arguments(command: str, arguments: list[str]) -> list[str]:
     :param arguments: the user's arguments
     :return: the arguments for the Zoo
     """
-    peek = _peek_arguments(arguments)
+    peek = peek_arguments(arguments)
     prefix: list[str] = []
     if command in ("train", "enjoy"):
         # One PyTorch thread: the fastest for the small networks of these tasks on CPU, by far on a busy machine
@@ -294,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         except HyperparamsError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
-    refusal = None if unsafe_pickle else _unpickling_refusal(command, arguments)
+    refusal = None if unsafe_pickle else unpickling_refusal(command, arguments)
     if refusal is not None:
         print(f"error: {refusal}", file=sys.stderr)
         return 2

@@ -1,6 +1,6 @@
 """
-Train one run: build it (:mod:`sb3_ddpg_ext.build`), learn, save and evaluate it into its run folder
-(:mod:`sb3_ddpg_ext.runs`). ``sb3-ddpg-ext train`` is this function behind an argument parser.
+Train one run: build it (:mod:`sb3_ddpg_ext.run.build`), learn, save and evaluate it into its run folder
+(:mod:`sb3_ddpg_ext.run.folder`). ``sb3-ddpg-ext train`` is this function behind an argument parser.
 """
 
 import math
@@ -15,12 +15,12 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
-from sb3_ddpg_ext.build import BuiltRun, build_run, make_env
-from sb3_ddpg_ext.checkpoint import CheckpointCallback, latest_checkpoint, load_checkpoint, read_state
 from sb3_ddpg_ext.config import ZooConfig
-from sb3_ddpg_ext.errors import NonFiniteError
-from sb3_ddpg_ext.logs import KeptLogs
-from sb3_ddpg_ext.runs import RunFolder
+from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, latest_checkpoint, load_checkpoint, read_state
+from sb3_ddpg_ext.persistence.resume_logs import KeptLogs
+from sb3_ddpg_ext.run.build import BuiltRun, make_env
+from sb3_ddpg_ext.run.folder import RunFolder
+from sb3_ddpg_ext.run.lifecycle import RunLifecycle
 
 __all__ = ["TrainResult", "evaluate", "train_and_save"]
 
@@ -96,12 +96,12 @@ def train_and_save(
 
     ``run.yml`` says ``status: running`` from the start, and ``completed`` with the final evaluation under
     ``results`` at the end; an error on the way marks it ``failed`` with the error, and is raised again. With
-    ``save_freq`` a checkpoint (:mod:`sb3_ddpg_ext.checkpoint`) is written every ``save_freq`` steps; ``resume``
-    continues the run of ``run_dir`` from its latest checkpoint, to the same weights as an uninterrupted run.
+    ``save_freq`` a checkpoint (:mod:`sb3_ddpg_ext.persistence.checkpoint`) is written every ``save_freq`` steps;
+    ``resume`` continues the run of ``run_dir`` from its latest checkpoint, to the same weights as an uninterrupted run.
 
-    :param config: the checked entry (:func:`sb3_ddpg_ext.build.resolve_config`)
+    :param config: the checked entry (:func:`sb3_ddpg_ext.run.build.resolve_config`)
     :param run_dir: the run's folder (created if it does not exist), or a :class:`RunFolder`
-    :param seed: the run's seed (see :class:`sb3_ddpg_ext.build.Seeds`)
+    :param seed: the run's seed (see :class:`sb3_ddpg_ext.common.seeding.Seeds`)
     :param eval_freq: evaluate every this many steps during training (<= 0: only at the end)
     :param n_eval_episodes: episodes of each evaluation, at least 1
     :param verbose: SB3's verbosity (1 also logs to stdout)
@@ -137,17 +137,11 @@ def train_and_save(
             checkpoint_replay_buffer=checkpoint_replay_buffer,
             **dict(extra_info or {}),
         )
-    run: BuiltRun | None = None
-    try:
+    with RunLifecycle(folder) as run_life:
         # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
         kept = KeptLogs.read(folder.path, read_state(checkpoint)["num_timesteps"]) if checkpoint is not None else None
-        run = build_run(
-            config,
-            seed=seed,
-            run_dir=folder.path,
-            allow_paths_outside_run=allow_paths_outside_run,
-            verbose=verbose,
-            device=device,
+        run = run_life.build(
+            config, seed, allow_paths_outside_run=allow_paths_outside_run, verbose=verbose, device=device
         )
         restore: list[BaseCallback] = []
         if checkpoint is not None:
@@ -163,7 +157,7 @@ def train_and_save(
         all_callbacks = [*restore, *run.callbacks, *callbacks]
         if save_freq > 0:
             all_callbacks.append(
-                CheckpointCallback(
+                RunCheckpointCallback(
                     save_freq,
                     folder.checkpoint_dir,
                     include_replay_buffer=checkpoint_replay_buffer,
@@ -185,9 +179,9 @@ def train_and_save(
             all_callbacks.append(eval_callback)
         if kept is not None:
             kept.restore(model, eval_callback)
-        model.learn(
-            total_timesteps=max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
-            callback=all_callbacks or None,
+        run_life.learn(
+            max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
+            all_callbacks,
             progress_bar=progress_bar,
             reset_num_timesteps=checkpoint is None,
         )
@@ -198,7 +192,7 @@ def train_and_save(
         mean, std = evaluate(run, n_eval_episodes, fresh=True)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
-        folder.complete(
+        run_life.complete(
             final_evaluation={
                 "mean_return": mean,
                 "std_return": std,
@@ -207,18 +201,6 @@ def train_and_save(
                 "eval_seed": run.seeds.eval_env,
             }
         )
-    except NonFiniteError as error:
-        last = latest_checkpoint(folder.checkpoint_dir)
-        kept_text = f"the last checkpoint, finite, is {last}" if last is not None else "no checkpoint was written"
-        error.args = (f"{error.args[0]}; {kept_text}",)
-        folder.fail(error)
-        raise
-    except BaseException as error:
-        folder.fail(error)
-        raise
-    finally:
-        if run is not None:
-            run.close()
     return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
 
 

@@ -4,7 +4,7 @@ and the weights-only loading that rebuilds a model from it (``DDPG.load(path, we
 
 SB3's ``data`` holds cloudpickle blobs, and loading it unpickles them: a zip whose ``data`` carries a payload (even
 under a key nothing reads) runs it. The manifest, ``manifest.json`` in the same zip, is JSON only: format and
-versions, the constructor's arguments in plain form (numbers, strings, booleans, lists; schedules as their string
+versions, the constructor's arguments in plain JSON form (numbers, strings, booleans, lists; schedules as their string
 forms; ``policy_kwargs`` and ``replay_buffer_kwargs`` in the safe literal form of the YAML reader), the spaces, the
 action noise with its parameters, state and generator state, the exploration controller (schedule, parameter noise
 with its adapted std and generator), the counters and SB3's rollout state (last observation, episode starts,
@@ -13,7 +13,7 @@ episode statistics). The perturbed actor of parameter noise, a set of tensors, i
 Weights-only loading reads the manifest, ``policy.pth``, ``actor.optimizer.pth``, ``critic.optimizer.pth`` and
 ``manifest_tensors.pt`` (tensors with ``torch.load(..., weights_only=True)``) and never ``data``; it builds the
 model through the constructor, so every value of the file passes the constructor's checks. What the manifest could
-not write in plain form (a custom policy class, a learning rate that is an arbitrary function, a noise class of
+not write in plain JSON form (a custom policy class, a learning rate that is an arbitrary function, a noise class of
 one's own, a class outside :data:`sb3_ddpg_ext.config.SAFE_NAMES`) is listed in its ``not_representable``, and
 weights-only loading refuses such a file, naming ``weights_only=False`` (which unpickles: for trusted files only).
 """
@@ -29,17 +29,19 @@ from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import check_for_correct_spaces, get_device
 
-from sb3_ddpg_ext.manifest_codec import (
+from sb3_ddpg_ext.common.files import versions
+from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, check_seed
+from sb3_ddpg_ext.persistence._codec import (
     NotRepresentableError,
     decode_schedule,
     decode_space,
     encode_schedule,
     encode_space,
     from_literal,
-    plain,
+    json_scalar,
     to_literal,
 )
-from sb3_ddpg_ext.manifest_state import (
+from sb3_ddpg_ext.persistence._state import (
     COUNTERS,
     decode_action_noise,
     decode_param_noise,
@@ -48,8 +50,6 @@ from sb3_ddpg_ext.manifest_state import (
     encode_param_noise,
     encode_rollout,
 )
-from sb3_ddpg_ext.runs import versions
-from sb3_ddpg_ext.validation import check_bool, check_float, check_int, check_seed
 
 __all__ = [
     "MANIFEST",
@@ -63,6 +63,7 @@ __all__ = [
 
 MANIFEST = "manifest.json"
 TENSORS = "manifest_tensors.pt"
+# The manifest's format name: data, not a module path (it kept 0.1's module name when the module moved)
 FORMAT = "sb3_ddpg_ext.manifest"
 FORMAT_VERSION = 1
 MAX_MANIFEST_BYTES = 256 * 2**20
@@ -102,7 +103,7 @@ def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
             return None
 
     aliases = {policy: name for name, policy in model.policy_aliases.items()}
-    args: dict[str, Any] = {name: attempt(name, plain, getattr(model, name)) for name in _PLAIN}
+    args: dict[str, Any] = {name: attempt(name, json_scalar, getattr(model, name)) for name in _PLAIN}
     args["stats_window_size"] = int(model._stats_window_size)
     for name in _SCHEDULES:
         args[name] = attempt(name, encode_schedule, getattr(model, name), approximations, name)
@@ -121,7 +122,7 @@ def build_manifest(model: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     manifest = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "versions": versions(),  # the run folders' record of versions (sb3_ddpg_ext.runs)
+        "versions": versions(),  # the run folders' record of versions (sb3_ddpg_ext.run.folder)
         "algorithm": f"{type(model).__module__}.{type(model).__qualname__}",
         "policy": aliases.get(model.policy_class),
         "arguments": args,
@@ -173,11 +174,11 @@ def save_with_manifest(model: Any, path: Any, save: Any) -> None:
 
 # ----- reading -------------------------------------------------------------------------------------------------------
 def _buffer(name: Any) -> Any:
-    from sb3_ddpg_ext.config.whitelist import _safe_tables
+    from sb3_ddpg_ext.common.safe_names import safe_tables
 
-    if name not in _BUFFERS or name not in _safe_tables()[0]:
+    if name not in _BUFFERS or name not in safe_tables()[0]:
         raise ValueError(f"replay_buffer_class must be one of {_BUFFERS} or null, got {name!r}")
-    return _safe_tables()[0][name]
+    return safe_tables()[0][name]
 
 
 def _is_safe_buffer(buffer: Any) -> bool:

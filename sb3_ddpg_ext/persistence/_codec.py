@@ -1,6 +1,6 @@
 """
-The plain (JSON) forms that :mod:`sb3_ddpg_ext.manifest` writes, and their readers: arrays, spaces, generator
-states, schedules, the safe literal form of ``policy_kwargs`` and the action noise.
+The plain (JSON) forms that :mod:`sb3_ddpg_ext.persistence.manifest` writes, and their readers: arrays, spaces,
+generator states, schedules, the safe literal form of ``policy_kwargs`` and the action noise.
 
 Every reader builds its object through the object's own constructor (``spaces.Box``, ``OUNoise``...), so that what
 a file says passes the same checks as the constructor's arguments; nothing here imports, looks up or runs anything a
@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_ddpg_ext.config.safe_eval import safe_eval
-from sb3_ddpg_ext.config.whitelist import _safe_tables
+from sb3_ddpg_ext.common.safe_eval import safe_eval
+from sb3_ddpg_ext.common.safe_names import safe_tables
+from sb3_ddpg_ext.common.validation import check_bool, check_int, is_integer, is_number
 from sb3_ddpg_ext.schedules import Schedule, parse_schedule
-from sb3_ddpg_ext.validation import check_bool, check_int, is_integer, is_number
 
 __all__ = ["NotRepresentableError"]
 
@@ -29,10 +29,10 @@ _NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 
 
 class NotRepresentableError(ValueError):
-    """A value the manifest has no plain form for (the manifest records it; weights-only loading then refuses)."""
+    """A value the manifest has no plain JSON form for (the manifest records it; weights-only loading then refuses)."""
 
 
-def _expect(value: Any, kind: type | tuple[type, ...], what: str) -> Any:
+def expect(value: Any, kind: type | tuple[type, ...], what: str) -> Any:
     if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
         raise TypeError(f"{what} must be {getattr(kind, '__name__', kind)}, got {value!r}")
     return value
@@ -64,12 +64,12 @@ def encode_array(array: Any) -> dict[str, Any]:
 
 
 def decode_array(value: Any, what: str) -> np.ndarray:
-    _expect(value, dict, what)
+    expect(value, dict, what)
     dtype = value.get("dtype")
     if dtype not in DTYPES:
         raise ValueError(f"{what}: dtype must be one of {DTYPES}, got {dtype!r}")
-    shape = [check_int(f"{what}'s shape", n, minimum=0) for n in _expect(value.get("shape"), list, f"{what}'s shape")]
-    data = _expect(value.get("data"), list, f"{what}'s data")
+    shape = [check_int(f"{what}'s shape", n, minimum=0) for n in expect(value.get("shape"), list, f"{what}'s shape")]
+    data = expect(value.get("data"), list, f"{what}'s data")
     if len(data) != math.prod(shape):
         raise ValueError(f"{what}: {len(data)} values for shape {shape}")
     if np.dtype(dtype).kind == "f":
@@ -81,7 +81,7 @@ def decode_array(value: Any, what: str) -> np.ndarray:
     return np.array(data, dtype=dtype).reshape(shape)
 
 
-def plain(value: Any) -> Any:
+def json_scalar(value: Any) -> Any:
     """A number, a string, a boolean or None as JSON has them (NumPy scalars converted)."""
     if value is None or isinstance(value, (bool, np.bool_, str)):
         return None if value is None else value if isinstance(value, str) else bool(value)
@@ -108,12 +108,12 @@ def encode_space(space: spaces.Space) -> dict[str, Any]:
 
 
 def decode_space(value: Any, what: str) -> spaces.Space:
-    kind = _expect(value, dict, what).get("type")
+    kind = expect(value, dict, what).get("type")
     if kind == "Box":
         dtype = value.get("dtype")
         if dtype not in DTYPES:
             raise ValueError(f"{what}: dtype must be one of {DTYPES}, got {dtype!r}")
-        shape = tuple(check_int(f"{what}'s shape", n, minimum=0) for n in _expect(value.get("shape"), list, what))
+        shape = tuple(check_int(f"{what}'s shape", n, minimum=0) for n in expect(value.get("shape"), list, what))
         low, high = decode_array(value.get("low"), f"{what}'s low"), decode_array(value.get("high"), f"{what}'s high")
         if low.shape != shape or high.shape != shape:
             raise ValueError(f"{what}: low {low.shape} and high {high.shape} do not have the shape {shape}")
@@ -123,7 +123,7 @@ def decode_space(value: Any, what: str) -> spaces.Space:
             check_int(f"{what}'s n", value.get("n"), minimum=1), start=check_int(what, value["start"])
         )
     if kind == "Dict":
-        members = _expect(value.get("spaces"), dict, f"{what}'s spaces")
+        members = expect(value.get("spaces"), dict, f"{what}'s spaces")
         return spaces.Dict({str(k): decode_space(v, f"{what}[{k!r}]") for k, v in members.items()})
     raise ValueError(f"{what}: unknown space type {kind!r} (Box, Discrete, Dict)")
 
@@ -137,7 +137,7 @@ def encode_generator(rng: np.random.Generator) -> dict[str, Any]:
 
 
 def decode_generator(state: Any, what: str) -> np.random.Generator:
-    name = _expect(state, dict, what).get("bit_generator")
+    name = expect(state, dict, what).get("bit_generator")
     if name not in BIT_GENERATORS:
         raise ValueError(f"{what}: bit generator must be one of {sorted(BIT_GENERATORS)}, got {name!r}")
     bit_generator = BIT_GENERATORS[name]()
@@ -181,7 +181,7 @@ def decode_schedule(value: Any, what: str) -> Any:
 
 # ----- safe literal form ---------------------------------------------------------------------------------------------
 def _safe_name_of(value: Any) -> str:
-    names, _ = _safe_tables()
+    names, _ = safe_tables()
     for name, candidate in names.items():  # the first spelling: nn.ReLU before th.nn.ReLU
         if candidate is value:
             return name

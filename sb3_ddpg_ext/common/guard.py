@@ -1,6 +1,6 @@
 """
 The NaN and infinity guard of :class:`sb3_ddpg_ext.DDPG` (``check_finite=True``, the default): training stops with a
-:class:`~sb3_ddpg_ext.errors.NonFiniteError` naming the quantity, the update number and the env step, instead of
+:class:`~sb3_ddpg_ext.common.errors.NonFiniteError` naming the quantity, the update number and the env step, instead of
 training on to all-NaN weights and saving them.
 
 What is checked, and why it costs (almost) nothing:
@@ -10,8 +10,8 @@ What is checked, and why it costs (almost) nothing:
   are already there: no extra device synchronisation per step. A NaN weight makes the next call's losses NaN, so
   weights gone bad are caught at the next call;
 * each transition's reward and next observation, NumPy arrays on the host, before they enter the replay buffer;
-* every weight, once at the end of ``learn`` and before each checkpoint (:mod:`sb3_ddpg_ext.checkpoint`), so that
-  neither a saved model nor a checkpoint holds a NaN: the last checkpoint is always finite.
+* every weight, once at the end of ``learn`` and before each checkpoint (:mod:`sb3_ddpg_ext.persistence.checkpoint`),
+  so that neither a saved model nor a checkpoint holds a NaN: the last checkpoint is always finite.
 """
 
 import math
@@ -22,9 +22,9 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_ddpg_ext.errors import NonFiniteError
+from sb3_ddpg_ext.common.errors import NonFiniteError
 
-__all__ = ["NonFiniteError", "check_transition", "check_update", "check_weights"]
+__all__ = ["LOGGED_LOSSES", "NonFiniteError", "check_model", "check_transition", "check_update", "check_weights"]
 
 
 def check_update(values: Mapping[str, float], n_updates: int, num_timesteps: int) -> None:
@@ -78,3 +78,21 @@ def check_weights(module: nn.Module, n_updates: int, num_timesteps: int) -> None
             if not bool(ok):
                 bad = param[~th.isfinite(param)].flatten()[0].item()
                 raise NonFiniteError(f"the weights of {name}", bad, n_updates, num_timesteps)
+
+
+#: The losses SB3's algorithms log (DDPG, TD3, SAC), checked by :func:`check_model`.
+LOGGED_LOSSES = ("train/actor_loss", "train/critic_loss")
+
+
+def check_model(model: Any) -> None:
+    """
+    The check any algorithm's model passes after ``learn`` and before each evaluation of a trial: its policy's
+    weights (:func:`check_weights`) and the last losses its logger holds.
+
+    :param model: an SB3 algorithm (``policy``, ``num_timesteps``; ``_n_updates`` and ``logger`` where it has them)
+    :raises NonFiniteError: naming the first weight tensor or loss that is not finite
+    """
+    n_updates, num_timesteps = int(getattr(model, "_n_updates", 0)), int(model.num_timesteps)
+    check_weights(model.policy, n_updates, num_timesteps)
+    logged = getattr(getattr(model, "_logger", None), "name_to_value", None) or {}
+    check_update({key: float(logged[key]) for key in LOGGED_LOSSES if key in logged}, n_updates, num_timesteps)

@@ -13,7 +13,7 @@ import difflib
 from collections.abc import Mapping
 from typing import Any
 
-from sb3_ddpg_ext.config.whitelist import _names_help, _safe_tables
+from sb3_ddpg_ext.common.safe_names import names_help, safe_tables
 
 __all__ = ["MAX_EXPRESSION_CHARS", "MAX_EXPRESSION_DEPTH", "safe_eval"]
 
@@ -53,7 +53,7 @@ def _dotted_name(node: ast.expr) -> str | None:
     return ".".join(reversed(parts))
 
 
-def _suggest(name: str, choices: "list[str] | Mapping[str, Any]") -> str:
+def suggest(name: str, choices: "list[str] | Mapping[str, Any]") -> str:
     """:return: ``" (did you mean 'x'?)"`` for the choice closest to ``name``, or an empty string"""
     choices = list(choices)
     by_lower = {choice.lower(): choice for choice in choices}
@@ -68,7 +68,7 @@ def _suggest(name: str, choices: "list[str] | Mapping[str, Any]") -> str:
 def _eval_node(node: ast.AST, depth: int) -> Any:
     if depth > MAX_EXPRESSION_DEPTH:
         raise ValueError(f"the expression is nested deeper than {MAX_EXPRESSION_DEPTH} levels")
-    names, callables = _safe_tables()
+    names, callables = safe_tables()
     if isinstance(node, ast.Constant):
         if node.value is Ellipsis or isinstance(node.value, (bytes, complex)):
             raise ValueError(f"the literal {node.value!r} is not allowed")
@@ -98,14 +98,14 @@ def _eval_node(node: ast.AST, depth: int) -> Any:
         if node.id in callables:
             raise ValueError(f"{node.id!r} can only be called, as in {node.id}(...)")
         raise ValueError(
-            f"unknown name {node.id!r}{_suggest(node.id, names)}; allowed names are literals and {_names_help()}"
+            f"unknown name {node.id!r}{suggest(node.id, names)}; allowed names are literals and {names_help()}"
         )
     if isinstance(node, ast.Attribute):
         dotted = _dotted_name(node)
         if dotted is not None and dotted in names:
             return names[dotted]
         shown = dotted if dotted is not None else _shown(node)
-        raise ValueError(f"attribute access {shown!r} is not allowed{_suggest(shown, names)}; allowed: {_names_help()}")
+        raise ValueError(f"attribute access {shown!r} is not allowed{suggest(shown, names)}; allowed: {names_help()}")
     if isinstance(node, ast.Call):
         func = node.func.id if isinstance(node.func, ast.Name) else None
         if func not in callables:

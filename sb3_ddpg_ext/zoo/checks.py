@@ -23,7 +23,7 @@ ALGO_KEY = "ddpg_ext"
 UNSAFE_PICKLE = "--unsafe-pickle"
 
 
-def _peek_arguments(arguments: list[str]) -> argparse.Namespace:
+def peek_arguments(arguments: list[str]) -> argparse.Namespace:
     """The few Zoo arguments this module looks at, parsed the way the Zoo parses them."""
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo")
@@ -71,7 +71,7 @@ def _study_params(storage: str, study_name: str, trial_id: int, algo: str) -> di
     import optuna
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
 
-    from sb3_ddpg_ext.engine import StorageError, storage_url
+    from sb3_ddpg_ext.distributed import StorageError, storage_url
 
     try:
         if storage.endswith(".log"):
@@ -110,7 +110,7 @@ def check_train_arguments(arguments: list[str]) -> None:
 
     from sb3_ddpg_ext.config import load_hyperparams_file, parse_entry
 
-    peek = _peek_arguments(arguments)
+    peek = peek_arguments(arguments)
     algo = peek.algo or ALGO_KEY
     if algo not in ALGOS:
         raise HyperparamsError(f"unknown algorithm {algo!r}: expected one of {sorted(ALGOS)}", file="--algo")
@@ -140,14 +140,14 @@ def check_train_arguments(arguments: list[str]) -> None:
     parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
 
 
-def _unpickling_refusal(command: str, arguments: list[str]) -> str | None:
+def unpickling_refusal(command: str, arguments: list[str]) -> str | None:
     """
     Why the Zoo's script would unpickle a model file here (another algorithm's, SB3's zips having no manifest),
     or None.
     """
     if {"-h", "--help"} & set(arguments):
         return None
-    peek = _peek_arguments(arguments)
+    peek = peek_arguments(arguments)
     algo = peek.algo or ALGO_KEY
     if command == "enjoy":
         refusal = _log_folder_refusal(peek, arguments, algo)

@@ -1,6 +1,5 @@
 """
-The distributed engine of tuning and comparison: Optuna's storage, given as a URL, and worker processes that share
-the machine's cores.
+Optuna's storage of tuning and comparison, given as a URL.
 
 * **Storage.** No URL: an embedded SQLite file in the output folder (``study.db``), nothing to set up. Many
   machines: ``postgresql://user@host:5432/db`` or ``mysql://user@host:3306/db`` on each, one study shared through
@@ -8,16 +7,13 @@ the machine's cores.
   after ``grace_period`` seconds the next worker to start a trial marks it FAILED and Optuna's
   ``RetryFailedTrialCallback`` queues its parameters again. (Optuna's journal file storage has no heartbeat, which
   is why the embedded default is SQLite rather than a journal file.)
-* **Workers.** :func:`run_workers` starts ``n_jobs`` processes on this machine; each sets its PyTorch threads to
-  :func:`threads_per_worker` so that workers x threads fits the cores (two threads with the other core busy ran DDPG
-  at 10-24 env steps/s against 86-158 on a quiet machine, so oversubscription costs far more than it gains).
+
+The worker processes are :mod:`sb3_ddpg_ext.distributed.workers`.
 """
 
 import contextlib
-import multiprocessing
 import os
-import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -26,11 +22,8 @@ __all__ = [
     "DEFAULT_STORAGE_FILE",
     "StorageError",
     "open_storage",
-    "run_workers",
-    "set_worker_threads",
     "sqlite_lock",
     "storage_url",
-    "threads_per_worker",
 ]
 
 #: The embedded storage's file, in the output folder.
@@ -65,7 +58,7 @@ def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
     dialect, _, driver = scheme.partition("+")
     if dialect not in ("sqlite", "postgresql", "postgres", "mysql"):
         raise StorageError(
-            f"unsupported storage URL {_redacted(url)!r}: expected sqlite:///FILE, postgresql://USER@HOST:PORT/DB "
+            f"unsupported storage URL {redacted(url)!r}: expected sqlite:///FILE, postgresql://USER@HOST:PORT/DB "
             "or mysql://USER@HOST:PORT/DB"
         )
     if dialect == "postgres":  # SQLAlchemy knows only the long name
@@ -79,12 +72,12 @@ def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
         if importlib.util.find_spec(module) is not None:
             return f"{dialect}+{module.lower()}{url[len(scheme) :]}"
     raise StorageError(
-        f"no {dialect} driver is installed for {_redacted(url)!r}: pip install "
+        f"no {dialect} driver is installed for {redacted(url)!r}: pip install "
         f"{'psycopg2-binary' if dialect == 'postgresql' else 'pymysql'} (or sb3-ddpg-ext[tune])"
     )
 
 
-def _redacted(url: str) -> str:
+def redacted(url: str) -> str:
     """The URL without its password."""
     parts = urlsplit(url)
     if parts.password is None:
@@ -156,9 +149,9 @@ def open_storage(
         reason = str(error.orig).strip().splitlines()[0] if error.orig is not None else str(error).splitlines()[0]
         raise StorageError(f"cannot reach the database at {_where(full_url)}: {reason}") from None
     except sqlalchemy.exc.ArgumentError as error:
-        raise StorageError(f"bad storage URL {_redacted(url or full_url)!r}: {error}") from None
+        raise StorageError(f"bad storage URL {redacted(url or full_url)!r}: {error}") from None
     except ImportError as error:
-        raise StorageError(f"cannot open {_redacted(full_url)!r}: {error}") from None
+        raise StorageError(f"cannot open {redacted(full_url)!r}: {error}") from None
 
 
 @contextlib.contextmanager
@@ -203,77 +196,3 @@ def _serialise_sqlite_transactions(engine: Any) -> None:
         connection.exec_driver_sql("BEGIN IMMEDIATE")
 
     engine.dispose()  # connections opened while Optuna set the file up get the listeners when reopened
-
-
-def threads_per_worker(n_jobs: int, n_cpus: int | None = None) -> int:
-    """
-    :param n_jobs: worker processes on this machine
-    :param n_cpus: cores available (default: those this process may run on)
-    :return: PyTorch threads per worker so that workers x threads fits the cores (at least 1)
-    """
-    if n_cpus is None:
-        n_cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, n_cpus // max(1, n_jobs))
-
-
-def set_worker_threads(n_jobs: int, worker: int = 0, log: Callable[[str], None] | None = None) -> int:
-    """
-    Set this process's PyTorch threads for ``n_jobs`` workers on the machine, and say so.
-
-    :param n_jobs: worker processes on this machine
-    :param worker: this worker's index (for the message)
-    :param log: where the message goes (default: stderr)
-    :return: the threads set
-    """
-    import torch as th
-
-    n_threads = threads_per_worker(n_jobs)
-    th.set_num_threads(n_threads)
-    cores = threads_per_worker(1)
-    message = (
-        f"worker {worker}: {n_jobs} worker(s) on {cores} core(s), {n_threads} PyTorch thread(s) each "
-        f"(pid {os.getpid()})"
-    )
-    if log is None:
-        print(message, file=sys.stderr, flush=True)
-    else:
-        log(message)
-    return n_threads
-
-
-def _worker_main(target: Callable[..., Any], worker: int, n_jobs: int, kwargs: dict[str, Any]) -> None:
-    set_worker_threads(n_jobs, worker)
-    target(worker=worker, **kwargs)
-
-
-def run_workers(n_jobs: int, target: Callable[..., Any], **kwargs: Any) -> list[int]:
-    """
-    Run ``target(worker=i, **kwargs)`` in ``n_jobs`` processes (in this process when ``n_jobs`` is 1), each with its
-    PyTorch threads set by :func:`set_worker_threads`, and wait for them.
-
-    :param n_jobs: number of workers, at least 1
-    :param target: a module-level function (it is started with multiprocessing's ``spawn``)
-    :param kwargs: its keyword arguments (picklable)
-    :return: the workers' exit codes (0: finished; negative: killed by that signal)
-    """
-    if n_jobs < 1:
-        raise ValueError(f"n_jobs must be at least 1, got {n_jobs}")
-    if n_jobs == 1:
-        _worker_main(target, 0, 1, kwargs)
-        return [0]
-    # spawn, not fork: torch's thread pools and open database connections do not survive a fork
-    context = multiprocessing.get_context("spawn")
-    processes = [
-        context.Process(target=_worker_main, args=(target, worker, n_jobs, kwargs), name=f"worker-{worker}")
-        for worker in range(n_jobs)
-    ]
-    for process in processes:
-        process.start()
-    try:
-        for process in processes:
-            process.join()
-    except KeyboardInterrupt:
-        for process in processes:
-            process.terminate()
-        raise
-    return [int(process.exitcode or 0) for process in processes]

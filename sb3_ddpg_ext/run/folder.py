@@ -24,23 +24,19 @@ leaves each file whole or absent, and ``run.yml`` says whether the run finished.
 import datetime
 import glob
 import os
-import platform
 import sys
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from sb3_ddpg_ext.common.files import atomic_write_text, to_yaml_safe, versions
+
 __all__ = [
     "RUN_FILE",
     "RunFolder",
-    "atomic_write_bytes",
-    "atomic_write_text",
     "next_run_dir",
-    "plain",
-    "versions",
 ]
 
 RUN_FILE = "run.yml"
@@ -48,33 +44,6 @@ HYPERPARAMS_FILE = "hyperparams.yml"
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoints"
-
-
-def atomic_write_bytes(path: "str | os.PathLike[str]", data: bytes) -> None:
-    """
-    Write a file so that it is either whole or absent: to a temporary file in the same folder, flushed to disk, then
-    renamed over the target (``os.replace`` is atomic within a file system).
-
-    :param path: the file
-    :param data: its content
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as file:
-            file.write(data)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_text(path: "str | os.PathLike[str]", text: str) -> None:
-    """:func:`atomic_write_bytes` for text (UTF-8)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
@@ -91,25 +60,6 @@ def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
         if suffix.isdigit() and path[: -len(suffix) - 1].endswith(env_id):
             largest = max(largest, int(suffix))
     return Path(folder) / f"{env_id}_{largest + 1}"
-
-
-def versions() -> dict[str, str]:
-    """:return: the versions that matter to reproduce a run"""
-    import gymnasium
-    import numpy
-    import stable_baselines3
-    import torch
-
-    from sb3_ddpg_ext import __version__
-
-    return {
-        "sb3_ddpg_ext": __version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gymnasium.__version__,
-        "torch": str(torch.__version__),
-        "numpy": numpy.__version__,
-        "python": platform.python_version(),
-    }
 
 
 def _now() -> str:
@@ -203,7 +153,7 @@ class RunFolder:
 
     def write_info(self, info: Mapping[str, Any]) -> None:
         """:param info: the whole of ``run.yml`` (written atomically)"""
-        atomic_write_text(self.run_file, yaml.safe_dump(plain(dict(info)), sort_keys=False))
+        atomic_write_text(self.run_file, yaml.safe_dump(to_yaml_safe(dict(info)), sort_keys=False))
 
     def update_info(self, **changes: Any) -> dict[str, Any]:
         """
@@ -274,22 +224,3 @@ class RunFolder:
     def write_hyperparams(self, text: str) -> None:
         """:param text: the resolved entry in the Zoo's format (:meth:`ZooConfig.to_yaml`)"""
         atomic_write_text(self.hyperparams_file, text)
-
-
-def plain(value: Any) -> Any:
-    """Values as YAML's safe dumper writes them (tuples as lists, NumPy scalars as Python numbers, paths as str)."""
-    if isinstance(value, Mapping):
-        return {str(key): plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(item) for item in value]
-    if isinstance(value, Path):
-        return str(value)
-    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", None) == 0:
-        return value.item()
-    if isinstance(value, bool) or value is None:
-        return value
-    if isinstance(value, str):  # str subclasses (torch's version) as plain str
-        return str(value)
-    if isinstance(value, (int, float)):
-        return value
-    return str(value)

@@ -3,7 +3,7 @@ The checks of :class:`sb3_ddpg_ext.DDPG`'s arguments: one call for the construct
 ``DDPG.load`` runs after setting the saved values and its keyword arguments), so that a value reaching a model from
 a file, a zip's ``data`` or ``load(**kwargs)`` passes the same checks as a constructor argument. The rules themselves
 (NumPy scalars accepted, booleans refused where a number is meant, one message style) are
-:mod:`sb3_ddpg_ext.validation`'s.
+:mod:`sb3_ddpg_ext.common.validation`'s.
 """
 
 from collections.abc import Mapping
@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_ddpg_ext.constants import CRITIC_LOSSES, TRAIN_IMPLS
-from sb3_ddpg_ext.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.common.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
 
 __all__ = ["UnsupportedActionSpaceError", "check_action_space", "check_ddpg_arguments"]
 
@@ -29,7 +29,7 @@ class UnsupportedActionSpaceError(ValueError, AssertionError):
 
 def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
     """
-    Check the type and range of each argument DDPG constrains (:mod:`sb3_ddpg_ext.validation`'s rules).
+    Check the type and range of each argument DDPG constrains (:mod:`sb3_ddpg_ext.common.validation`'s rules).
 
     :param values: the arguments by name: the constructor's, or the attributes of the model being set up
     :return: the checked arguments by name, NumPy scalars converted to Python numbers

@@ -1,0 +1,31 @@
+"""
+The distributed engine of tuning and comparison: Optuna's storage (:mod:`~sb3_ddpg_ext.distributed.storage`; an
+embedded SQLite file by default, PostgreSQL or MySQL for many machines) and the worker processes that share this
+machine's cores (:mod:`~sb3_ddpg_ext.distributed.workers`).
+"""
+
+from sb3_ddpg_ext.distributed.storage import (
+    DEFAULT_STORAGE_FILE,
+    GRACE_PERIOD,
+    HEARTBEAT_INTERVAL,
+    StorageError,
+    open_storage,
+    redacted,
+    sqlite_lock,
+    storage_url,
+)
+from sb3_ddpg_ext.distributed.workers import run_workers, set_worker_threads, threads_per_worker
+
+__all__ = [
+    "DEFAULT_STORAGE_FILE",
+    "GRACE_PERIOD",
+    "HEARTBEAT_INTERVAL",
+    "StorageError",
+    "open_storage",
+    "redacted",
+    "run_workers",
+    "set_worker_threads",
+    "sqlite_lock",
+    "storage_url",
+    "threads_per_worker",
+]
