@@ -184,6 +184,21 @@ def time_learn(model, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def rest_of_step_ms(model, steps: int) -> float:
+    """
+    Milliseconds per env step of ``model.learn(steps)`` with its updates off (``gradient_steps=0``: acting, the env,
+    the replay buffer, SB3's loop), timed directly. (It used to be the time of a step minus the update's time
+    measured apart, a difference of two noisy timings that went below zero when the machine's load moved between
+    them, and with it the ceiling, which the line printing it then did not show as a number.)
+    """
+    gradient_steps = model.gradient_steps
+    model.gradient_steps = 0
+    try:
+        return 1e3 / time_learn(model, steps)
+    finally:
+        model.gradient_steps = gradient_steps
+
+
 def time_updates(model, calls: int, batch_size: int) -> float:
     """Milliseconds per ``model.train(1, batch_size)`` call, timed over ``calls`` calls outside ``learn()``."""
     start = time.perf_counter()
@@ -238,6 +253,7 @@ def main() -> None:
         flops = update_flops(products)
         speeds: dict[str, list[float]] = {"sb3": [], "ours": []}
         update_ms: dict[str, list[float]] = {"sb3": [], "ours": []}
+        rest_ms: dict[str, list[float]] = {"sb3": [], "ours": []}
         rates = []
         for repeat in range(args.repeats):
             order = ("sb3", "ours") if repeat % 2 == 0 else ("ours", "sb3")
@@ -245,6 +261,7 @@ def main() -> None:
                 speeds[kind].append(time_learn(models[kind], args.steps))
                 if args.update_calls > 0:
                     update_ms[kind].append(time_updates(models[kind], args.update_calls, args.batch_size))
+                    rest_ms[kind].append(rest_of_step_ms(models[kind], max(1, args.steps // 4)))
             rates.append(gemm_rate(args.gemm_size, repeats=2))
             ratio = speeds["ours"][-1] / speeds["sb3"][-1]
             alone = ""
@@ -261,7 +278,7 @@ def main() -> None:
         if args.update_calls > 0:
             med = {kind: statistics.median(update_ms[kind]) for kind in update_ms}
             # what an env step costs besides its share of updates: acting, the env, the buffer, SB3's loop
-            rest = {kind: 1e3 / statistics.median(speeds[kind]) - med[kind] * updates_per_step for kind in med}
+            rest = {kind: statistics.median(rest_ms[kind]) for kind in rest_ms}
             update_ratio = statistics.median([s / o for s, o in zip(update_ms["sb3"], update_ms["ours"])])
             print(
                 f"[{spec}] update alone (median): SB3 {med['sb3']:.2f} ms, ours {med['ours']:.2f} ms, ratio "
