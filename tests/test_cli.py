@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch as th
 import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -14,6 +15,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.cli import build_parser, main, next_run_dir
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, read_hyperparams
+from sb3_ddpg_ext.distributed import available_cores
 from sb3_ddpg_ext.run.build import make_env
 
 TINY = """
@@ -31,6 +33,7 @@ Pendulum-v1:
   policy_kwargs: "dict(net_arch=[16, 16], activation_fn=nn.Tanh)"
 """
 
+THREADS = re.compile(r"^PyTorch: (\d+) thread\(s\) \((.+)\)$", re.M)
 REPORT = re.compile(r"Evaluation over (\d+) episodes: mean return (-?[\d.]+) \+/- ([\d.]+)")
 
 
@@ -55,6 +58,10 @@ def test_train_writes_a_model_that_loads_and_evaluates_as_reported(tmp_path, tin
     out = capsys.readouterr().out
     report = REPORT.search(out)
     assert report, out
+    # The threads chosen, and why: one by default
+    threads = THREADS.search(out)
+    assert threads and threads.group(1) == "1", out
+    assert "the default" in threads.group(2) and "--num-threads overrides" in threads.group(2)
     run = tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1"
     for name in ("model.zip", "hyperparams.yml", "run.yml", "progress.csv", "0.monitor.csv"):
         assert (run / name).is_file(), name
@@ -153,11 +160,43 @@ def test_errors_are_reported_without_a_traceback(tmp_path, capsys, text, env, me
     assert not (tmp_path / "logs").exists()
 
 
+@pytest.mark.skipif(available_cores() < 2, reason="needs 2 cores to ask for 2 threads")
+def test_num_threads_overrides_the_default_and_says_so(tmp_path, tiny_file, capsys):
+    before = th.get_num_threads()
+    try:
+        assert run_train(tmp_path, "--hyperparams", str(tiny_file), "--n-timesteps", "120", "--num-threads", "2") == 0
+        threads = THREADS.search(capsys.readouterr().out)
+        assert threads and threads.groups() == ("2", "--num-threads 2")
+        assert yaml.safe_load((tmp_path / "logs/ddpg_ext/Pendulum-v1_1/run.yml").read_text())["num_threads"] == 2
+    finally:
+        th.set_num_threads(before)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("0", "expected a positive integer or -1 (PyTorch's default), got 0"),
+        ("-2", "got -2"),
+        ("True", "got 'True'"),
+        ("1.5", "got '1.5'"),
+        ("many", "got 'many'"),
+        (str(available_cores() + 1), f"{available_cores() + 1} threads is more than the {available_cores()} core(s)"),
+    ],
+)
+def test_bad_num_threads_exit_2_with_one_line(tmp_path, capsys, value, message):
+    with pytest.raises(SystemExit) as raised:
+        run_train(tmp_path, "--num-threads", value)
+    assert raised.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error.startswith("sb3-ddpg-ext train: error: argument --num-threads: ") and message in error
+    assert not (tmp_path / "logs").exists()
+
+
 def test_defaults_of_the_readme_command():
     """``sb3-ddpg-ext train --env Pendulum-v1`` uses the shipped file's Pendulum-v1 entry (run by the slow test)."""
     args = build_parser().parse_args(["train", "--env", "Pendulum-v1"])
     assert args.hyperparams is None and args.preset is None and args.n_timesteps is None
-    assert not args.no_progress_bar and args.num_threads == 1
+    assert not args.no_progress_bar and args.num_threads is None  # the default: one thread (see test_threads_*)
     config = read_hyperparams(args.env, args.hyperparams)
     assert config.file == str(DEFAULT_HYPERPARAMS) and config.n_timesteps == 20_000
     assert config.model_kwargs["policy_kwargs"]["net_arch"] == [64, 64]

@@ -6,6 +6,7 @@ PostgreSQL server (killed or not).
 
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -14,13 +15,14 @@ import time
 import uuid
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 import yaml
 
 from sb3_ddpg_ext.cli import main
 from sb3_ddpg_ext.config import HyperparamsError
-from sb3_ddpg_ext.distributed import open_storage
+from sb3_ddpg_ext.distributed import available_cores, max_jobs, open_storage, plan_workers
 from sb3_ddpg_ext.run.build import resolve_config
 from sb3_ddpg_ext.tuning import TuneSettings, TuningError, counts, default_space, load_space, open_study, tune
 from sb3_ddpg_ext.tuning.objective import Objective
@@ -308,6 +310,87 @@ def test_a_budget_without_an_evaluation_after_learning_starts_is_refused(tmp_pat
     assert main(tune_args(space_file, tmp_path / "out", *extra)) == 2
     assert match in capsys.readouterr().err
     assert not (tmp_path / "out" / "study.db").exists()  # refused before the storage was opened
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Workers and their threads on this machine
+# ----------------------------------------------------------------------------------------------------------------
+
+WORKERS = re.compile(
+    r"^Workers: (\d+) worker\(s\) on (\d+) core\(s\) \((.+?)\), (\d+) PyTorch thread\(s\) each \((.+)\)$", re.M
+)
+
+
+def test_tune_says_its_workers_and_threads_and_runs_one_thread_each(tmp_path, space_file, capsys):
+    arguments = tune_args(space_file, tmp_path / "out")
+    for option, value in (("--n-trials", "1"), ("--n-timesteps", "200")):
+        arguments[arguments.index(option) + 1] = value
+    assert main(arguments) == 0
+    captured = capsys.readouterr()
+    line = WORKERS.search(captured.out)
+    assert line, captured.out
+    n_jobs, cores, jobs_reason, threads, threads_reason = line.groups()
+    # one worker per core by default, but no more than trials to run
+    assert int(cores) == available_cores() and int(n_jobs) == 1
+    assert jobs_reason.startswith("the default: one per core") and "--n-jobs overrides" in jobs_reason
+    assert threads == "1" and threads_reason.startswith("the default: ") and "--num-threads overrides" in threads_reason
+    assert re.search(r"^worker 0: 1 PyTorch thread\(s\) \(pid \d+\)$", captured.err, re.M), captured.err
+
+
+def test_worker_plan_defaults_and_limits():
+    # the default: one worker per core, at most 8 and the runs; one thread each
+    assert (plan_workers(cores=2, n_runs=10).n_jobs, plan_workers(cores=2, n_runs=10).n_threads) == (2, 1)
+    assert plan_workers(cores=16, n_runs=100).n_jobs == 8 and plan_workers(cores=16, n_runs=3).n_jobs == 3
+    assert plan_workers(cores=2).message.startswith("2 worker(s) on 2 core(s) (the default: one per core, at most 8")
+    # asked for: kept, and said
+    plan = plan_workers(np.int64(3), np.int64(2), cores=2)
+    assert (plan.n_jobs, plan.n_threads) == (3, 2) and "6 threads on 2 core(s), oversubscribed" in plan.message
+    assert plan_workers(4, -1, cores=2).n_threads == -1 and "PyTorch's default threads" in plan_workers(1, -1).message
+    # refused
+    with pytest.raises(ValueError, match=r"n_jobs 5 is too many for the 2 core\(s\) here: at most 4"):
+        plan_workers(5, cores=2)
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match="n_jobs must be at least 1"):
+            plan_workers(bad)
+    with pytest.raises(TypeError, match="n_jobs must be an integer, got True"):
+        plan_workers(True)
+    with pytest.raises(TypeError, match=r"num_threads must be an integer, got 1\.0"):
+        plan_workers(1, 1.0)
+    with pytest.raises(ValueError, match=r"num_threads 3 is more than the 2 core\(s\)"):
+        plan_workers(1, 3, cores=2)
+    for bad in (0, -2):
+        with pytest.raises(ValueError, match="num_threads must be at least 1, or -1"):
+            plan_workers(1, bad)
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--n-jobs", "0", "expected a positive integer, got 0"),
+        ("--n-jobs", "-1", "expected a positive integer, got -1"),
+        ("--n-jobs", "True", "expected a positive integer, got 'True'"),
+        ("--n-jobs", str(max_jobs() + 1), f"{max_jobs() + 1} worker processes is too many for the"),
+        ("--num-threads", "0", "got 0"),
+        ("--num-threads", "-3", "got -3"),
+        ("--num-threads", "True", "got 'True'"),
+        ("--num-threads", str(available_cores() + 1), "threads is more than the"),
+    ],
+)
+def test_bad_workers_or_threads_exit_2_with_one_line(tmp_path, space_file, capsys, option, value, message):
+    with pytest.raises(SystemExit) as raised:
+        main(tune_args(space_file, tmp_path / "out", option, value))
+    assert raised.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error.startswith(f"sb3-ddpg-ext tune: error: argument {option}: ") and message in error
+    assert not (tmp_path / "out").exists()
+
+
+def test_settings_refuse_bad_workers_or_threads(tmp_path, space_file):
+    with pytest.raises(TuningError, match="n_jobs must be an integer, got True"):
+        tiny(space_file, tmp_path, n_jobs=True).resolve()
+    with pytest.raises(TuningError, match="num_threads must be at least 1, or -1"):
+        tiny(space_file, tmp_path, num_threads=0).resolve()
+    tiny(space_file, tmp_path, n_jobs=np.int64(1), num_threads=np.int64(1)).resolve()  # NumPy integers are fine
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 import argparse
 
-__all__ = ["device", "non_negative_int", "num_threads", "positive_int"]
+__all__ = ["device", "n_jobs", "non_negative_int", "num_threads", "positive_int"]
 
 
 def _integer(text: str, minimum: int, what: str) -> int:
@@ -26,13 +26,34 @@ def non_negative_int(text: str) -> int:
 
 
 def num_threads(text: str) -> int:
-    """:return: a number of PyTorch threads, >= 1, or -1 for PyTorch's default"""
+    """
+    :return: a number of PyTorch threads per process, from 1 to the cores available here, or -1 for PyTorch's
+        default (more threads than cores only wait for each other)
+    """
+    from sb3_ddpg_ext.distributed.workers import available_cores
+
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer or -1, got {text!r}") from None
     if value < 1 and value != -1:
         raise argparse.ArgumentTypeError(f"expected a positive integer or -1 (PyTorch's default), got {value}")
+    cores = available_cores()
+    if value > cores:
+        raise argparse.ArgumentTypeError(f"{value} threads is more than the {cores} core(s) available here")
+    return value
+
+
+def n_jobs(text: str) -> int:
+    """:return: a number of worker processes here, from 1 to :func:`sb3_ddpg_ext.distributed.workers.max_jobs`"""
+    from sb3_ddpg_ext.distributed.workers import MAX_JOBS_PER_CORE, available_cores, max_jobs
+
+    value = _integer(text, 1, "a positive integer")
+    if value > max_jobs():
+        raise argparse.ArgumentTypeError(
+            f"{value} worker processes is too many for the {available_cores()} core(s) here: at most {max_jobs()} "
+            f"({MAX_JOBS_PER_CORE} per core)"
+        )
     return value
 
 

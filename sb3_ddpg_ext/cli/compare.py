@@ -10,9 +10,10 @@ from typing import Any
 
 import yaml
 
-from sb3_ddpg_ext.cli.args import non_negative_int, positive_int
+from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.compare import GridError, build_grid, list_methods, run_comparison
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
+from sb3_ddpg_ext.distributed.workers import plan_workers
 
 
 def _override(text: str) -> tuple[str, Any]:
@@ -48,11 +49,15 @@ def _compare(args: argparse.Namespace) -> int:
             hyperparams=args.hyperparams,
             overrides=dict(args.override) or None,
         )
+        plan = plan_workers(args.n_jobs, args.num_threads, n_runs=len(cells))
+        if not args.report_only:
+            print(f"Workers: {plan.message}", flush=True)
         result = run_comparison(
             cells,
             args.output,
             storage=args.storage,
-            n_jobs=0 if args.report_only else args.n_jobs,
+            n_jobs=0 if args.report_only else plan.n_jobs,
+            num_threads=plan.n_threads,
             study_name=args.study_name,
             progress=not args.no_progress,
             reps=args.bootstrap_reps,
@@ -113,8 +118,14 @@ def add_parser(sub: Any) -> None:
     )  # fmt: skip
     parser.add_argument("--study-name", default="compare", help="the study's name (default: compare)")
     parser.add_argument(
-        "--n-jobs", type=positive_int, default=1, help="worker processes here (torch threads are shared out)"
-    )
+        "--n-jobs", type=n_jobs, default=None,
+        help="worker processes here, at most 2 per core (default: one per core available, at most 8 and the runs)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--num-threads", type=num_threads, default=None,
+        help="PyTorch threads of each worker, at most the cores (default: 1, see docs/performance; -1: PyTorch's "
+        "default)",
+    )  # fmt: skip
     parser.add_argument("--output", required=True, metavar="DIR", help="output folder: runs, study.db and the report")
     parser.add_argument("--bootstrap-reps", type=positive_int, default=2000, help="bootstrap replications (2000)")
     parser.add_argument("--bootstrap-seed", type=non_negative_int, default=0, help="seed of the bootstrap (0)")

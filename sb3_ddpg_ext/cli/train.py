@@ -20,12 +20,21 @@ from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.training import train_and_save
 
 
-def set_num_threads(n: int) -> None:
-    """:param n: PyTorch CPU threads (-1: PyTorch's default, unchanged)"""
+def set_num_threads(n: int | None) -> str:
+    """
+    Set this process's PyTorch CPU threads.
+
+    :param n: threads (None: the default, one; -1: PyTorch's default, unchanged)
+    :return: one line saying what was chosen and why
+    """
     import torch as th
 
-    if n > 0:
-        th.set_num_threads(n)
+    from sb3_ddpg_ext.distributed.workers import choose_threads
+
+    threads, reason = choose_threads(n)
+    if threads > 0:
+        th.set_num_threads(threads)
+    return f"PyTorch: {th.get_num_threads()} thread(s) ({reason})"
 
 
 def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str, Any]]:
@@ -88,7 +97,7 @@ def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace
 
 
 def _train(args: argparse.Namespace) -> int:
-    set_num_threads(args.num_threads)
+    threads_line = set_num_threads(args.num_threads)
     settings: dict[str, Any] = {
         "seed": args.seed,
         "eval_freq": args.eval_freq,
@@ -109,6 +118,7 @@ def _train(args: argparse.Namespace) -> int:
             f"Training {config.algo_class.__name__} on {args.env} for {config.n_timesteps} steps "
             f"({config.file}, entry {config.entry!r}) in {folder.path}"
         )
+    print(threads_line)
     try:
         result = train_and_save(
             config,
@@ -116,7 +126,7 @@ def _train(args: argparse.Namespace) -> int:
             verbose=args.verbose,
             device=args.device,
             progress_bar=not args.no_progress_bar,
-            extra_info={"preset": args.preset, "num_threads": args.num_threads},
+            extra_info={"preset": args.preset, "num_threads": 1 if args.num_threads is None else args.num_threads},
             callbacks=_diagnostics(config, settings, args) if args.diagnostics else (),
             resume=args.resume is not None,
             allow_paths_outside_run=args.allow_paths_outside_run,
@@ -171,9 +181,9 @@ def add_parser(sub: Any) -> None:
     train.add_argument(
         "--num-threads",
         type=num_threads,
-        default=1,
-        help="PyTorch CPU threads (default: 1, the fastest for small networks, by far on a busy machine; "
-        "-1: PyTorch's default)",
+        default=None,
+        help="PyTorch CPU threads, at most the cores (default: 1: a second thread gained nothing up to [400, 300] on "
+        "a quiet 2-core machine and made training several times slower beside a busy process; -1: PyTorch's default)",
     )
     train.add_argument(
         "--diagnostics",

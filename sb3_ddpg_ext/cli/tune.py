@@ -7,13 +7,15 @@ hyperparameters (:func:`sb3_ddpg_ext.tuning.tune`), embedded in the output folde
 import argparse
 from typing import Any
 
-from sb3_ddpg_ext.cli.args import non_negative_int, positive_int
+from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
 
 
 def _tune(args: argparse.Namespace) -> int:
+    from sb3_ddpg_ext.distributed.workers import plan_workers
     from sb3_ddpg_ext.tuning import TuneSettings, tune
 
+    plan = plan_workers(args.n_jobs, args.num_threads, n_runs=args.n_trials)
     settings = TuneSettings(
         env_id=args.env,
         n_trials=args.n_trials,
@@ -23,7 +25,8 @@ def _tune(args: argparse.Namespace) -> int:
         storage=args.storage,
         study_name=args.study_name,
         output_dir=args.output or f"logs/tune/{args.study_name or 'ddpg_ext-' + args.env}",
-        n_jobs=args.n_jobs,
+        n_jobs=plan.n_jobs,
+        num_threads=plan.n_threads,
         sampler=args.sampler,
         pruner=args.pruner,
         eval_freq=args.eval_freq,
@@ -33,6 +36,7 @@ def _tune(args: argparse.Namespace) -> int:
         heartbeat_interval=args.heartbeat_interval,
         grace_period=args.grace_period,
     )
+    print(f"Workers: {plan.message}", flush=True)
     result = tune(settings, progress=not args.no_progress_bar)
     states = ", ".join(f"{n} {state.lower()}" for state, n in sorted(result.states.items()))
     print(f"Study {result.study_name!r}: {result.n_counted}/{args.n_trials} trials counted ({states})")
@@ -76,7 +80,20 @@ def add_parser(sub: Any) -> None:
         help="Optuna storage: postgresql://USER@HOST:PORT/DB, mysql://... or sqlite:///FILE (default: OUTPUT/study.db)",
     )
     tune.add_argument("--study-name", default=None, help="the study (default: ddpg_ext-ENV)")
-    tune.add_argument("--n-jobs", type=positive_int, default=1, help="worker processes on this machine (default: 1)")
+    tune.add_argument(
+        "--n-jobs",
+        type=n_jobs,
+        default=None,
+        help="worker processes on this machine, at most 2 per core (default: one per core available, at most 8 and "
+        "--n-trials)",
+    )
+    tune.add_argument(
+        "--num-threads",
+        type=num_threads,
+        default=None,
+        help="PyTorch threads of each worker, at most the cores (default: 1, see docs/performance; -1: PyTorch's "
+        "default)",
+    )
     tune.add_argument("--sampler", choices=("tpe", "random", "cmaes"), default="tpe", help="default: tpe")
     tune.add_argument(
         "--pruner", choices=("median", "halving", "hyperband", "none"), default="median", help="default: median"

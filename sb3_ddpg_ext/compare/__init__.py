@@ -123,6 +123,7 @@ def run_comparison(
     output_dir: "str | os.PathLike[str]",
     storage: str | None = None,
     n_jobs: int = 1,
+    num_threads: int | None = None,
     study_name: str = DEFAULT_STUDY,
     progress: bool = True,
     reps: int = DEFAULT_REPS,
@@ -140,6 +141,8 @@ def run_comparison(
     :param output_dir: the output folder (the embedded ``study.db``, run folders and the report go there)
     :param storage: the storage URL (None: the embedded SQLite file)
     :param n_jobs: worker processes on this machine (0: none, only plan and report)
+    :param num_threads: PyTorch threads of each (None: one, see :func:`sb3_ddpg_ext.distributed.plan_workers`; -1:
+        PyTorch's default)
     :param study_name: the study
     :param progress: show the progress
     :param reps: bootstrap replications of the report's CIs
@@ -170,6 +173,7 @@ def run_comparison(
             run_workers(
                 n_jobs,
                 worker_main,
+                num_threads=num_threads,
                 storage_url=storage,
                 output_dir=str(output),
                 study_name=study_name,

@@ -14,18 +14,30 @@ from sb3_ddpg_ext.distributed.storage import (
     sqlite_lock,
     storage_url,
 )
-from sb3_ddpg_ext.distributed.workers import run_workers, set_worker_threads, threads_per_worker
+from sb3_ddpg_ext.distributed.workers import (
+    WorkerPlan,
+    available_cores,
+    choose_threads,
+    max_jobs,
+    plan_workers,
+    run_workers,
+    set_worker_threads,
+)
 
 __all__ = [
     "DEFAULT_STORAGE_FILE",
     "GRACE_PERIOD",
     "HEARTBEAT_INTERVAL",
     "StorageError",
+    "WorkerPlan",
+    "available_cores",
+    "choose_threads",
+    "max_jobs",
     "open_storage",
+    "plan_workers",
     "redacted",
     "run_workers",
     "set_worker_threads",
     "sqlite_lock",
     "storage_url",
-    "threads_per_worker",
 ]

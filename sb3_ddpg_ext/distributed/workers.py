@@ -1,79 +1,205 @@
 """
-Worker processes of tuning and comparison on this machine: :func:`run_workers` starts ``n_jobs`` processes, each with
-its PyTorch threads set by :func:`set_worker_threads` so that workers x threads fits the cores (two threads with the
-other core busy ran DDPG at 10-24 env steps/s against 86-158 on a quiet machine, so oversubscription costs far more
-than it gains).
+Worker processes of tuning and comparison on this machine, and how many PyTorch threads each one runs.
+
+:func:`plan_workers` chooses, :func:`run_workers` starts ``n_jobs`` processes, each setting its threads with
+:func:`set_worker_threads`. The default is **one PyTorch thread per worker** and, for ``compare`` and ``tune``,
+as many workers as there are cores (capped by the runs to do and by :data:`DEFAULT_MAX_JOBS`): on the 2-core EPYC
+of ``docs/performance.rst`` a second thread gained nothing for DDPG's update up to [400, 300] on a quiet machine,
+and beside one busy process it made the update several times slower (``benchmarks/threads.py``; a thread that waits
+at a barrier for one the scheduler took off its core waits a whole time slice), while one thread per core in
+separate processes never collapses. ``--num-threads`` overrides.
 """
 
 import multiprocessing
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["run_workers", "set_worker_threads", "threads_per_worker"]
+from sb3_ddpg_ext.common.validation import check_int
+
+__all__ = [
+    "DEFAULT_MAX_JOBS",
+    "MAX_JOBS_PER_CORE",
+    "ONE_THREAD_REASON",
+    "WorkerPlan",
+    "available_cores",
+    "choose_threads",
+    "max_jobs",
+    "plan_workers",
+    "run_workers",
+    "set_worker_threads",
+]
+
+#: The default ``--n-jobs`` is the cores available, at most this many
+DEFAULT_MAX_JOBS = 8
+#: ``--n-jobs`` above this many workers per core is refused: each worker is a Python process with PyTorch (about
+#: 300 MB), and more of them than cores only share the cores out (``--n-jobs 64`` on 2 cores started 66 processes)
+MAX_JOBS_PER_CORE = 2
+#: Why one thread per worker (said in the message of the choice)
+ONE_THREAD_REASON = (
+    "a second thread gained nothing up to [400, 300] on a quiet 2-core machine and made updates several times "
+    "slower beside one busy process: see docs/performance.rst"
+)
 
 
-def threads_per_worker(n_jobs: int, n_cpus: int | None = None) -> int:
+def available_cores() -> int:
+    """:return: the cores this process may run on (its affinity mask where the OS has one), at least 1"""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def max_jobs(cores: int | None = None) -> int:
     """
-    :param n_jobs: worker processes on this machine
-    :param n_cpus: cores available (default: those this process may run on)
-    :return: PyTorch threads per worker so that workers x threads fits the cores (at least 1)
+    :param cores: cores available (default: :func:`available_cores`)
+    :return: the most worker processes accepted on this machine (:data:`MAX_JOBS_PER_CORE` per core)
     """
-    if n_cpus is None:
-        n_cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, n_cpus // max(1, n_jobs))
+    return MAX_JOBS_PER_CORE * (available_cores() if cores is None else cores)
 
 
-def set_worker_threads(n_jobs: int, worker: int = 0, log: Callable[[str], None] | None = None) -> int:
+@dataclass(frozen=True)
+class WorkerPlan:
     """
-    Set this process's PyTorch threads for ``n_jobs`` workers on the machine, and say so.
+    How many workers run here and with how many PyTorch threads each, and why.
 
-    :param n_jobs: worker processes on this machine
+    :param n_jobs: worker processes
+    :param n_threads: PyTorch threads of each (-1: PyTorch's default, left unset)
+    :param cores: cores available
+    :param jobs_reason: why that many workers
+    :param threads_reason: why that many threads
+    """
+
+    n_jobs: int
+    n_threads: int
+    cores: int
+    jobs_reason: str
+    threads_reason: str
+
+    @property
+    def message(self) -> str:
+        """One line saying what was chosen and why."""
+        threads = "PyTorch's default threads" if self.n_threads == -1 else f"{self.n_threads} PyTorch thread(s)"
+        return (
+            f"{self.n_jobs} worker(s) on {self.cores} core(s) ({self.jobs_reason}), {threads} each "
+            f"({self.threads_reason})"
+        )
+
+
+def choose_threads(num_threads: int | None, n_jobs: int = 1, cores: int | None = None) -> tuple[int, str]:
+    """
+    :param num_threads: the threads asked for (None: the default, one; -1: PyTorch's default)
+    :param n_jobs: processes that will run at once here
+    :param cores: cores available (default: :func:`available_cores`)
+    :return: the threads per process and why, for the message
+    :raises TypeError: for a non-integer (booleans included)
+    :raises ValueError: for 0, a negative value other than -1, or more threads than cores
+    """
+    cores = available_cores() if cores is None else cores
+    if num_threads is None:
+        return 1, f"the default: {ONE_THREAD_REASON}; --num-threads overrides"
+    num_threads = check_int("num_threads", num_threads)
+    if num_threads == -1:
+        return -1, "--num-threads -1"
+    if num_threads < 1:
+        raise ValueError(f"num_threads must be at least 1, or -1 for PyTorch's default, got {num_threads}")
+    if num_threads > cores:
+        raise ValueError(f"num_threads {num_threads} is more than the {cores} core(s) available here")
+    if num_threads * n_jobs > cores:
+        return (
+            num_threads,
+            f"--num-threads {num_threads}: {num_threads * n_jobs} threads on {cores} core(s), oversubscribed",
+        )
+    return num_threads, f"--num-threads {num_threads}"
+
+
+def plan_workers(
+    n_jobs: int | None = None, num_threads: int | None = None, n_runs: int | None = None, cores: int | None = None
+) -> WorkerPlan:
+    """
+    Choose the workers and their threads.
+
+    :param n_jobs: worker processes asked for (None: the cores available, at most ``n_runs`` and
+        :data:`DEFAULT_MAX_JOBS`)
+    :param num_threads: PyTorch threads per worker asked for (None: one, see the module; -1: PyTorch's default)
+    :param n_runs: runs (trials, cells) to do, the most workers that can be busy (None: unknown)
+    :param cores: cores available (default: :func:`available_cores`)
+    :return: the plan, with its message
+    :raises TypeError: for a non-integer (booleans included)
+    :raises ValueError: for a value below 1, more workers than :func:`max_jobs`, more threads than cores
+    """
+    cores = available_cores() if cores is None else cores
+    if n_jobs is None:
+        limit = min(cores, DEFAULT_MAX_JOBS)
+        n_jobs = max(1, min(limit, n_runs)) if n_runs is not None else limit
+        runs = f", {n_runs} run(s)" if n_runs is not None and n_runs < limit else ""
+        jobs_reason = f"the default: one per core{runs}, at most {DEFAULT_MAX_JOBS}; --n-jobs overrides"
+    else:
+        n_jobs = check_int("n_jobs", n_jobs, minimum=1)
+        if n_jobs > max_jobs(cores):
+            raise ValueError(
+                f"n_jobs {n_jobs} is too many for the {cores} core(s) here: at most {max_jobs(cores)} "
+                f"({MAX_JOBS_PER_CORE} per core)"
+            )
+        jobs_reason = f"--n-jobs {n_jobs}"
+    n_threads, threads_reason = choose_threads(num_threads, n_jobs, cores)
+    return WorkerPlan(n_jobs, n_threads, cores, jobs_reason, threads_reason)
+
+
+def set_worker_threads(n_threads: int, worker: int = 0, log: Callable[[str], None] | None = None) -> int:
+    """
+    Set this process's PyTorch threads, and say so.
+
+    :param n_threads: the threads (-1: PyTorch's default, left as it is)
     :param worker: this worker's index (for the message)
     :param log: where the message goes (default: stderr)
-    :return: the threads set
+    :return: the threads PyTorch now runs
     """
     import torch as th
 
-    n_threads = threads_per_worker(n_jobs)
-    th.set_num_threads(n_threads)
-    cores = threads_per_worker(1)
-    message = (
-        f"worker {worker}: {n_jobs} worker(s) on {cores} core(s), {n_threads} PyTorch thread(s) each "
-        f"(pid {os.getpid()})"
-    )
+    if n_threads > 0:
+        th.set_num_threads(n_threads)
+    message = f"worker {worker}: {th.get_num_threads()} PyTorch thread(s) (pid {os.getpid()})"
     if log is None:
         print(message, file=sys.stderr, flush=True)
     else:
         log(message)
-    return n_threads
+    return int(th.get_num_threads())
 
 
-def _worker_main(target: Callable[..., Any], worker: int, n_jobs: int, kwargs: dict[str, Any]) -> None:
-    set_worker_threads(n_jobs, worker)
+def _worker_main(target: Callable[..., Any], worker: int, n_threads: int, kwargs: dict[str, Any]) -> None:
+    set_worker_threads(n_threads, worker)
     target(worker=worker, **kwargs)
 
 
-def run_workers(n_jobs: int, target: Callable[..., Any], **kwargs: Any) -> list[int]:
+def run_workers(n_jobs: int, target: Callable[..., Any], num_threads: int | None = None, **kwargs: Any) -> list[int]:
     """
-    Run ``target(worker=i, **kwargs)`` in ``n_jobs`` processes (in this process when ``n_jobs`` is 1), each with its
-    PyTorch threads set by :func:`set_worker_threads`, and wait for them.
+    Run ``target(worker=i, **kwargs)`` in ``n_jobs`` processes (in this process when ``n_jobs`` is 1, its PyTorch
+    threads restored afterwards), each with ``num_threads`` PyTorch threads, and wait for them.
 
     :param n_jobs: number of workers, at least 1
     :param target: a module-level function (it is started with multiprocessing's ``spawn``)
+    :param num_threads: PyTorch threads per worker (None: one, see :func:`plan_workers`; -1: PyTorch's default)
     :param kwargs: its keyword arguments (picklable)
     :return: the workers' exit codes (0: finished; negative: killed by that signal)
+    :raises ValueError: for a bad ``n_jobs`` or ``num_threads``
     """
-    if n_jobs < 1:
-        raise ValueError(f"n_jobs must be at least 1, got {n_jobs}")
+    n_jobs = check_int("n_jobs", n_jobs, minimum=1)
+    n_threads, _ = choose_threads(num_threads, n_jobs)
     if n_jobs == 1:
-        _worker_main(target, 0, 1, kwargs)
+        import torch as th
+
+        threads = th.get_num_threads()
+        try:
+            _worker_main(target, 0, n_threads, kwargs)
+        finally:  # this process's own setting is its caller's again
+            th.set_num_threads(threads)
         return [0]
     # spawn, not fork: torch's thread pools and open database connections do not survive a fork
     context = multiprocessing.get_context("spawn")
     processes = [
-        context.Process(target=_worker_main, args=(target, worker, n_jobs, kwargs), name=f"worker-{worker}")
+        context.Process(target=_worker_main, args=(target, worker, n_threads, kwargs), name=f"worker-{worker}")
         for worker in range(n_jobs)
     ]
     for process in processes:

@@ -39,6 +39,8 @@ class TuneSettings:
     :param study_name: the study's name
     :param output_dir: where the embedded storage, the best entry, the CSV and the plots go
     :param n_jobs: worker processes on this machine
+    :param num_threads: PyTorch threads of each (None: one, see :func:`sb3_ddpg_ext.distributed.plan_workers`; -1:
+        PyTorch's default)
     :param sampler: ``"tpe"``, ``"random"`` or ``"cmaes"``
     :param pruner: ``"median"``, ``"halving"``, ``"hyperband"``, ``"none"``, or an Optuna pruner (picklable)
     :param eval_freq: evaluate every this many steps (None: a fifth of the budget)
@@ -59,6 +61,7 @@ class TuneSettings:
     study_name: str | None = None
     output_dir: str = "logs/tune"
     n_jobs: int = 1
+    num_threads: int | None = None
     sampler: str = "tpe"
     pruner: Any = "median"
     eval_freq: int | None = None
@@ -84,9 +87,14 @@ class TuneSettings:
         :return: the entry trials start from (with ``n_timesteps``) and the search space, both checked
         :raises HyperparamsError: for a bad entry, space or budget
         """
+        from sb3_ddpg_ext.distributed.workers import plan_workers
         from sb3_ddpg_ext.run.build import resolve_config
         from sb3_ddpg_ext.tuning.space_file import load_space
 
+        try:  # booleans, too many workers for the cores, more threads than cores
+            plan_workers(self.n_jobs, self.num_threads)
+        except (TypeError, ValueError) as error:
+            raise TuningError(str(error)) from None
         if self.n_trials < 1 or self.n_timesteps < 1 or self.n_eval_episodes < 1 or self.n_jobs < 1:
             raise TuningError("n_trials, n_timesteps, n_eval_episodes and n_jobs must be at least 1")
         if not 0 < self.heartbeat_interval < self.grace_period:

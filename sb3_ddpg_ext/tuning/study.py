@@ -308,7 +308,13 @@ def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> 
         bar.start()
     threads = th.get_num_threads()
     try:
-        codes = run_workers(settings.n_jobs, _worker, settings=settings, in_process=settings.n_jobs == 1)
+        codes = run_workers(
+            settings.n_jobs,
+            _worker,
+            num_threads=settings.num_threads,
+            settings=settings,
+            in_process=settings.n_jobs == 1,
+        )
     finally:
         th.set_num_threads(threads)
         if bar is not None:
