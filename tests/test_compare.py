@@ -13,6 +13,7 @@ import numpy as np
 import optuna
 import pytest
 import stable_baselines3
+import torch as th
 from optuna.trial import TrialState
 from rliable import library, metrics
 
@@ -22,6 +23,7 @@ from sb3_ddpg_ext.compare import GridError, build_grid
 from sb3_ddpg_ext.compare.grid import cell_trials
 from sb3_ddpg_ext.compare.methods import resolve_method
 from sb3_ddpg_ext.compare.report import fmt_interval
+from sb3_ddpg_ext.distributed import available_cores, max_jobs
 
 TINY_ENTRY = (
     "Pendulum-v1:\n  n_timesteps: 1000\n  policy: 'MlpPolicy'\n  learning_starts: 50\n  batch_size: 16\n"
@@ -120,7 +122,7 @@ def test_sigkill_of_a_worker_then_rerun_finishes_the_grid_without_loss_or_double
     output = tmp_path / "out"
     args = compare_args(
         tiny_file, output, seeds=2, presets="ddpg-ext", steps=1600, eval_freq=200,
-        extra=["--heartbeat-interval", "1", "--grace-period", "3"],
+        extra=["--heartbeat-interval", "1", "--grace-period", "3", "--n-jobs", "1"],  # the worker is the one killed
     )  # fmt: skip
     code = "import sys; from sb3_ddpg_ext.cli import main; sys.exit(main(sys.argv[1:]))"
     process = subprocess.Popen(
@@ -172,6 +174,49 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, tiny_file, capsys, change, me
     error = capsys.readouterr().err.strip().splitlines()[-1]
     assert message in error and "Traceback" not in error
     assert not (tmp_path / "out" / "runs").exists()
+
+
+WORKERS = re.compile(
+    r"^Workers: (\d+) worker\(s\) on (\d+) core\(s\) \((.+?)\), (\d+) PyTorch thread\(s\) each \((.+)\)$", re.M
+)
+
+
+@pytest.mark.skipif(available_cores() < 2, reason="needs 2 cores to ask for 2 threads")
+def test_compare_says_its_workers_and_threads_and_num_threads_reaches_the_worker(tmp_path, tiny_file, capsys):
+    before = th.get_num_threads()
+    extra = ("--n-jobs", "1", "--num-threads", "2")
+    args = compare_args(tiny_file, tmp_path / "out", seeds=1, presets="ddpg-ext", steps=100, eval_freq=100, extra=extra)
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    line = WORKERS.search(captured.out)
+    assert line, captured.out
+    assert line.groups() == ("1", str(available_cores()), "--n-jobs 1", "2", "--num-threads 2")
+    assert re.search(r"^worker 0: 2 PyTorch thread\(s\) \(pid \d+\)$", captured.err, re.M), captured.err
+    assert th.get_num_threads() == before  # the in-process worker's setting was undone
+    # the default, by the same rule as tune's (tests/test_tuning.py): one worker per run at most, one thread each
+    assert main([*args[: args.index("--n-jobs")], "--seeds", "1"]) == 0
+    line = WORKERS.search(capsys.readouterr().out)
+    assert line and line.group(1) == "1" and line.group(4) == "1" and "--num-threads overrides" in line.group(5)
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--n-jobs", "0", "expected a positive integer, got 0"),
+        ("--n-jobs", "True", "expected a positive integer, got 'True'"),
+        ("--n-jobs", str(max_jobs() + 1), f"{max_jobs() + 1} worker processes is too many for the"),
+        ("--num-threads", "0", "got 0"),
+        ("--num-threads", "-2", "got -2"),
+        ("--num-threads", str(available_cores() + 1), "threads is more than the"),
+    ],
+)
+def test_bad_workers_or_threads_exit_2_with_one_line(tmp_path, tiny_file, capsys, option, value, message):
+    with pytest.raises(SystemExit) as raised:
+        main(compare_args(tiny_file, tmp_path / "out", extra=(option, value)))
+    assert raised.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error.startswith(f"sb3-ddpg-ext compare: error: argument {option}: ") and message in error
+    assert not (tmp_path / "out").exists()
 
 
 def test_methods_resolve_sb3_ddpg_and_the_zoos_settings():

@@ -197,7 +197,8 @@ def test_a_diverging_trial_fails_with_its_reason_and_the_search_goes_on(tmp_path
 @pytest.mark.slow
 def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     output = tmp_path / "out"
-    args = [*tune_args(space_file, output, "--heartbeat-interval", "1", "--grace-period", "2")]
+    # one worker, in the process killed (--n-jobs defaults to the cores)
+    args = [*tune_args(space_file, output, "--n-jobs", "1", "--heartbeat-interval", "1", "--grace-period", "2")]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     process = subprocess.Popen([sys.executable, "-m", "sb3_ddpg_ext.cli", *args], cwd=tmp_path, env=env)
     settings = tiny(space_file, tmp_path)
@@ -440,7 +441,7 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
     args = [
         *tune_args(space_file, tmp_path / "out", "--storage", PG_URL, "--study-name", name),
         "--n-trials", "5", "--n-timesteps", "600", "--eval-freq", "300",
-        "--heartbeat-interval", "1", "--grace-period", "3",
+        "--heartbeat-interval", "1", "--grace-period", "3", "--n-jobs", "1",  # the worker is the process killed
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     command = [sys.executable, "-m", "sb3_ddpg_ext.cli", *args]
