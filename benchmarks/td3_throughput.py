@@ -143,17 +143,17 @@ def part_commands(args: argparse.Namespace, settings: dict) -> None:
         f"[{args.commands_net_arch}], {settings['steps']} timed steps per worker) ==",
         flush=True,
     )
-    configs = [
-        ("train; compare/tune --n-jobs 1 (the default thread)", ours, 1, None),
-        (f"compare/tune default: {cores} workers, 1 thread each", ours, cores, None),
-        ("compare --n-jobs 1 before: 1 worker, 2 threads", ours, 1, 2),
-        ("SB3 TD3, 1 thread", "sb3-td3", 1, 1),
-        ("SB3 TD3, 2 threads", "sb3-td3", 1, 2),
-    ]
+    configs = {
+        "one": ("train; compare/tune --n-jobs 1 (the default thread)", ours, 1, None),
+        "default": (f"compare/tune default: {cores} workers, 1 thread each", ours, cores, None),
+        "before": ("compare --n-jobs 1 before: 1 worker, 2 threads", ours, 1, 2),
+        "sb3-1": ("SB3 TD3, 1 thread", "sb3-td3", 1, 1),
+        "sb3-2": ("SB3 TD3, 2 threads", "sb3-td3", 1, 2),
+    }
     loop = start_busy_loop()
     rows = []
     try:
-        for name, kind, n_jobs, threads in configs:
+        for name, kind, n_jobs, threads in (configs[key] for key in args.configs):
             if n_jobs > cores or (threads or 1) > cores:
                 continue
             figures: dict[bool, list[float]] = {False: [], True: []}
@@ -191,6 +191,10 @@ def main() -> None:
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--steps", type=int, default=500, help="env steps timed per measurement")
     parser.add_argument("--repeats", type=int, default=4, help="pairs per net size (part td3)")
+    parser.add_argument(
+        "--configs", nargs="+", choices=("one", "default", "before", "sb3-1", "sb3-2"),
+        default=["one", "default", "before", "sb3-1", "sb3-2"], help="the configurations of part commands",
+    )  # fmt: skip
     parser.add_argument("--commands-repeats", type=int, default=2, help="quiet/busy rounds per configuration")
     parser.add_argument("--warmup", type=int, default=200, help="env steps with training before timing")
     parser.add_argument("--learning-starts", type=int, default=100)

@@ -43,3 +43,47 @@ def test_throughput_rejects_a_bad_net_arch():
     result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode != 0
     assert "64,x" in result.stderr
+
+
+def test_threads_prints_one_and_two_threads_quiet_and_busy_and_kills_its_busy_loop():
+    command = [
+        sys.executable, str(BENCHMARKS / "threads.py"), "--settings", "8,8:16", "--impls", "ours", "--repeats", "2",
+        "--seconds", "0.02",
+    ]  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    assert out.startswith("machine: ") and "core(s) available" in out
+    line = re.search(
+        r"^\[8,8\] batch 16 ours: quiet 1 thread ([\d.]+) ms, 2 threads ([\d.]+) ms \(x([\d.]+)\); "
+        r"busy 1 thread ([\d.]+) ms, 2 threads ([\d.]+) ms \(x([\d.]+)\)$",
+        out,
+        re.M,
+    )
+    assert line and all(float(value) > 0 for value in line.groups()), out
+    table = out[out.index("setting | impl") :].splitlines()
+    assert table[1].startswith("[8,8] b16 | ours | ") and len(table[1].split(" | ")) == 10
+    assert "(CPU: " in out
+    # the busy loop it started is gone: it loops only while its parent lives, and was killed anyway
+    processes = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True, check=True).stdout
+    assert f"while os.getppid() == {process.pid}:" not in processes
+
+
+def test_td3_throughput_compares_our_td3_settings_or_says_they_are_missing():
+    command = [
+        sys.executable, str(BENCHMARKS / "td3_throughput.py"), "--part", "td3", "--net-arch", "8", "--steps", "20",
+        "--repeats", "2", "--warmup", "5", "--learning-starts", "20", "--batch-size", "16",
+    ]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert out.startswith("machine: ")
+    if "our TD3 options are not on this branch" in out:
+        assert "net_arch | SB3 TD3" not in out
+        return
+    pairs = re.findall(
+        r"^\[8\] pair \d: SB3 TD3 [\d.]+ steps/s, ours \(TD3 settings\) [\d.]+ steps/s, ratio", out, re.M
+    )
+    assert len(pairs) == 2
+    row = out[out.index("net_arch | SB3 TD3") :].splitlines()[1].split(" | ")
+    assert row[0] == "8" and float(row[3]) > 0 and row[5].strip()
