@@ -182,8 +182,8 @@ def add_parser(sub: Any) -> None:
         "--num-threads",
         type=num_threads,
         default=None,
-        help="PyTorch CPU threads, at most the cores (default: 1: a second thread gained nothing up to [400, 300] on "
-        "a quiet 2-core machine and made training several times slower beside a busy process; -1: PyTorch's default)",
+        help="PyTorch CPU threads, at most the cores (default: 1: a second thread seldom paid on a 2-core machine and "
+        "made updates 6-25x slower beside a busy process, see docs/performance; -1: PyTorch's default)",
     )
     train.add_argument(
         "--diagnostics",

@@ -4,8 +4,8 @@ Worker processes of tuning and comparison on this machine, and how many PyTorch 
 :func:`plan_workers` chooses, :func:`run_workers` starts ``n_jobs`` processes, each setting its threads with
 :func:`set_worker_threads`. The default is **one PyTorch thread per worker** and, for ``compare`` and ``tune``,
 as many workers as there are cores (capped by the runs to do and by :data:`DEFAULT_MAX_JOBS`): on the 2-core EPYC
-of ``docs/performance.rst`` a second thread gained nothing for DDPG's update up to [400, 300] on a quiet machine,
-and beside one busy process it made the update several times slower (``benchmarks/threads.py``; a thread that waits
+of ``docs/performance.rst`` a second thread seldom paid for DDPG's update (twice in ten settings up to [1024, 1024]),
+and beside one busy process it made the update 6 to 25 times slower (``benchmarks/threads.py``; a thread that waits
 at a barrier for one the scheduler took off its core waits a whole time slice), while one thread per core in
 separate processes never collapses. ``--num-threads`` overrides.
 """
@@ -39,8 +39,8 @@ DEFAULT_MAX_JOBS = 8
 MAX_JOBS_PER_CORE = 2
 #: Why one thread per worker (said in the message of the choice)
 ONE_THREAD_REASON = (
-    "a second thread gained nothing up to [400, 300] on a quiet 2-core machine and made updates several times "
-    "slower beside one busy process: see docs/performance.rst"
+    "a second thread seldom paid on a 2-core EPYC and made updates 6-25x slower beside one busy process: "
+    "see docs/performance.rst"
 )
 
 
