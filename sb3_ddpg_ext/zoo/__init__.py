@@ -39,6 +39,7 @@ from sb3_ddpg_ext.schedules import parse_schedule
 from sb3_ddpg_ext.zoo.checks import (
     ALGO_KEY,
     UNSAFE_PICKLE,
+    check_enjoy_arguments,
     check_train_arguments,
     peek_arguments,
     unpickling_refusal,
@@ -245,7 +246,10 @@ values with the package's safe reader first.
 
 enjoy and train --trained-agent load {ALGO_KEY} models weights-only (from the file's manifest, never unpickling
 it); {UNSAFE_PICKLE} lets them unpickle, which a model file can use to run code: only for files you trust. Other
-algorithms' (SB3's) model files can only be unpickled, so they need {UNSAFE_PICKLE}.
+algorithms' (SB3's) model files can only be unpickled, so they need {UNSAFE_PICKLE}. enjoy checks the run folder's
+config.yml and args.yml with the safe reader first (the Zoo evals, imports and calls some of their values: normalize,
+env_wrapper, vec_env_wrapper), and refuses vecnormalize.pkl; plot_from_file unpickles its input: both need
+{UNSAFE_PICKLE} to trust the files.
 """
 
 
@@ -289,9 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     register()
     script = _script(command)
     arguments = zoo_arguments(command, arguments)
-    if command == "train" and not {"-h", "--help"} & set(arguments):
+    if command in ("train", "enjoy") and not {"-h", "--help"} & set(arguments):
         try:
-            check_train_arguments(arguments)
+            (check_train_arguments if command == "train" else check_enjoy_arguments)(arguments)
         except HyperparamsError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2

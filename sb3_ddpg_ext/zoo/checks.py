@@ -15,7 +15,7 @@ import yaml
 from sb3_ddpg_ext.config import HyperparamsError, ensure_env_registered, safe_eval
 from sb3_ddpg_ext.ddpg import DDPG
 
-__all__ = ["ALGO_KEY", "UNSAFE_PICKLE", "check_train_arguments"]
+__all__ = ["ALGO_KEY", "UNSAFE_PICKLE", "check_enjoy_arguments", "check_run_folder_config", "check_train_arguments"]
 
 #: The key of the algorithm in the Zoo's tables, its log folders (``logs/ddpg_ext/``) and its hyperparameter file.
 ALGO_KEY = "ddpg_ext"
@@ -140,6 +140,17 @@ def check_train_arguments(arguments: list[str]) -> None:
     parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
 
 
+def check_enjoy_arguments(arguments: list[str]) -> None:
+    """
+    Check the enjoy values the Zoo would ``eval``: ``--env-kwargs`` (the run folder's files are checked by
+    :func:`unpickling_refusal`, which ``--unsafe-pickle`` skips).
+
+    :param arguments: the enjoy script's arguments
+    :raises HyperparamsError: naming the option and the key
+    """
+    _parse_store_dict("--env-kwargs", peek_arguments(arguments).env_kwargs)
+
+
 def unpickling_refusal(command: str, arguments: list[str]) -> str | None:
     """
     Why the Zoo's script would unpickle a model file here (another algorithm's, SB3's zips having no manifest),
@@ -147,6 +158,12 @@ def unpickling_refusal(command: str, arguments: list[str]) -> str | None:
     """
     if {"-h", "--help"} & set(arguments):
         return None
+    if command == "plot_from_file":
+        # Its --input (and --merge files) are the pickles all_plots writes: unpickling runs what a file holds
+        return (
+            f"plot_from_file unpickles its --input and --merge files, which a file can use to run code; pass "
+            f"{UNSAFE_PICKLE} to read them (only files you wrote, with all_plots -o)"
+        )
     peek = peek_arguments(arguments)
     algo = peek.algo or ALGO_KEY
     if command == "enjoy":
@@ -189,11 +206,68 @@ def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
 _ZooYamlLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
 
 
+def _plain_data(value: Any) -> bool:
+    """Whether a value is made of numbers, strings, booleans, None, lists, tuples and dicts only."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return all(_plain_data(item) for item in value)
+    if isinstance(value, dict):
+        return all(isinstance(key, str) and _plain_data(item) for key, item in value.items())
+    return False
+
+
+def check_run_folder_config(config: dict[str, Any], args: dict[str, Any] | None, file: str) -> None:
+    """
+    Check, with the safe reader, every value of a run folder's ``config.yml`` and ``args.yml`` that the Zoo's enjoy
+    ``eval``-s, imports, calls or passes on: ``normalize`` (a string it ``eval``-s: a mapping of ``VecNormalize``'s
+    arguments, plain literals only), ``env_wrapper`` and ``vec_env_wrapper`` (classes it imports and calls: under
+    :data:`sb3_ddpg_ext.config.ALLOWED_MODULES` and wrapper classes), ``env_kwargs`` of both files (passed to the
+    env's constructor: a mapping of plain values), ``frame_stack`` and ``replay_buffer_class``.
+
+    :param config: ``config.yml`` as read (YAML's safe loader)
+    :param args: ``args.yml`` as read, or None where there is none
+    :param file: the ``config.yml`` path, named in errors
+    :raises HyperparamsError: naming the file and the key
+    """
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    from sb3_ddpg_ext.config.fields import Where, check_keywords, class_list, literal_mapping
+
+    where = Where(file, None)
+    if not isinstance(config, dict):
+        raise where.error(None, f"expected a mapping of hyperparameters, got {type(config).__name__}")
+    normalize = config.get("normalize", False)
+    if not isinstance(normalize, bool):
+        mapping = literal_mapping(where, "normalize", normalize)
+        if not _plain_data(mapping):  # the Zoo eval()s the string: literals only, nothing it would look up
+            raise where.error("normalize", f"expected VecNormalize's arguments as plain values, got {normalize!r}")
+        check_keywords(where, "normalize", mapping, VecNormalize, exclude=("venv",))
+    class_list(where, "env_wrapper", config.get("env_wrapper"), gym.Wrapper, "a gymnasium wrapper class")
+    class_list(where, "vec_env_wrapper", config.get("vec_env_wrapper"), VecEnvWrapper, "a VecEnvWrapper class")
+    frame_stack = config.get("frame_stack", 0)
+    if isinstance(frame_stack, bool) or not isinstance(frame_stack, int) or frame_stack < 0:
+        raise where.error("frame_stack", f"expected a number of frames (an integer >= 0), got {frame_stack!r}")
+    if not isinstance(config.get("replay_buffer_class", ""), str):
+        raise where.error("replay_buffer_class", f"expected a string, got {config['replay_buffer_class']!r}")
+    sources = [(where, config.get("env_kwargs"))]
+    if args is not None:
+        args_file = str(Path(file).with_name("args.yml"))
+        if not isinstance(args, dict) or "env_kwargs" not in args:
+            raise HyperparamsError("expected the Zoo's saved arguments, with env_kwargs", file=args_file)
+        sources.append((Where(args_file, None), args["env_kwargs"]))
+    for source, env_kwargs in sources:
+        if env_kwargs is not None and not (isinstance(env_kwargs, dict) and _plain_data(env_kwargs)):
+            raise source.error("env_kwargs", f"expected a mapping of plain values, got {env_kwargs!r}")
+
+
 def _log_folder_refusal(peek: argparse.Namespace, arguments: list[str], algo: str) -> str | None:
     """
     Why the Zoo's enjoy would run code from the run folder it reads, or None: it reads ``config.yml`` and
     ``args.yml`` with PyYAML's unsafe loader (any Python tag but the ``OrderedDict`` it writes itself is refused
-    here) and unpickles ``vecnormalize.pkl``.
+    here), ``eval``-s, imports and calls some of their values (:func:`check_run_folder_config`), and unpickles
+    ``vecnormalize.pkl``.
     """
     from rl_zoo3.utils import get_model_path
 
@@ -212,17 +286,24 @@ def _log_folder_refusal(peek: argparse.Namespace, arguments: list[str], algo: st
     except (AssertionError, ValueError):
         return None  # the Zoo's own error follows (no model there)
     stats_path = Path(log_path) / env_id
+    trust = f"pass {UNSAFE_PICKLE} to trust the run folder (only folders you trust)"
+    read: dict[str, Any] = {}
     for name in ("config.yml", "args.yml"):
         path = stats_path / name
         if not path.is_file():
             continue
         try:
-            yaml.load(path.read_text(encoding="utf-8"), Loader=_ZooYamlLoader)
-        except (yaml.YAMLError, UnicodeDecodeError) as error:
+            read[name] = yaml.load(path.read_text(encoding="utf-8"), Loader=_ZooYamlLoader)
+        except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as error:
             return (
                 f"{path} is not a YAML file as the Zoo writes them ({str(error).splitlines()[0]}); the Zoo reads it "
-                f"with PyYAML's unsafe loader, which a file can use to run code; pass {UNSAFE_PICKLE} to allow it"
+                f"with PyYAML's unsafe loader, which a file can use to run code; {trust}"
             )
+    if read:
+        try:
+            check_run_folder_config(read.get("config.yml", {}), read.get("args.yml"), str(stats_path / "config.yml"))
+        except HyperparamsError as error:
+            return f"{' '.join(str(error).split())}: the Zoo would eval, import or call it; {trust}"
     if (stats_path / "vecnormalize.pkl").is_file():
         return (
             f"enjoy unpickles {stats_path / 'vecnormalize.pkl'} (the normalisation statistics), which a file can use "
