@@ -483,18 +483,22 @@ class DDPG(OffPolicyAlgorithm):
         custom_objects: dict[str, Any] | None = None,
         print_system_info: bool = False,
         force_reset: bool = True,
-        weights_only: bool = False,
+        weights_only: bool = True,
         **kwargs: Any,
     ) -> SelfDDPG:
         """
-        SB3's ``load``, which **unpickles** the file's ``data`` (a file made to do so runs code: only for files you
-        trust), or with ``weights_only=True`` a rebuild from the file's manifest through the constructor (every value
-        passes its checks), tensors read with ``torch.load(..., weights_only=True)``: nothing is unpickled, and the
-        model acts as the saved one (same ``predict``, same next noise draws). Parameters as SB3's ``load``, and:
+        **Weights-only by default** (as ``torch.load`` since PyTorch 2.6): a rebuild from the file's manifest through
+        the constructor (every value passes its checks), tensors read with ``torch.load(..., weights_only=True)``:
+        nothing is unpickled, and the model acts as the saved one (same ``predict``, same next noise draws). With
+        ``weights_only=False``, SB3's ``load``, which **unpickles** the file's ``data`` (a file made to do so runs
+        code: only for files you trust), as needed for SB3's own DDPG/TD3 zips and files of sb3-ddpg-ext 0.1, which
+        have no manifest. Parameters as SB3's ``load``, and:
 
-        :param custom_objects: replacements for entries of ``data``; ignored with ``weights_only=True``
-        :param weights_only: rebuild from the manifest; a file without one (SB3's zips) raises
-            :class:`sb3_ddpg_ext.persistence.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``
+        :param custom_objects: replacements for entries of ``data``; ignored when weights-only
+        :param weights_only: rebuild from the manifest (default); a file without one raises
+            :class:`sb3_ddpg_ext.persistence.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``;
+            a file that asks for more than it holds, or does not match its own spaces, raises
+            :class:`sb3_ddpg_ext.persistence.manifest.ModelFileError`
         :param kwargs: attributes to change (``gamma``, ``noise_schedule``...), checked as the constructor's arguments
         """
         if weights_only:

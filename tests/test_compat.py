@@ -9,6 +9,7 @@ import pytest
 
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.noise import AdaptiveParamNoise, GaussianNoise, OUNoise
+from sb3_ddpg_ext.persistence.manifest import NoManifestError
 from sb3_ddpg_ext.schedules import LinearSchedule
 
 DATA = Path(__file__).parent / "data"
@@ -29,13 +30,16 @@ def load_and_check(name: str, **load_kwargs) -> DDPG:
 
 
 def test_release_010_model_loads_and_acts_identically():
-    model = load_and_check("ddpg_v010")
+    """0.1.0 files have no manifest: DDPG.load refuses them weights-only (the default), unpickles them when told."""
+    with pytest.raises(NoManifestError, match="weights_only=False"):
+        DDPG.load(DATA / "ddpg_v010.zip")
+    model = load_and_check("ddpg_v010", weights_only=False)
     assert model.exploration.schedule == LinearSchedule(1, 0.1)
     assert isinstance(model.action_noise, OUNoise)
 
 
 def test_release_010_model_trains_on():
-    model = DDPG.load(DATA / "ddpg_v010.zip", env=gym.make("Pendulum-v1"), device="cpu")
+    model = DDPG.load(DATA / "ddpg_v010.zip", env=gym.make("Pendulum-v1"), device="cpu", weights_only=False)
     model.learn(60, reset_num_timesteps=False)
     assert model.num_timesteps == 260
     for param in model.policy.parameters():

@@ -145,8 +145,8 @@ def test_load_checks_the_saved_data(saved, tmp_path):
                 content = json.dumps(data).encode()
             target.writestr(item, content)
     with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\], got 7"):
-        DDPG.load(edited)
-    assert DDPG.load(saved).gamma == 0.99  # the unedited zip loads
+        DDPG.load(edited, weights_only=False)  # SB3's load of data (the manifest is checked in test_safe_load)
+    assert DDPG.load(saved, weights_only=False).gamma == 0.99  # the unedited zip loads
 
 
 def test_batch_larger_than_buffer_warns():

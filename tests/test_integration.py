@@ -38,7 +38,7 @@ def test_her_with_dict_observations(tmp_path):
     model.save(tmp_path / "her")
     model.save_replay_buffer(tmp_path / "her_buffer")
     # HER needs the env at load time, as in SB3
-    loaded = DDPG.load(tmp_path / "her.zip", env=env)
+    loaded = DDPG.load(tmp_path / "her.zip", env=env, weights_only=False)  # MultiBinary: no manifest form
     loaded.load_replay_buffer(tmp_path / "her_buffer.pkl")
     np.testing.assert_allclose(loaded.predict(obs)[0], action)
     loaded.learn(50, reset_num_timesteps=False)

@@ -20,6 +20,8 @@ DATA = Path(__file__).parent / "data"
 EPISODE = 20  # steps per episode
 
 
+# The Recording noises are classes of these tests: a manifest cannot record them, so their files load with
+# weights_only=False (unpickled: our own files)
 class RecordingOUNoise(OUNoise):
     """OU noise that records (scale, value) of each draw; the record is saved with the model."""
 
@@ -93,7 +95,7 @@ def test_checkpoint_at_n_then_m_more_equals_n_plus_m(tmp_path, noise_cls, n_envs
 
     interrupted = make_model(noise_cls, n_envs)
     interrupted.learn(n + m, callback=SaveAndStop(n, path))
-    resumed = DDPG.load(path, env=make_env(n_envs))
+    resumed = DDPG.load(path, env=make_env(n_envs), weights_only=False)
     assert resumed.action_noise.scale == pytest.approx(1 - 0.9 * (n - n_envs) / (n + m))  # the scale it was saved at
     resumed.learn(m, reset_num_timesteps=False)
 
@@ -118,7 +120,7 @@ def test_learn_save_load_learn_equals_learn_learn(tmp_path):
     first = make_model(RecordingOUNoise, noise_schedule="cos_1_0.2")
     first.learn(n)
     first.save(tmp_path / "model.zip")
-    second = DDPG.load(tmp_path / "model.zip", env=make_env())
+    second = DDPG.load(tmp_path / "model.zip", env=make_env(), weights_only=False)
     assert str(second.exploration.schedule) == "cos_1_0.2"
     second.learn(m, reset_num_timesteps=False)
 
@@ -132,7 +134,7 @@ def test_saved_noise_parameters_state_and_generator(tmp_path):
     model = make_model(RecordingOUNoise)
     model.learn(37)
     model.save(tmp_path / "model.zip")
-    loaded = DDPG.load(tmp_path / "model.zip")
+    loaded = DDPG.load(tmp_path / "model.zip", weights_only=False)
     saved, restored = model.action_noise, loaded.action_noise
     assert type(restored) is RecordingOUNoise
     assert (restored.theta, restored.dt, restored.scale, restored.n_envs) == (
@@ -173,7 +175,7 @@ def test_param_noise_state_is_saved(tmp_path):
     )
     model.learn(45)
     model.save(tmp_path / "model.zip")
-    loaded = DDPG.load(tmp_path / "model.zip", env=make_env())
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), weights_only=False)
     saved, restored = model.exploration.param_noise, loaded.exploration.param_noise
     assert restored.std == saved.std and restored.last_distance == saved.last_distance
     assert restored.generator.bit_generator.state == saved.generator.bit_generator.state
@@ -188,11 +190,11 @@ def test_load_arguments_reach_the_exploration(tmp_path):
     """DDPG.load(path, noise_schedule=..., param_noise=...) replaces them, as the constructor would set them."""
     model = make_model(RecordingGaussianNoise)  # scheduled lin_1_0.1
     model.save(tmp_path / "model.zip")
-    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=0.25)
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=0.25, weights_only=False)
     assert "noise_schedule" not in vars(loaded)
     loaded.learn(30)
     assert {scale for scale, _ in loaded.action_noise.record} == {0.25}
-    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=None, param_noise=0.2)
+    loaded = DDPG.load(tmp_path / "model.zip", env=make_env(), noise_schedule=None, param_noise=0.2, weights_only=False)
     assert loaded.exploration.schedule is None
     assert loaded.exploration.param_noise.target_action_std == 0.2
     loaded.learn(30)  # the new parameter noise is bound to the loaded actor and runs
@@ -210,13 +212,13 @@ def test_load_arguments_reach_the_exploration(tmp_path):
 def test_load_rejects_bad_arguments(tmp_path, kwargs, error, words):
     make_model(RecordingGaussianNoise).save(tmp_path / "model.zip")
     with pytest.raises(error, match=words):
-        DDPG.load(tmp_path / "model.zip", env=make_env(), **kwargs)
+        DDPG.load(tmp_path / "model.zip", env=make_env(), **kwargs, weights_only=False)
 
 
 def test_model_saved_by_release_010_loads_with_its_exploration():
     """Release 0.1.0 pickled ``sb3_ddpg_ext.noise.ExplorationController`` and ``sb3_ddpg_ext.noise.OUNoise``."""
     assert sb3_ddpg_ext.noise.ExplorationController is ExplorationController  # the old path, re-exported lazily
-    model = DDPG.load(DATA / "ddpg_v010.zip", env=make_env())
+    model = DDPG.load(DATA / "ddpg_v010.zip", env=make_env(), weights_only=False)  # no manifest: trusted
     assert type(model.exploration) is ExplorationController
     assert model.exploration.schedule == LinearSchedule(1.0, floor=0.1)
     assert type(model.action_noise) is OUNoise and model.action_noise.n_envs == 1

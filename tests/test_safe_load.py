@@ -134,8 +134,10 @@ def test_weights_only_load_of_a_poisoned_zip_runs_no_code_and_acts_alike(poisone
     loaded = DDPG.load(path, weights_only=True)
     assert not sentinel.exists()
     assert_acts_alike(model, loaded)
-    # The payload is real: the unpickling load (SB3's, the plain API's default) runs it
-    DDPG.load(path)
+    DDPG.load(path)  # the plain call: weights-only by default
+    assert not sentinel.exists()
+    # The payload is real: the unpickling load (SB3's, weights_only=False) runs it
+    DDPG.load(path, weights_only=False)
     assert sentinel.exists()
 
 
@@ -203,6 +205,9 @@ def test_sb3_zip_weights_only_is_a_clear_error(tmp_path, algo_class):
     algo_class("MlpPolicy", "Pendulum-v1", policy_kwargs=SMALL).save(tmp_path / "sb3.zip")
     with pytest.raises(NoManifestError, match=r"no manifest\.json.*weights_only=False.*only for files you trust"):
         DDPG.load(tmp_path / "sb3.zip", weights_only=True)
+    with pytest.raises(NoManifestError, match=r"weights_only=False"):
+        DDPG.load(tmp_path / "sb3.zip")  # weights-only is the default
+    assert isinstance(DDPG.load(tmp_path / "sb3.zip", weights_only=False), DDPG)  # trusted: unpickled
     assert isinstance(NoManifestError("x"), ValueError)
 
 
@@ -305,7 +310,9 @@ def test_sb3_reads_our_zip_and_file_objects_work(tmp_path):
     data, params, _ = load_from_zip_file(tmp_path / "m.zip")  # SB3's own reader: the manifest is one more member
     assert data["num_timesteps"] == model.num_timesteps
     assert set(params) == {"policy", "actor.optimizer", "critic.optimizer"}
-    assert_acts_alike(model, DDPG.load(tmp_path / "m.zip"))  # SB3's load (the default), unchanged
+    assert_acts_alike(model, DDPG.load(tmp_path / "m.zip", weights_only=False))  # SB3's load, unchanged
+    # weights-only, the default, rebuilds the same model as SB3's unpickling load
+    assert_acts_alike(DDPG.load(tmp_path / "m.zip", weights_only=False), DDPG.load(tmp_path / "m.zip"))
 
 
 def test_env_given_must_match_the_saved_spaces(tmp_path):
@@ -328,7 +335,7 @@ def test_a_callable_without_a_string_form_is_recorded_and_refused(tmp_path):
     assert any(item.startswith("learning_rate") for item in manifest["not_representable"])
     with pytest.raises(ModelFileError, match=r"learning_rate=.*weights_only=False"):
         DDPG.load(tmp_path / "m.zip", weights_only=True)
-    assert DDPG.load(tmp_path / "m.zip").num_timesteps == 0  # the trusted path still reads it
+    assert DDPG.load(tmp_path / "m.zip", weights_only=False).num_timesteps == 0  # the trusted path still reads it
 
 
 def test_policy_kwargs_outside_the_whitelist_are_refused(tmp_path):

@@ -22,9 +22,9 @@ rename is atomic), then named in ``checkpoints/latest`` (also written atomically
 What cannot be resumed exactly is said, never silent: an env whose state cannot be captured (Box2D's
 ``LunarLander`` holds C++ objects; a ``SubprocVecEnv``) is reset on resume, and ``state.json`` and the resume's
 messages say that the run is no longer exact. Resuming unpickles ``envs.pkl`` and ``replay_buffer.pkl``: resume
-only your own runs. The model itself is read weights-only when it is a :class:`sb3_ddpg_ext.DDPG` with a manifest
-(:mod:`sb3_ddpg_ext.persistence.manifest`: nothing of ``model.zip`` is unpickled), else with the algorithm's own
-``load``.
+only your own runs. The model itself is read weights-only when it is a :class:`sb3_ddpg_ext.DDPG`
+(:mod:`sb3_ddpg_ext.persistence.manifest`: nothing of ``model.zip`` is unpickled; one without a manifest is refused),
+else (SB3's algorithms) with the algorithm's own ``load``.
 
 The Python API, one call each way::
 
@@ -51,8 +51,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.common.files import atomic_write_text
-from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.persistence.manifest import has_manifest
 
 __all__ = [
     "RestoreCallback",
@@ -304,12 +302,11 @@ def load_checkpoint(
         restore_env_state(env, envs["train"])
     if eval_env is not None and envs.get("eval") is not None:
         restore_env_state(eval_env, envs["eval"])
-    # The model itself is read weights-only where it can be (our DDPG, a zip with a manifest): its manifest carries
-    # all that exact resume needs from it (counters, progress, last observation, episode starts, noise and its
-    # generator), and the resume is bit-identical either way (tests/test_checkpoint.py). The pickles beside it
-    # (envs.pkl above, replay_buffer.pkl below) are still unpickled: resuming trusts the run folder.
-    if issubclass(algo_class, DDPG) and "weights_only" not in load_kwargs and has_manifest(path / "model.zip"):
-        load_kwargs = {**load_kwargs, "weights_only": True}
+    # The model itself is read weights-only for our DDPG (DDPG.load's default; a zip without a manifest is refused
+    # with NoManifestError): its manifest carries all that exact resume needs from it (counters, progress, last
+    # observation, episode starts, noise and its generator), and the resume is bit-identical
+    # (tests/test_checkpoint.py). SB3's algorithms (TD3...) have only SB3's load, which unpickles. The pickles beside
+    # it (envs.pkl above, replay_buffer.pkl below) are still unpickled: resuming trusts the run folder.
     # force_reset=False: keep the saved last observation, the envs are where the checkpoint left them
     model = algo_class.load(path / "model.zip", env=env, force_reset=envs["train"] is None, **load_kwargs)
     if state["replay_buffer"]:
