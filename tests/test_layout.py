@@ -21,7 +21,10 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("safe literals", ["common.safe_names", "common.safe_eval", "common"]),
     ("algorithm parts", ["noise.*", "policies", "diagnostics.*", "exploration"]),
     ("fast update", ["fast.*"]),
-    ("model files", ["persistence.manifest", "persistence._codec", "persistence._state", "persistence"]),
+    (
+        "model files",
+        ["persistence.manifest", "persistence._codec", "persistence._state", "persistence._bounds", "persistence"],
+    ),
     ("algorithm", ["ddpg"]),
     ("configuration", ["config.*", "presets", "persistence.checkpoint", "persistence.resume_logs"]),
     ("build and run", ["run.*"]),

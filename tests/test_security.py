@@ -165,3 +165,150 @@ def test_plot_from_file_needs_unsafe_pickle(tmp_path, capsys):
         line = one_line(capsys.readouterr().err)
         assert "unpickles" in line and "--unsafe-pickle" in line
     assert not sentinel.exists()
+
+
+# ----- weights-only loading, bounded --------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_zip(tmp_path_factory):
+    from sb3_ddpg_ext import DDPG
+
+    path = tmp_path_factory.mktemp("model") / "small.zip"
+    DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]), buffer_size=100, seed=0).save(path)
+    return path
+
+
+def rewrite(source: Path, target: Path, edit=None, replace: dict | None = None) -> Path:
+    """A copy of a model zip with its manifest edited (``edit(manifest)``) or members replaced."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as new:
+        for item in old.infolist():
+            content = old.read(item.filename)
+            if item.filename == "manifest.json" and edit is not None:
+                manifest = json.loads(content)
+                edit(manifest)
+                content = json.dumps(manifest).encode()
+            new.writestr(item.filename, (replace or {}).get(item.filename, content))
+    return target
+
+
+def _set(*keys_and_value):
+    *keys, value = keys_and_value
+
+    def edit(manifest):
+        node = manifest
+        for key in keys[:-1]:
+            node = node[key]
+        node[keys[-1]] = value
+
+    return edit
+
+
+HOSTILE = {
+    # a few kilobytes asking for terabytes: refused before anything is allocated
+    "buffer_size": (_set("arguments", "buffer_size", 10**15), "replay buffer"),
+    "n_envs": (_set("n_envs", 10**12), "n_envs"),
+    "net_arch": (_set("arguments", "policy_kwargs", "dict(net_arch=[100000, 100000])"), "at least"),
+    "observation_space": (
+        _set("observation_space", {"type": "Discrete", "n": 10**12, "start": 0}),
+        "cannot rebuild|at least",
+    ),
+    # shapes that do not fit the weights (RuntimeError from torch)
+    "shape": (_set("arguments", "policy_kwargs", "dict(net_arch=[7])"), "do not fit"),
+    # numbers out of range (OverflowError), deep nesting (RecursionError), junk types
+    "overflow": (_set("rollout", "_last_episode_starts", {"dtype": "int64", "shape": [1], "data": [2**70]}), ""),
+    "nesting": (_set("arguments", "policy_kwargs", "dict(a=" * 100 + "1" + ")" * 100), "nested|not allowed"),
+    "types": (_set("counters", ["not", "a", "dict"]), "counters"),
+    "missing": (lambda manifest: manifest.pop("exploration"), "exploration"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE))
+def test_a_hostile_manifest_is_one_model_file_error(small_zip, tmp_path, case):
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.persistence.manifest import ModelFileError
+
+    edit, match = HOSTILE[case]
+    path = rewrite(small_zip, tmp_path / f"{case}.zip", edit)
+    assert path.stat().st_size < 64 * 1024
+    with pytest.raises(ModelFileError, match=match) as caught:
+        DDPG.load(path)
+    assert "\n" not in str(caught.value) and str(path) in str(caught.value)
+
+
+def test_a_buffer_the_file_asks_for_can_be_made_smaller(small_zip, tmp_path):
+    from sb3_ddpg_ext import DDPG
+
+    path = rewrite(small_zip, tmp_path / "big.zip", _set("arguments", "buffer_size", 10**15))
+    assert DDPG.load(path, buffer_size=1000).buffer_size == 1000
+
+
+def test_a_zip_bomb_of_weights_is_refused(small_zip, tmp_path, monkeypatch):
+    """A tensor file that inflates a thousandfold is refused before torch reads it (the bound scaled down here)."""
+    import io
+
+    import torch as th
+
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.persistence import manifest
+    from sb3_ddpg_ext.persistence.manifest import ModelFileError
+
+    monkeypatch.setattr(manifest, "MAX_TENSOR_SLACK", 1024)
+    buffer = io.BytesIO()
+    th.save({"zeros": th.zeros(2**18)}, buffer)
+    path = rewrite(small_zip, tmp_path / "bomb.zip", replace={"policy.pth": buffer.getvalue()})
+    with pytest.raises(ModelFileError, match="inflates"):
+        DDPG.load(path)
+    monkeypatch.setattr(manifest, "MAX_MANIFEST_BYTES", 100)
+    with pytest.raises(ModelFileError, match="larger than"):
+        DDPG.load(small_zip)
+
+
+def test_hostile_model_files_through_the_commands(small_zip, tmp_path, capsys):
+    """zoo enjoy of a hostile zip: exit 2, one line (train --resume: see test_resume_refuses_a_hostile_model)."""
+    run = tmp_path / "logs" / "ddpg_ext" / "Pendulum-v1_1"
+    run.mkdir(parents=True)
+    rewrite(small_zip, run / "Pendulum-v1.zip", _set("arguments", "buffer_size", 10**15))
+    capsys.readouterr()
+    assert enjoy(tmp_path / "logs", True) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "replay buffer" in line and "--unsafe-pickle" not in line  # unpickling would not help: not named
+    rewrite(small_zip, run / "Pendulum-v1.zip", _set("arguments", "policy_kwargs", "dict(net_arch=[7])"))
+    capsys.readouterr()
+    assert enjoy(tmp_path / "logs", True) == 2
+    assert "do not fit" in one_line(capsys.readouterr().err)
+
+
+def short_run(tmp_path: Path, capsys, *arguments: str) -> int:
+    entry = tmp_path / "entry.yml"
+    values = {"n_timesteps": 200, "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16}
+    entry.write_text(yaml.safe_dump({"Pendulum-v1": {**values, "policy_kwargs": "dict(net_arch=[8])"}}))
+    common = ["--log-folder", str(tmp_path / "logs"), "--no-progress-bar", "--n-eval-episodes", "1"]
+    status = cli.main(["train", "--hyperparams", str(entry), *common, *arguments])
+    capsys.readouterr()
+    return status
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (_set("arguments", "buffer_size", 10**15), "replay buffer"),
+        (_set("arguments", "policy_kwargs", "dict(net_arch=[7])"), "do not fit"),
+    ],
+    ids=["buffer", "shape"],
+)
+def test_resume_refuses_a_hostile_model(tmp_path, capsys, edit, match):
+    """train --resume of a checkpoint whose model.zip asks too much: exit 2, one line, the folder as it was."""
+    from sb3_ddpg_ext.run.folder import RunFolder
+
+    assert short_run(tmp_path, capsys, "--save-freq", "100") == 0
+    folder = RunFolder(next((tmp_path / "logs" / "ddpg_ext").iterdir()))
+    folder.update_info(status="running")
+    checkpoint = folder.checkpoint_dir / (folder.checkpoint_dir / "latest").read_text().strip()
+    model = checkpoint / "model.zip"
+    rewrite(model, tmp_path / "hostile.zip", edit).replace(model)
+    before = {path: path.read_bytes() for path in folder.path.rglob("*") if path.is_file()}
+    assert cli.main(["train", "--resume", str(folder.path), "--no-progress-bar"]) == 2
+    assert match in one_line(capsys.readouterr().err)
+    assert {path: path.read_bytes() for path in folder.path.rglob("*") if path.is_file()} == before

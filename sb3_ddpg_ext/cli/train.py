@@ -13,6 +13,7 @@ from typing import Any
 from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.common.validation import check_bool, check_int, check_seed
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
+from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint, read_state
 from sb3_ddpg_ext.presets import PRESETS, list_presets
 from sb3_ddpg_ext.run.build import resolve_config
@@ -64,6 +65,10 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
     if latest is not None:
         try:
             read_state(latest)
+            if issubclass(config.algo_class, DDPG):
+                # Weights-only, with its bounds: a model file that cannot be rebuilt (or asks for more than it
+                # holds) is refused here, before the folder changes (SB3's algorithms' files can only be unpickled)
+                DDPG.load(latest / "model.zip", device="cpu")
         except (OSError, ValueError) as error:
             raise HyperparamsError(f"the latest checkpoint cannot be read: {error}", file=latest) from None
     return config, folder, settings

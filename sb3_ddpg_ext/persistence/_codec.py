@@ -72,13 +72,16 @@ def decode_array(value: Any, what: str) -> np.ndarray:
     data = expect(value.get("data"), list, f"{what}'s data")
     if len(data) != math.prod(shape):
         raise ValueError(f"{what}: {len(data)} values for shape {shape}")
-    if np.dtype(dtype).kind == "f":
+    if np.dtype(dtype).kind == "f" and not set(map(type, data)) <= {int, float}:  # numbers only: no per-item pass
         data = [decode_float(x, what) for x in data]
     elif np.dtype(dtype).kind == "b":
         data = [check_bool(what, x) for x in data]
-    elif not all(is_integer(x) for x in data):
+    elif np.dtype(dtype).kind != "f" and not all(is_integer(x) for x in data):
         raise TypeError(f"{what}: an array of {dtype} must hold integers")
-    return np.array(data, dtype=dtype).reshape(shape)
+    try:
+        return np.array(data, dtype=dtype).reshape(shape)
+    except OverflowError:
+        raise ValueError(f"{what}: a value out of the range of {dtype}") from None
 
 
 def json_scalar(value: Any) -> Any:

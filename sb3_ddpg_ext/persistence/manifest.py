@@ -31,6 +31,15 @@ from stable_baselines3.common.utils import check_for_correct_spaces, get_device
 
 from sb3_ddpg_ext.common.files import versions
 from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, check_seed
+from sb3_ddpg_ext.noise.base import BaseNoise
+from sb3_ddpg_ext.persistence._bounds import (
+    MAX_MANIFEST_BYTES,
+    MAX_N_ENVS,
+    MAX_TENSOR_RATIO,
+    MAX_TENSOR_SLACK,
+    ModelFileError,
+    check_bounds,
+)
 from sb3_ddpg_ext.persistence._codec import (
     NotRepresentableError,
     decode_schedule,
@@ -66,7 +75,6 @@ TENSORS = "manifest_tensors.pt"
 # The manifest's format name: data, not a module path (it kept 0.1's module name when the module moved)
 FORMAT = "sb3_ddpg_ext.manifest"
 FORMAT_VERSION = 1
-MAX_MANIFEST_BYTES = 256 * 2**20
 _SCHEDULES = ("learning_rate", "actor_learning_rate", "critic_learning_rate")
 _PLAIN = (
     "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "gradient_steps", "optimize_memory_usage",
@@ -75,10 +83,6 @@ _PLAIN = (
 )  # fmt: skip
 _BUFFERS = ("ReplayBuffer", "DictReplayBuffer", "NStepReplayBuffer", "HerReplayBuffer")
 _TRUST = "load it with weights_only=False, which unpickles its data: only for files you trust"
-
-
-class ModelFileError(ValueError):
-    """A model file that weights-only loading cannot (or will not) rebuild; the message says why and what to do."""
 
 
 class NoManifestError(ModelFileError):
@@ -251,6 +255,13 @@ def _read(path: Any, device: Any, names: list[str]) -> tuple[dict[str, Any], dic
                 member = TENSORS if name == TENSORS[: -len(".pt")] else f"{name}.pth"
                 if member not in members:
                     raise ModelFileError(f"{path} has no {member}")
+                member_info = archive.getinfo(member)
+                if member_info.file_size > MAX_TENSOR_RATIO * member_info.compress_size + MAX_TENSOR_SLACK:
+                    raise ModelFileError(
+                        f"{path}: {member} inflates from {member_info.compress_size} to {member_info.file_size} "
+                        "bytes, more than "
+                        f"{MAX_TENSOR_RATIO} times; model weights do not compress so"
+                    )
                 with archive.open(member) as handle:
                     try:
                         params[name] = th.load(handle, map_location=device, weights_only=True)
@@ -332,7 +343,7 @@ def load_weights_only(
         observation_space = decode_space(manifest.get("observation_space"), "observation_space")
         action_space = decode_space(manifest.get("action_space"), "action_space")
         cls._check_action_space(action_space)
-        n_envs = check_int("n_envs", manifest.get("n_envs"), minimum=1)
+        n_envs = check_int("n_envs", manifest.get("n_envs"), minimum=1, maximum=MAX_N_ENVS)
         action_noise = decode_action_noise(manifest.get("action_noise"))
         scale = check_float("exploration's scale", manifest["exploration"].get("scale"), low=0.0)
         if env is not None:
@@ -340,11 +351,13 @@ def load_weights_only(
             check_for_correct_spaces(env, observation_space, action_space)
             n_envs = env.num_envs
         state = decode_state(manifest, observation_space, check_int("n_envs", manifest.get("n_envs"), minimum=1))
+        if isinstance(action_noise, BaseNoise) and action_noise.n_envs > MAX_N_ENVS:
+            raise ValueError(f"action_noise's n_envs must be at most {MAX_N_ENVS}, got {action_noise.n_envs}")
         model = cls(
             policy=policy, env=env, device=device, _init_setup_model=False, action_noise=action_noise, **arguments
         )
-    except (TypeError, ValueError, KeyError, AttributeError, IndexError, AssertionError) as error:
-        raise ModelFileError(f"{path}: cannot rebuild the model from its manifest: {error}") from error
+    except _FILE_ERRORS as error:
+        raise ModelFileError(f"{path}: cannot rebuild the model from its manifest: {_one_line(error)}") from None
     if "policy_kwargs" in kwargs and kwargs["policy_kwargs"] != model.policy_kwargs:
         raise ValueError(
             "The specified policy kwargs do not equal the stored policy kwargs. "
@@ -357,6 +370,29 @@ def load_weights_only(
     model.exploration.scale = scale
     model.__dict__.update(state)
     model.__dict__.update(kwargs)  # as SB3's load does; _setup_model checks them
-    model._setup_model()
-    model.set_parameters(params, exact_match=True, device=device)
+    try:
+        check_bounds(model, params, str(policy))
+        model._setup_model()
+        model.set_parameters(params, exact_match=True, device=device)
+    except ModelFileError as error:
+        raise ModelFileError(f"{path}: {error}") from None
+    except (TypeError, ValueError) as error:
+        if kwargs:  # the checks of load's own keyword arguments, raised as the constructor raises them
+            raise
+        raise ModelFileError(f"{path}: cannot rebuild the model from its manifest: {_one_line(error)}") from None
+    except _FILE_ERRORS as error:  # a shape that does not match the weights (RuntimeError), memory...
+        raise ModelFileError(f"{path}: its weights do not fit the model it describes: {_one_line(error)}") from None
     return model
+
+
+#: What rebuilding from a hostile manifest can raise, turned into ModelFileError
+_FILE_ERRORS = (
+    TypeError, ValueError, KeyError, AttributeError, IndexError, AssertionError, RuntimeError, MemoryError,
+    OverflowError, RecursionError,
+)  # fmt: skip
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    text = text if len(text) <= 300 else text[:297] + "..."
+    return f"{type(error).__name__}: {text}" if not isinstance(error, (TypeError, ValueError)) else text

@@ -311,7 +311,9 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:  # argparse's --help and errors
         return int(exit_.code or 0) if not isinstance(exit_.code, str) else 1
     except ModelFileError as error:  # weights-only loading refused the file
-        print(f"error: {' '.join(str(error).split())} (here: {UNSAFE_PICKLE})", file=sys.stderr)
+        message = " ".join(str(error).split())
+        hint = f" (here: {UNSAFE_PICKLE})" if "weights_only=False" in message else ""
+        print(f"error: {message}{hint}", file=sys.stderr)
         return 2
     finally:
         sys.argv = saved_argv
