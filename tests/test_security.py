@@ -5,9 +5,12 @@ Each test plants a payload that would write a sentinel file if it ran, and check
 command exits 2 with one line naming the problem, and that nothing is left half-written.
 """
 
+import errno
+import os
 import pickle
 import shutil
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -312,3 +315,125 @@ def test_resume_refuses_a_hostile_model(tmp_path, capsys, edit, match):
     assert cli.main(["train", "--resume", str(folder.path), "--no-progress-bar"]) == 2
     assert match in one_line(capsys.readouterr().err)
     assert {path: path.read_bytes() for path in folder.path.rglob("*") if path.is_file()} == before
+
+
+# ----- full disk ----------------------------------------------------------------------------------------------------
+class _FullFile:
+    """A file on a full disk: the first write gets half of its data on disk, then ENOSPC."""
+
+    def __init__(self, file):
+        self._file = file
+
+    def write(self, data):
+        self._file.write(data[: len(data) // 2])
+        self._file.flush()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def __getattr__(self, name):
+        return getattr(self._file, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self._file.close()
+
+    def __iter__(self):
+        return iter(self._file)
+
+
+def disk_full_for(monkeypatch, *names: str) -> None:
+    """Writes to the files whose name contains one of ``names`` (their temporary files too) fail with ENOSPC, whether
+    they are opened by name (``open``, ``Path.open``: SB3's and NumPy's writes) or from a descriptor (``os.fdopen``)."""
+    import builtins
+    import io
+    import pathlib
+
+    def hit(name, mode) -> bool:
+        return any(char in str(mode) for char in "wax+") and any(part in Path(str(name)).name for part in names)
+
+    real_open, real_path_open, real_fdopen = builtins.open, pathlib.Path.open, os.fdopen
+
+    def fake_open(file, mode="r", *args, **kwargs):
+        handle = real_open(file, mode, *args, **kwargs)
+        return _FullFile(handle) if isinstance(file, (str, os.PathLike)) and hit(file, mode) else handle
+
+    def fake_path_open(self, mode="r", *args, **kwargs):
+        handle = real_path_open(self, mode, *args, **kwargs)
+        return _FullFile(handle) if hit(self, mode) else handle
+
+    def fake_fdopen(fd, mode="r", *args, **kwargs):
+        handle = real_fdopen(fd, mode, *args, **kwargs)
+        return _FullFile(handle) if hit(os.readlink(f"/proc/self/fd/{fd}"), mode) else handle
+
+    monkeypatch.setattr(builtins, "open", fake_open)
+    monkeypatch.setattr(io, "open", fake_open)
+    monkeypatch.setattr(pathlib.Path, "open", fake_path_open)
+    monkeypatch.setattr(os, "fdopen", fake_fdopen)
+
+
+def leftovers(folder: Path) -> list[Path]:
+    return [path for path in folder.rglob("*") if path.name.startswith(".") or ".tmp" in path.name]
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="finds a descriptor's file name through /proc")
+@pytest.mark.parametrize(
+    "names, arguments",
+    [
+        (("model.zip",), []),
+        (("evaluations",), ["--eval-freq", "100"]),
+        (("best_model",), ["--eval-freq", "100"]),
+        (("model.zip", "run.yml"), []),  # run.yml's write fails too, once the run has begun
+    ],
+    ids=["model", "evaluations", "best-model", "model-and-run.yml"],
+)
+def test_a_full_disk_leaves_no_half_file_and_marks_the_run_failed(tmp_path, capsys, monkeypatch, names, arguments):
+    entry = tmp_path / "entry.yml"
+    values = {"n_timesteps": 200, "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16}
+    entry.write_text(yaml.safe_dump({"Pendulum-v1": {**values, "policy_kwargs": "dict(net_arch=[8])"}}))
+    disk_full_for(monkeypatch, *[name for name in names if name != "run.yml"])
+    if "run.yml" in names:
+        from sb3_ddpg_ext.run.folder import RunFolder
+
+        write_info = RunFolder.write_info
+
+        def full_disk_once_running(folder, info):
+            if info.get("status") != "running":
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            write_info(folder, info)
+
+        monkeypatch.setattr(RunFolder, "write_info", full_disk_once_running)
+    common = ["--log-folder", str(tmp_path / "logs"), "--no-progress-bar", "--n-eval-episodes", "1"]
+    status = cli.main(["train", "--hyperparams", str(entry), "--eval-freq", "-1", *common, *arguments])
+    monkeypatch.undo()
+    line = one_line(capsys.readouterr().err)
+    assert status == 1 and "No space left on device" in line
+    run = next((tmp_path / "logs" / "ddpg_ext").iterdir())
+    assert leftovers(run) == []
+    assert not (run / "model.zip").exists()
+    info = yaml.safe_load((run / "run.yml").read_text())  # whole either way
+    if "run.yml" in names:
+        assert info["status"] == "running" and "could not be marked failed" in line
+    else:
+        assert info["status"] == "failed" and "No space left" in info["error"]
+    for name in ("evaluations.npz", "best_model.zip"):
+        if (run / name).exists():  # from an earlier evaluation: whole
+            zipfile.ZipFile(run / name).testzip()
+
+
+def test_tunes_plots_on_a_full_disk_leave_no_half_file(tmp_path, monkeypatch):
+    """The plotly library beside the HTML plots: written whole or not at all, and a half one is replaced."""
+    import plotly.graph_objects as go
+
+    from sb3_ddpg_ext.tuning.export import PLOTLY_JS, _write_html
+
+    figure = go.Figure(go.Scatter(x=[0, 1], y=[1, 0]))
+    disk_full_for(monkeypatch, PLOTLY_JS)
+    with pytest.raises(OSError, match="No space left"):
+        _write_html(figure, tmp_path / "history.html")
+    monkeypatch.undo()
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / PLOTLY_JS).write_text("half a library")  # as plotly's own write_html left it
+    _write_html(figure, tmp_path / "history.html")
+    assert (tmp_path / PLOTLY_JS).stat().st_size > 1_000_000 and (tmp_path / "history.html").is_file()
+    assert leftovers(tmp_path) == []

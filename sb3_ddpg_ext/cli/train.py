@@ -133,7 +133,9 @@ def _train(args: argparse.Namespace) -> int:
             shutil.rmtree(folder.path, ignore_errors=True)
         raise
     except Exception as error:  # the run itself failed: run.yml says so, with the error
-        print(f"error: the run failed ({type(error).__name__}: {error}); see {folder.run_file}", file=sys.stderr)
+        notes = "".join(f"; {note}" for note in getattr(error, "__notes__", []))  # run.yml could not say so
+        message = " ".join(f"{type(error).__name__}: {error}".split())
+        print(f"error: the run failed ({message}){notes}; see {folder.run_file}", file=sys.stderr)
         return 1
     print(f"Saved model to {result.model_path} (hyperparameters: {result.run_dir / 'hyperparams.yml'})")
     print(

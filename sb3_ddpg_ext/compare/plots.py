@@ -5,6 +5,7 @@ evaluation episodes, in the return's units), mean across seeds with its band, on
 (``/ |mean G|``) is in the CSV, not plotted: it explodes where returns are near 0 (MountainCar, early HalfCheetah).
 """
 
+import io
 import math
 import os
 import warnings
@@ -13,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from sb3_ddpg_ext.common.files import atomic_write_bytes
 
 __all__ = ["curve_matrix", "plot_bias", "plot_learning_curves"]
 
@@ -102,10 +105,10 @@ def _panels(
     figure.suptitle(title, fontsize=10)
     figure.tight_layout()
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    figure.savefig(tmp, dpi=80)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, dpi=80, format=path.suffix.lstrip(".") or "png")
     plt.close(figure)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, buffer.getvalue())
     return path
 
 

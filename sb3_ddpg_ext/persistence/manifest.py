@@ -21,6 +21,7 @@ weights-only loading refuses such a file, naming ``weights_only=False`` (which u
 import io
 import json
 import os
+import pathlib
 import zipfile
 from typing import Any
 
@@ -29,7 +30,7 @@ from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import check_for_correct_spaces, get_device
 
-from sb3_ddpg_ext.common.files import versions
+from sb3_ddpg_ext.common.files import atomic_write_bytes, versions
 from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, check_seed
 from sb3_ddpg_ext.noise.base import BaseNoise
 from sb3_ddpg_ext.persistence._bounds import (
@@ -168,12 +169,16 @@ def save_with_manifest(model: Any, path: Any, save: Any) -> None:
         if tensors:
             with archive.open(TENSORS, mode="w", force_zip64=True) as file:
                 th.save(tensors, file)
+    if isinstance(path, (str, os.PathLike)):
+        # Whole or not at all (a full disk leaves the previous file or none), named and made as SB3's save does
+        target = pathlib.Path(path)
+        if target.suffix == "":
+            target = pathlib.Path(f"{target}.zip")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, buffer.getvalue())
+        return
     file = open_path(path, "w", verbose=0, suffix="zip")
-    try:
-        file.write(buffer.getvalue())
-    finally:
-        if isinstance(path, (str, os.PathLike)):
-            file.close()
+    file.write(buffer.getvalue())
 
 
 # ----- reading -------------------------------------------------------------------------------------------------------

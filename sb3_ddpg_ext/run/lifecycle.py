@@ -94,7 +94,11 @@ class RunLifecycle:
                         f"the last checkpoint, finite, is {last}" if last is not None else "no checkpoint was written"
                     )
                     error.args = (f"{error.args[0]}; {kept}",)
-                self.folder.fail(error)
+                try:
+                    self.folder.fail(error)
+                except OSError as write_error:  # a full disk fails run.yml's write too: say so, keep the cause
+                    reason = write_error.strerror or write_error
+                    error.add_note(f"{self.folder.run_file} could not be marked failed ({reason})")
         finally:
             if self.run is not None:
                 self.run.close()

@@ -3,8 +3,10 @@ Train one run: build it (:mod:`sb3_ddpg_ext.run.build`), learn, save and evaluat
 (:mod:`sb3_ddpg_ext.run.folder`). ``sb3-ddpg-ext train`` is this function behind an argument parser.
 """
 
+import io
 import math
 import os
+import pickle
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +17,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
+from sb3_ddpg_ext.common.files import atomic_write_bytes
 from sb3_ddpg_ext.config import ZooConfig
 from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, latest_checkpoint, load_checkpoint, read_state
 from sb3_ddpg_ext.persistence.resume_logs import KeptLogs
@@ -73,6 +76,33 @@ def evaluate(run: BuiltRun, n_eval_episodes: int, fresh: bool = False) -> tuple[
         if fresh:
             eval_env.close()
     return float(mean), float(std)
+
+
+class AtomicEvalCallback(EvalCallback):
+    """
+    SB3's ``EvalCallback``, its files written whole or not at all: ``evaluations.npz`` (SB3 writes it in place with
+    ``np.savez``: here under a temporary name, then renamed) and ``best_model.zip`` (through a buffer).
+    """
+
+    def _on_step(self) -> bool:
+        if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
+            return super()._on_step()
+        log_path, best_path, best = self.log_path, self.best_model_save_path, self.best_mean_reward
+        tmp = None if log_path is None else os.path.join(os.path.dirname(log_path), f".{Path(log_path).name}.tmp")
+        self.log_path, self.best_model_save_path = tmp, None  # type: ignore[assignment]
+        try:
+            result = super()._on_step()
+            if tmp is not None and os.path.exists(f"{tmp}.npz"):
+                os.replace(f"{tmp}.npz", f"{log_path}.npz")
+            if best_path is not None and self.best_mean_reward > best:
+                buffer = io.BytesIO()
+                self.model.save(buffer)
+                atomic_write_bytes(os.path.join(best_path, "best_model.zip"), buffer.getvalue())
+        finally:
+            self.log_path, self.best_model_save_path = log_path, best_path  # type: ignore[assignment]
+            if tmp is not None and os.path.exists(f"{tmp}.npz"):
+                os.unlink(f"{tmp}.npz")
+        return result
 
 
 def train_and_save(
@@ -168,7 +198,7 @@ def train_and_save(
         eval_callback = None
         if eval_freq > 0:
             assert run.eval_env is not None
-            eval_callback = EvalCallback(
+            eval_callback = AtomicEvalCallback(
                 run.eval_env,
                 eval_freq=max(eval_freq // config.n_envs, 1),
                 n_eval_episodes=n_eval_episodes,
@@ -185,10 +215,14 @@ def train_and_save(
             progress_bar=progress_bar,
             reset_num_timesteps=checkpoint is None,
         )
-        model.save(folder.model_file)
+        # Inside the lifecycle, and whole or not at all: a full disk leaves no truncated model.zip and marks the
+        # run failed (SB3's algorithms' save writes in place: through a buffer here)
+        buffer = io.BytesIO()
+        model.save(buffer)
+        atomic_write_bytes(folder.model_file, buffer.getvalue())
         env = model.get_env()
         if isinstance(env, VecNormalize):
-            env.save(str(folder.vecnormalize_file))
+            atomic_write_bytes(folder.vecnormalize_file, pickle.dumps(env))  # what VecNormalize.save writes
         mean, std = evaluate(run, n_eval_episodes, fresh=True)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")

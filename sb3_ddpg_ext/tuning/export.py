@@ -15,8 +15,9 @@ The output folder of a search:
 ``study.db``                   the embedded storage (without ``--storage``)
 =============================  ========================================================================================
 
-PNG through Optuna's matplotlib backend (``Agg``), HTML through plotly's ``write_html``. Files are written
-atomically (a temporary name, then renamed).
+PNG through Optuna's matplotlib backend (``Agg``), HTML through plotly's ``to_html``. Every file is written
+atomically (:func:`sb3_ddpg_ext.common.files.atomic_write_bytes`: a temporary file in the folder, then renamed), so
+a full disk leaves the previous file or none, and no temporary file.
 """
 
 import io
@@ -59,10 +60,19 @@ def best_entry(study: Any, config: ZooConfig, space: SearchSpace) -> "tuple[Any,
     return best, header + entry.to_yaml()
 
 
+#: The plotly library the HTML files load from their folder (plotly's include_plotlyjs="directory")
+PLOTLY_JS = "plotly.min.js"
+
+
 def _write_html(figure: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp.html")
-    figure.write_html(str(tmp), include_plotlyjs="directory")
-    os.replace(tmp, path)
+    """The HTML file and the plotly library beside it, each written whole (plotly's own write_html is not)."""
+    from plotly.offline import get_plotlyjs
+
+    library = path.with_name(PLOTLY_JS)
+    script = get_plotlyjs()
+    if not library.is_file() or library.stat().st_size != len(script.encode("utf-8")):  # absent, or not whole
+        atomic_write_text(library, script)
+    atomic_write_text(path, figure.to_html(include_plotlyjs="directory"))
 
 
 def _write_png(axes: Any, path: Path) -> None:
