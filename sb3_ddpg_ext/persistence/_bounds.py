@@ -14,7 +14,7 @@ __all__ = ["MAX_MANIFEST_BYTES", "MAX_N_ENVS", "ModelFileError", "check_bounds",
 
 #: What a file may ask for, bounded before anything is allocated (a small zip must not ask for terabytes):
 #: the manifest's size (JSON: the spaces, last observations and noise states it holds as numbers)
-MAX_MANIFEST_BYTES = 32 * 2**20
+MAX_MANIFEST_BYTES = 16 * 2**20
 #: a tensor file's size once decompressed, at most this many times its compressed size plus MAX_TENSOR_SLACK bytes
 #: (trained weights barely compress; a file of zeros that inflates a thousandfold is not a model)
 MAX_TENSOR_RATIO = 100
