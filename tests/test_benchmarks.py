@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
@@ -43,3 +45,13 @@ def test_throughput_rejects_a_bad_net_arch():
     result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode != 0
     assert "64,x" in result.stderr
+
+
+@pytest.mark.slow
+def test_hostile_model_files_prints_each_case_refused():
+    command = [sys.executable, str(BENCHMARKS / "hostile_model_files.py"), "--manifest-mib", "0.5"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    lines = re.findall(r"^(.+): zip \d+ KiB, [\d.]+ s, \+-?\d+ MiB over a \d+ MiB baseline: (.+)$", result.stdout, re.M)
+    assert [name.split(" ")[0] for name, _ in lines] == ["buffer_size", "manifest"]
+    assert all(outcome.startswith("ModelFileError") for _, outcome in lines), result.stdout
