@@ -25,7 +25,7 @@ from sb3_ddpg_ext.run.build import BuiltRun, make_env
 from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
 
-__all__ = ["TrainResult", "evaluate", "train_and_save"]
+__all__ = ["AtomicEvalCallback", "TrainResult", "evaluate", "train_and_save"]
 
 
 @dataclass
