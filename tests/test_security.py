@@ -437,3 +437,30 @@ def test_tunes_plots_on_a_full_disk_leave_no_half_file(tmp_path, monkeypatch):
     _write_html(figure, tmp_path / "history.html")
     assert (tmp_path / PLOTLY_JS).stat().st_size > 1_000_000 and (tmp_path / "history.html").is_file()
     assert leftovers(tmp_path) == []
+
+
+def test_a_corrupt_zip_member_is_one_model_file_error(small_zip, tmp_path):
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.persistence.manifest import ModelFileError
+
+    data = bytearray(small_zip.read_bytes())
+    with zipfile.ZipFile(small_zip) as archive:
+        info = archive.getinfo("policy.pth")
+    start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+    for offset in range(start + 10, start + min(info.compress_size, 200)):
+        data[offset] ^= 0xFF  # the deflated stream garbled
+    path = tmp_path / "corrupt.zip"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ModelFileError, match=r"corrupt|readable|cannot be read") as caught:
+        DDPG.load(path)
+    assert "\n" not in str(caught.value)
+
+
+def test_a_full_disk_at_the_start_leaves_no_run_folder(tmp_path, capsys, monkeypatch):
+    entry = tmp_path / "entry.yml"
+    entry.write_text(yaml.safe_dump({"Pendulum-v1": {"n_timesteps": 200, "policy": "MlpPolicy"}}))
+    disk_full_for(monkeypatch, "run.yml")
+    status = cli.main(["train", "--hyperparams", str(entry), "--log-folder", str(tmp_path / "logs")])
+    monkeypatch.undo()
+    assert status == 1 and "cannot begin the run" in one_line(capsys.readouterr().err)
+    assert list((tmp_path / "logs" / "ddpg_ext").iterdir()) == []

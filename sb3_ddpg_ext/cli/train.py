@@ -133,6 +133,11 @@ def _train(args: argparse.Namespace) -> int:
             shutil.rmtree(folder.path, ignore_errors=True)
         raise
     except Exception as error:  # the run itself failed: run.yml says so, with the error
+        if args.resume is None and not folder.run_file.is_file():
+            # run.yml could not even be written (a full disk): the run never began, leave no half-made folder
+            shutil.rmtree(folder.path, ignore_errors=True)
+            print(f"error: cannot begin the run in {folder.path} ({type(error).__name__}: {error})", file=sys.stderr)
+            return 1
         notes = "".join(f"; {note}" for note in getattr(error, "__notes__", []))  # run.yml could not say so
         message = " ".join(f"{type(error).__name__}: {error}".split())
         print(f"error: the run failed ({message}){notes}; see {folder.run_file}", file=sys.stderr)

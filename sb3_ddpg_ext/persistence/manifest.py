@@ -23,6 +23,7 @@ import json
 import os
 import pathlib
 import zipfile
+import zlib
 from typing import Any
 
 import torch as th
@@ -271,10 +272,13 @@ def _read(path: Any, device: Any, names: list[str]) -> tuple[dict[str, Any], dic
                     try:
                         params[name] = th.load(handle, map_location=device, weights_only=True)
                     except Exception as error:  # torch's weights-only unpickler refuses anything but tensors
-                        raise ModelFileError(f"{path}: {member} cannot be read weights-only: {error}") from None
+                        raise ModelFileError(
+                            f"{path}: {member} cannot be read weights-only: {_one_line(error)}"
+                        ) from None
             info = archive.read("system_info.txt").decode(errors="replace") if "system_info.txt" in members else ""
-    except zipfile.BadZipFile as error:
-        raise ModelFileError(f"{path} is not a zip file: {error}") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as error:
+        # not a zip, a corrupt or truncated member, an unknown compression, an encrypted member
+        raise ModelFileError(f"{path} is not a readable zip file: {_one_line(error)}") from None
     finally:
         if isinstance(path, (str, os.PathLike)):
             file.close()
@@ -400,4 +404,8 @@ _FILE_ERRORS = (
 def _one_line(error: BaseException) -> str:
     text = " ".join(str(error).split())
     text = text if len(text) <= 300 else text[:297] + "..."
-    return f"{type(error).__name__}: {text}" if not isinstance(error, (TypeError, ValueError)) else text
+    return (
+        text
+        if isinstance(error, (TypeError, ValueError)) and type(error).__module__ == "builtins"
+        else (f"{type(error).__name__}: {text}")
+    )
