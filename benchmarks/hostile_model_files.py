@@ -53,12 +53,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument("--manifest-mib", type=float, default=16.0, help="size of the filled manifest (default 16)")
     args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="hostile_") as tmp:
+        run_cases(Path(tmp), args.manifest_mib)
+
+
+def run_cases(folder: Path, manifest_mib: float) -> None:
     from sb3_ddpg_ext import DDPG
 
-    folder = Path(tempfile.mkdtemp(prefix="hostile_"))
     small = folder / "small.zip"
     DDPG("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]), buffer_size=1000, batch_size=32).save(small)
-    n = max(int(args.manifest_mib * 2**20 / 4) - 10_000, 1)  # low and high: n zeros each, "0," per zero
+    n = max(int(manifest_mib * 2**20 / 4) - 10_000, 1)  # low and high: n zeros each, "0," per zero
 
     def big_space(manifest):
         zeros = {"dtype": "float32", "shape": [n], "data": [0] * n}
@@ -66,7 +70,7 @@ def main() -> None:
 
     cases = {
         "buffer_size 10^15": lambda manifest: manifest["arguments"].__setitem__("buffer_size", 10**15),
-        f"manifest of {args.manifest_mib:g} MiB (a Box of {n} dims)": big_space,
+        f"manifest of {manifest_mib:g} MiB (a Box of {n} dims)": big_space,
     }
     print(f"machine: {sys.platform}, Python {sys.version.split()[0]}")
     for name, edit in cases.items():
