@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
@@ -87,3 +89,13 @@ def test_td3_throughput_compares_our_td3_settings_or_says_they_are_missing():
     assert len(pairs) == 2
     row = out[out.index("net_arch | SB3 TD3") :].splitlines()[1].split(" | ")
     assert row[0] == "8" and float(row[3]) > 0 and row[5].strip()
+
+
+@pytest.mark.slow
+def test_hostile_model_files_prints_each_case_refused():
+    command = [sys.executable, str(BENCHMARKS / "hostile_model_files.py"), "--manifest-mib", "0.5"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    lines = re.findall(r"^(.+): zip \d+ KiB, [\d.]+ s, \+-?\d+ MiB over a \d+ MiB baseline: (.+)$", result.stdout, re.M)
+    assert [name.split(" ")[0] for name, _ in lines] == ["buffer_size", "manifest"]
+    assert all(outcome.startswith("ModelFileError") for _, outcome in lines), result.stdout
