@@ -12,6 +12,8 @@ import yaml
 
 from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.compare import GridError, build_grid, list_methods, run_comparison
+from sb3_ddpg_ext.compare.methods import is_method
+from sb3_ddpg_ext.compare.thresholds import parse_threshold
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
 from sb3_ddpg_ext.distributed.workers import plan_workers
 
@@ -28,13 +30,20 @@ def _override(text: str) -> tuple[str, Any]:
 
 def _methods(text: str) -> list[str]:
     names = [name.strip() for name in text.split(",") if name.strip()]
-    unknown = [name for name in names if name not in list_methods()]
+    unknown = [name for name in names if not is_method(name)]
     if unknown or not names:
         raise argparse.ArgumentTypeError(
             f"unknown preset(s) {', '.join(unknown) or repr(text)}: expected a comma-separated list of "
-            f"{', '.join(list_methods())}"
+            f"{', '.join(list_methods())} (or METHOD@VARIANT with --variants FILE)"
         )
     return list(dict.fromkeys(names))
+
+
+def _threshold(text: str) -> tuple[str, float]:
+    try:
+        return parse_threshold(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -48,6 +57,7 @@ def _compare(args: argparse.Namespace) -> int:
             args.n_eval_episodes,
             hyperparams=args.hyperparams,
             overrides=dict(args.override) or None,
+            variants=args.variants,
         )
         plan = plan_workers(args.n_jobs, args.num_threads, n_runs=len(cells))
         if not args.report_only:
@@ -65,6 +75,8 @@ def _compare(args: argparse.Namespace) -> int:
             heartbeat_interval=args.heartbeat_interval,
             grace_period=args.grace_period,
             run=not args.report_only,
+            save_models=args.save_models,
+            thresholds=dict(args.threshold) or None,
         )
     except GridError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -132,5 +144,15 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--heartbeat-interval", type=positive_int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--grace-period", type=positive_int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--report-only", action="store_true", help="run nothing: write the report of the study")
+    parser.add_argument(
+        "--variants", default=None, metavar="FILE",
+        help="YAML file of method variants {NAME: {key: value}}: METHOD@NAME in --presets is METHOD with those keys",
+    )  # fmt: skip
+    parser.add_argument("--save-models", action="store_true", help="keep each run's final model.zip in its run folder")
+    parser.add_argument(
+        "--threshold", type=_threshold, action="append", default=[], metavar="ENV=VALUE",
+        help="return threshold of the time-to-threshold column (default: gymnasium's reward_threshold, Pendulum-v1 "
+        "-200); repeatable",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar nor run lines")
     parser.set_defaults(func=_compare)

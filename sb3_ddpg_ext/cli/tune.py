@@ -9,6 +9,7 @@ from typing import Any
 
 from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
+from sb3_ddpg_ext.tuning.settings import AGGREGATES, DEFAULT_FINAL_SEEDS, DEFAULT_SEEDS_PER_TRIAL, FINAL_SEED_BASE
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -35,13 +36,24 @@ def _tune(args: argparse.Namespace) -> int:
         device=args.device,
         heartbeat_interval=args.heartbeat_interval,
         grace_period=args.grace_period,
+        seeds_per_trial=args.seeds_per_trial,
+        trial_aggregate=args.trial_aggregate,
+        final_seeds=args.final_seeds,
+        fit_space=not args.no_fit_space,
     )
     print(f"Workers: {plan.message}", flush=True)
     result = tune(settings, progress=not args.no_progress_bar)
     states = ", ".join(f"{n} {state.lower()}" for state, n in sorted(result.states.items()))
     print(f"Study {result.study_name!r}: {result.n_counted}/{args.n_trials} trials counted ({states})")
     if result.best_value is not None:
-        print(f"Best: trial {result.best_number}, mean return {result.best_value:.2f}, {result.best_params}")
+        print(f"Best: trial {result.best_number}, search value {result.best_value:.2f}, {result.best_params}")
+    if result.held_out is not None:
+        held = result.held_out
+        mean, iqm = held["mean"], held["iqm"]
+        print(
+            f"Held-out check on seeds {held['seeds'][0]}..{held['seeds'][-1]}: mean {mean[0]:.2f} "
+            f"[{mean[1]:.2f}, {mean[2]:.2f}], IQM {iqm[0]:.2f} [{iqm[1]:.2f}, {iqm[2]:.2f}] (written as tuned)"
+        )
     for name, path in result.files.items():
         print(f"  {name}: {path}")
     for message in result.messages:
@@ -102,7 +114,25 @@ def add_parser(sub: Any) -> None:
         "--eval-freq", type=positive_int, default=None, help="evaluate every N steps (default: n_timesteps / 5)"
     )
     tune.add_argument("--n-eval-episodes", type=positive_int, default=5, help="episodes per evaluation (default: 5)")
-    tune.add_argument("--seed", type=non_negative_int, default=0, help="seed of every trial's run (default: 0)")
+    tune.add_argument("--seed", type=non_negative_int, default=0, help="first seed of every trial's runs (default: 0)")
+    tune.add_argument(
+        "--seeds-per-trial", type=positive_int, default=DEFAULT_SEEDS_PER_TRIAL,
+        help="seeds each trial trains on, SEED, SEED+1, ..., each its own run, one after the other in the trial's "
+        "worker; pruning follows the first seed's curve (default: %(default)s; 1: a single-seed search)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--trial-aggregate", choices=AGGREGATES, default="mean",
+        help="a trial's value over its seeds' final returns (default: mean; iqm equals the mean below 4 seeds)",
+    )  # fmt: skip
+    tune.add_argument(
+        "--final-seeds", type=non_negative_int, default=DEFAULT_FINAL_SEEDS,
+        help=f"retrain the best entry on this many seeds the search never used ({FINAL_SEED_BASE}, ...) and write "
+        "that held-out result in best_hyperparams.yml as tuned (default: %(default)s; 0: no check, 'searched')",
+    )  # fmt: skip
+    tune.add_argument(
+        "--no-fit-space", action="store_true",
+        help="do not fit the default space's learning_starts and buffer_size choices to --n-timesteps",
+    )  # fmt: skip
     tune.add_argument("--output", default=None, metavar="DIR", help="output folder (default: logs/tune/STUDY_NAME)")
     tune.add_argument("--device", type=device, default="auto", help="PyTorch device of the trials (default: auto)")
     tune.add_argument(

@@ -26,7 +26,7 @@ from sb3_ddpg_ext.compare.grid import (
     plan_grid,
     worker_main,
 )
-from sb3_ddpg_ext.compare.methods import list_methods, resolve_method
+from sb3_ddpg_ext.compare.methods import is_method, list_methods, load_variants, resolve_method
 from sb3_ddpg_ext.compare.report import DEFAULT_REPS, write_report
 from sb3_ddpg_ext.compare.run import CellSpec, algo_key
 
@@ -50,6 +50,7 @@ def build_grid(
     n_eval_episodes: int = 10,
     hyperparams: "str | os.PathLike[str] | None" = None,
     overrides: Mapping[str, Any] | None = None,
+    variants: "str | os.PathLike[str] | None" = None,
 ) -> list[CellSpec]:
     """
     The grid's cells, every entry resolved and checked (nothing runs).
@@ -62,13 +63,19 @@ def build_grid(
     :param n_eval_episodes: episodes per evaluation
     :param hyperparams: our hyperparameter file (``ddpg-ext`` and the presets' env setup)
     :param overrides: keys replacing every method's entry's (file form)
+    :param variants: the variants file of ``METHOD@VARIANT`` methods
+        (:func:`~sb3_ddpg_ext.compare.methods.load_variants`)
     :return: the cells, by env, method, seed
     :raises GridError: for a bad grid (unknown method, eval_freq above the budget...)
     :raises HyperparamsError: for an unknown env or a refused entry
     """
-    unknown = [m for m in methods if m not in list_methods()]
+    unknown = [m for m in methods if not is_method(m)]
     if unknown:
-        raise GridError(f"unknown method(s) {', '.join(unknown)}: expected some of {', '.join(list_methods())}")
+        raise GridError(
+            f"unknown method(s) {', '.join(unknown)}: expected some of {', '.join(list_methods())} "
+            "(or METHOD@VARIANT with --variants)"
+        )
+    variant_entries = load_variants(variants) if variants is not None else None
     if not envs or not methods:
         raise GridError("give at least one env and one method")
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
@@ -85,7 +92,9 @@ def build_grid(
         if freq > budget:
             raise GridError(f"{env_id}: eval_freq {freq} is larger than n_timesteps {budget}")
         for method in methods:
-            config = resolve_method(method, env_id, hyperparams, n_timesteps=budget, overrides=overrides)
+            config = resolve_method(
+                method, env_id, hyperparams, n_timesteps=budget, overrides=overrides, variants=variant_entries
+            )
             for seed in seed_list:
                 cells.append(
                     CellSpec(
@@ -132,6 +141,8 @@ def run_comparison(
     grace_period: int | None = None,
     poll_interval: float = POLL_INTERVAL,
     run: bool = True,
+    save_models: bool = False,
+    thresholds: Mapping[str, float] | None = None,
 ) -> CompareResult:
     """
     Enqueue the grid's missing cells, run them with ``n_jobs`` workers here (others may join from other machines
@@ -151,6 +162,9 @@ def run_comparison(
     :param grace_period: see :func:`sb3_ddpg_ext.distributed.open_storage`
     :param poll_interval: seconds a worker waits between looks when other trials run
     :param run: False: write the report only
+    :param save_models: keep each run's final model (``model.zip``) in its run folder
+    :param thresholds: return thresholds by env for the time-to-threshold column, replacing
+        :data:`sb3_ddpg_ext.compare.report.THRESHOLDS`
     :return: what it did
     """
     from sb3_ddpg_ext.distributed import run_workers
@@ -180,9 +194,10 @@ def run_comparison(
                 heartbeat_interval=heartbeat_interval,
                 grace_period=grace_period,
                 poll_interval=poll_interval,
+                save_models=save_models,
             )
     trials = cell_trials(study)
     states = {cell.key: cell_state(trials.get(cell.key, [])) for cell in cells}
     methods = list(dict.fromkeys(cell.method for cell in cells))
-    files = write_report(study, output, methods, reps, bootstrap_seed)
+    files = write_report(study, output, methods, reps, bootstrap_seed, thresholds=thresholds)
     return CompareResult(plan, states, files)

@@ -195,6 +195,7 @@ def work(
     log: Callable[[str], None] | None = None,
     poll_interval: float = POLL_INTERVAL,
     max_runs: int | None = None,
+    save_models: bool = False,
 ) -> int:
     """
     Run WAITING trials of the study until none is waiting or running.
@@ -204,6 +205,7 @@ def work(
     :param log: where lines go (default: stderr)
     :param poll_interval: seconds between looks when other trials run
     :param max_runs: stop after this many runs (None: no limit)
+    :param save_models: keep each run's final model in its folder (:func:`~sb3_ddpg_ext.compare.run.run_cell`)
     :return: the runs this worker completed
     """
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
@@ -234,7 +236,7 @@ def work(
                 def report(result: Any, trial: optuna.trial.Trial = trial) -> None:
                     trial.report(float(result["mean_return"]), int(result["step"]))
 
-                results = run_cell(spec, output_dir, on_evaluation=report)
+                results = run_cell(spec, output_dir, on_evaluation=report, save_model=save_models)
         except Exception as error:
             say(f"pid {os.getpid()}: trial {trial.number} failed: {type(error).__name__}: {error}")
             trial.set_user_attr("error", f"{type(error).__name__}: {error}"[:2000])
@@ -259,7 +261,8 @@ def worker_main(
     heartbeat_interval: int | None = None,
     grace_period: int | None = None,
     poll_interval: float = POLL_INTERVAL,
+    save_models: bool = False,
 ) -> None:
     """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: open the study and :func:`work`."""
     study = open_study(storage_url, output_dir, study_name, heartbeat_interval, grace_period)
-    work(study, output_dir, poll_interval=poll_interval)
+    work(study, output_dir, poll_interval=poll_interval, save_models=save_models)

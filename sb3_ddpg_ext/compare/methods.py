@@ -12,8 +12,14 @@ preset names           :data:`sb3_ddpg_ext.presets.PRESETS` (``ddpg``, ``ddpg-pa
                        ``HalfCheetah-v5`` takes ``HalfCheetah-v4``), else the file's ``default``
 =====================  ===========================================================================================
 
-Every method then gets the comparison's budget (``n_timesteps``) and the overrides, in that order, through the same
-reader (:meth:`sb3_ddpg_ext.config.ZooConfig.with_overrides`).
+**Variants**: ``METHOD@VARIANT`` (``ddpg-ext@ou-sched``) is the method with the keys of the entry ``VARIANT`` of a
+variants file (``compare --variants FILE``: Zoo-format YAML read by the safe reader,
+:func:`sb3_ddpg_ext.config.yaml_io.load_hyperparams_file`, ``{variant: {key: value}}``, a null value removing the
+key), so that variants of one method run as methods of one study (the noise ablation,
+``benchmarks/noise_ablation.yml``).
+
+Every method then gets the comparison's budget (``n_timesteps``), its variant's keys and the overrides, in that order,
+through the same reader (:meth:`sb3_ddpg_ext.config.ZooConfig.with_overrides`).
 """
 
 import importlib.util
@@ -28,7 +34,19 @@ from sb3_ddpg_ext.config.yaml_io import load_hyperparams_file
 from sb3_ddpg_ext.presets import list_presets
 from sb3_ddpg_ext.run.build import resolve_config
 
-__all__ = ["OWN_METHOD", "ZOO_METHODS", "list_methods", "resolve_method", "zoo_entry_name", "zoo_hyperparams_path"]
+__all__ = [
+    "OWN_METHOD",
+    "ZOO_METHODS",
+    "is_method",
+    "list_methods",
+    "load_variants",
+    "resolve_method",
+    "split_method",
+    "zoo_entry_name",
+    "zoo_hyperparams_path",
+]
+
+_VARIANT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 #: Our DDPG with the env's entry of the hyperparameter file.
 OWN_METHOD = "ddpg-ext"
@@ -39,6 +57,31 @@ ZOO_METHODS = {"zoo-ddpg": ("ddpg", "sb3-ddpg"), "zoo-td3": ("td3", "td3"), "zoo
 def list_methods() -> list[str]:
     """:return: every method's name"""
     return [OWN_METHOD, *list_presets(), *ZOO_METHODS]
+
+
+def split_method(name: str) -> tuple[str, str | None]:
+    """:return: ``("ddpg-ext", "ou-sched")`` for ``"ddpg-ext@ou-sched"``, ``(name, None)`` without a variant"""
+    base, sep, variant = name.partition("@")
+    return (base, variant) if sep else (name, None)
+
+
+def is_method(name: str) -> bool:
+    """:return: whether ``name`` is a method, or ``METHOD@VARIANT`` with a well-formed variant name"""
+    base, variant = split_method(name)
+    return base in list_methods() and (variant is None or bool(_VARIANT.match(variant)))
+
+
+def load_variants(path: "str | os.PathLike[str]") -> dict[str, dict[str, Any]]:
+    """
+    :param path: the variants file (``{variant: {key: value}}``)
+    :return: its variants, each a mapping of entry keys (checked by the reader when a method uses it)
+    :raises HyperparamsError: for a file the safe reader refuses or a badly named variant
+    """
+    variants = load_hyperparams_file(path)
+    for name in variants:
+        if not _VARIANT.match(str(name)):
+            raise HyperparamsError(f"variant name {name!r}: letters, digits, '_', '.' and '-' only", file=path)
+    return variants
 
 
 def zoo_hyperparams_path(algo: str) -> Path:
@@ -84,6 +127,7 @@ def resolve_method(
     hyperparams: "str | os.PathLike[str] | None" = None,
     n_timesteps: int | None = None,
     overrides: Mapping[str, Any] | None = None,
+    variants: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> ZooConfig:
     """
     The checked entry a method runs on an env.
@@ -93,10 +137,17 @@ def resolve_method(
     :param hyperparams: our hyperparameter file (default: the package's ``hyperparams/ddpg_ext.yml``)
     :param n_timesteps: the budget (default: the entry's)
     :param overrides: keys replacing the entry's (file form), applied last
+    :param variants: the variants a ``METHOD@VARIANT`` name takes its keys from (:func:`load_variants`)
     :return: the config
-    :raises HyperparamsError: for an unknown method or env, or an entry the reader refuses
+    :raises HyperparamsError: for an unknown method, variant or env, or an entry the reader refuses
     """
+    method, variant = split_method(method)
     changes = dict(overrides or {})
+    if variant is not None:
+        if variants is None or variant not in variants:
+            known = ", ".join(sorted(variants or {})) or "none: give --variants FILE"
+            raise HyperparamsError(f"unknown variant {variant!r} of method {method!r} (variants: {known})")
+        changes = {**variants[variant], **changes}
     if n_timesteps is not None:
         changes = {"n_timesteps": n_timesteps, **changes}
     if method == OWN_METHOD:

@@ -2,9 +2,12 @@
 The comparison's report, from the study's COMPLETE trials (one per cell: the first, should a race have made two):
 
 * ``evaluations.csv``: every evaluation (method, env, seed, step, mean and std return, the critic's bias...);
-* ``runs.csv``: one row per run (final return, area under the curve, wall time, env steps/s, final bias);
+* ``runs.csv``: one row per run (final return, area under the curve, wall time, env steps/s, final bias, env steps
+  and training seconds to the env's threshold, empty when not reached);
 * ``report.md``: per env, a table of each method's final return, area under the curve, wall time and env steps per
-  second, as interquartile mean (IQM) and mean across seeds with 95% stratified-bootstrap confidence intervals, and
+  second, as interquartile mean (IQM) and mean across seeds with 95% stratified-bootstrap confidence intervals, the
+  **time to the env's threshold** (:mod:`sb3_ddpg_ext.compare.thresholds`) in env steps and training seconds (IQM with
+  CI over the runs that reached it, and how many did), the cells completed out of those planned, and
   the probability of improvement between methods (all with ``rliable``, Agarwal et al. 2021); ``summary.json`` holds
   the same numbers unrounded;
 * ``learning_curves.png`` and ``overestimation.png`` (:mod:`sb3_ddpg_ext.compare.plots`).
@@ -35,12 +38,14 @@ from optuna.trial import TrialState
 
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.compare.grid import cell_trials
+from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
 
 __all__ = [
     "EVALUATION_COLUMNS",
     "METRICS",
     "RunRecord",
     "area_under_curve",
+    "cell_counts",
     "collect_runs",
     "interval",
     "write_report",
@@ -113,6 +118,40 @@ def collect_runs(study: optuna.Study) -> list[RunRecord]:
     return sorted(records, key=lambda r: (r.env_id, r.method, r.seed))
 
 
+def cell_counts(study: optuna.Study) -> dict[str, dict[str, list[int]]]:
+    """
+    :return: per env and method, ``[completed, planned]`` cells: every cell ever enqueued in the study is planned
+        (the study holds the grid; no run folder is needed), completed when one of its trials is COMPLETE
+    """
+    counts: dict[str, dict[str, list[int]]] = {}
+    for trials in cell_trials(study).values():
+        attrs = trials[0].user_attrs
+        pair = counts.setdefault(str(attrs.get("env_id")), {}).setdefault(str(attrs.get("method")), [0, 0])
+        pair[1] += 1
+        pair[0] += any(t.state == TrialState.COMPLETE for t in trials)
+    return counts
+
+
+def threshold_row(
+    runs: Sequence[RunRecord], threshold: float, source: str, reps: int = DEFAULT_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """
+    :return: the time-to-threshold cells of one method on one env: ``threshold``, ``source``, ``reached`` (runs that
+        reached it), ``runs``, and ``steps``/``seconds`` as IQM with CI over the runs that reached it (NaN: none did,
+        or no wall time was recorded)
+    """
+    from rliable import metrics
+
+    times = [t for t in (time_to_threshold(r.evaluations, threshold) for r in sorted(runs, key=lambda r: r.seed)) if t]
+    row: dict[str, Any] = {"threshold": threshold, "source": source, "reached": len(times), "runs": len(runs)}
+    nan = (float("nan"),) * 3
+    steps = np.asarray([t[0] for t in times], dtype=float).reshape(-1, 1)
+    seconds = np.asarray([t[1] for t in times if math.isfinite(t[1])], dtype=float).reshape(-1, 1)
+    row["steps"] = interval(steps, metrics.aggregate_iqm, reps, seed) if len(steps) else nan
+    row["seconds"] = interval(seconds, metrics.aggregate_iqm, reps, seed) if len(seconds) else nan
+    return row
+
+
 def interval(
     scores: np.ndarray, func: Callable[[np.ndarray], Any], reps: int = DEFAULT_REPS, seed: int = 0
 ) -> tuple[float, float, float]:
@@ -167,9 +206,23 @@ def metric_scores(runs: Sequence[RunRecord], metric: str) -> np.ndarray:
 
 
 def summarise(
-    records: Sequence[RunRecord], methods: Sequence[str] | None = None, reps: int = DEFAULT_REPS, seed: int = 0
+    records: Sequence[RunRecord],
+    methods: Sequence[str] | None = None,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    thresholds: Mapping[str, float] | None = None,
+    counts: Mapping[str, Mapping[str, Sequence[int]]] | None = None,
 ) -> dict[str, Any]:
-    """:return: per env and method, each metric's IQM and mean with CIs; per env, probabilities of improvement"""
+    """
+    :param records: the completed runs
+    :param methods: the order of the methods
+    :param reps: bootstrap replications
+    :param seed: the bootstrap's seed
+    :param thresholds: thresholds by env replacing the defaults (:mod:`sb3_ddpg_ext.compare.thresholds`)
+    :param counts: :func:`cell_counts` (the cells completed and planned, per env and method)
+    :return: per env and method, each metric's IQM and mean with CIs, the time to the env's threshold and the
+        cells; per env, probabilities of improvement
+    """
     from rliable import metrics
 
     summary: dict[str, Any] = {}
@@ -186,6 +239,11 @@ def summarise(
                     "iqm": interval(scores, metrics.aggregate_iqm, reps, seed),
                     "mean": interval(scores, metrics.aggregate_mean, reps, seed),
                 }
+            found = threshold_of(env_id, thresholds)
+            if found is not None:
+                row["threshold"] = threshold_row(runs, found[0], found[1], reps, seed)
+            planned = (counts or {}).get(env_id, {}).get(method)
+            row["cells"] = list(planned) if planned is not None else [len(runs), len(runs)]
             biases = [r.results.get("final_bias", float("nan")) for r in runs]
             row["final_bias_mean"] = float(np.nanmean(biases)) if np.isfinite(biases).any() else float("nan")
             table[method] = row
@@ -222,10 +280,27 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
     ]
     for env_id, part in summary.items():
         lines += [f"## {env_id}", ""]
+        first: Mapping[str, Any] = next(iter(part["table"].values()), {})
+        if "threshold" in first:
+            lines += [
+                f"Time to the threshold {_fmt(first['threshold']['threshold'])} ({first['threshold']['source']}): "
+                "env steps and training seconds to the first evaluation at or above it, IQM [95% CI] over the runs "
+                "that reached it (reached: runs that did / runs). Cells: runs completed / planned.",
+                "",
+            ]
         header = ["method", "runs"]
         for _, title in METRICS:
             header += [f"{title} IQM", f"{title} mean"]
         header.append("final Q bias (mean)")
+        rows = [part["table"][m] for m in part["methods"]]
+        threshold = next((r["threshold"] for r in rows if "threshold" in r), None)
+        if threshold is not None:
+            header += [
+                f"steps to {_fmt(threshold['threshold'])} IQM",
+                f"train s to {_fmt(threshold['threshold'])} IQM",
+                "reached",
+            ]
+        header.append("cells")
         lines.append("| " + " | ".join(header) + " |")
         lines.append("|" + "|".join(["---"] * 2 + ["---:"] * (len(header) - 2)) + "|")
         for method in part["methods"]:
@@ -234,6 +309,10 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
             for metric, _ in METRICS:
                 cells += [fmt_interval(*row[metric]["iqm"]), fmt_interval(*row[metric]["mean"])]
             cells.append(_fmt(row["final_bias_mean"]))
+            if threshold is not None:
+                t = row.get("threshold")
+                cells += [fmt_interval(*t["steps"]), fmt_interval(*t["seconds"]), f"{t['reached']}/{t['runs']}"]
+            cells.append(f"{row['cells'][0]}/{row['cells'][1]}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
         names = part["methods"]
@@ -259,6 +338,7 @@ def write_report(
     reps: int = DEFAULT_REPS,
     bootstrap_seed: int = 0,
     plots: bool = True,
+    thresholds: Mapping[str, float] | None = None,
 ) -> dict[str, Path]:
     """
     Write the report's files (see the module's documentation) from the study's completed runs.
@@ -269,6 +349,7 @@ def write_report(
     :param reps: bootstrap replications
     :param bootstrap_seed: the bootstrap's seed
     :param plots: also draw the PNG plots
+    :param thresholds: thresholds by env replacing the defaults (:mod:`sb3_ddpg_ext.compare.thresholds`)
     :return: the files written, by name
     """
     output = Path(output_dir)
@@ -300,16 +381,27 @@ def write_report(
         "eval_time",
         "steps_per_s",
         "n_timesteps",
+        "steps_to_threshold",
+        "train_s_to_threshold",
     )
-    _write_csv(
-        files["runs"],
-        run_columns,
-        [
-            {**r.results, "method": r.method, "env": r.env_id, "seed": r.seed, "trial": r.trial, "auc": r.auc}
-            for r in records
-        ],
-    )
-    summary = summarise(records, methods, reps, bootstrap_seed)
+    run_rows = []
+    for r in records:
+        found = threshold_of(r.env_id, thresholds)
+        reached = None if found is None else time_to_threshold(r.evaluations, found[0])
+        run_rows.append(
+            {
+                **r.results,
+                "method": r.method,
+                "env": r.env_id,
+                "seed": r.seed,
+                "trial": r.trial,
+                "auc": r.auc,
+                "steps_to_threshold": "" if reached is None else reached[0],
+                "train_s_to_threshold": "" if reached is None else reached[1],
+            }
+        )
+    _write_csv(files["runs"], run_columns, run_rows)
+    summary = summarise(records, methods, reps, bootstrap_seed, thresholds, cell_counts(study))
     atomic_write_text(output / "summary.json", json.dumps(summary, indent=1))
     files["summary"] = output / "summary.json"
     atomic_write_text(files["report"], markdown(summary, reps, bootstrap_seed) + "\n")

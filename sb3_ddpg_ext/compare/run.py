@@ -4,8 +4,8 @@ and the critic's bias every ``eval_freq`` steps, timed, in its run folder ``OUTP
 
 The run folder (written through :class:`sb3_ddpg_ext.run.folder.RunFolder`) holds ``run.yml`` (status, results),
 ``hyperparams.yml`` (the resolved entry), ``evaluations.json`` (rewritten atomically after each evaluation) and the
-training env's Monitor file. The study holds the same results (the report reads them from there, so that runs made on
-other machines count).
+training env's Monitor file, and with ``--save-models`` the final ``model.zip`` (and ``vecnormalize.pkl``). The study
+holds the same results (the report reads them from there, so that runs made on other machines count).
 """
 
 import json
@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, parse_entry
@@ -105,6 +106,7 @@ def run_cell(
     spec: CellSpec,
     output_dir: "str | os.PathLike[str]",
     on_evaluation: Callable[[EvaluationResult], None] | None = None,
+    save_model: bool = False,
 ) -> dict[str, Any]:
     """
     Train and evaluate one cell (a previous attempt's folder is replaced).
@@ -112,9 +114,12 @@ def run_cell(
     :param spec: the cell
     :param output_dir: the comparison's output folder
     :param on_evaluation: called after each evaluation (the worker reports it to the study)
+    :param save_model: keep the final model in the run folder (``model.zip``; our DDPG's holds its manifest, SB3's
+        algorithms' are SB3's zip), with ``vecnormalize.pkl`` when the env is normalised
     :return: the results: ``final_return``, ``wall_time`` (seconds, evaluations included), ``eval_time``,
         ``train_time``, ``steps_per_s`` (env steps per second of training, evaluations excluded), ``n_timesteps``,
-        ``evaluations`` (list of :class:`~sb3_ddpg_ext.diagnostics.EvaluationResult` as dicts)
+        ``evaluations`` (list of :class:`~sb3_ddpg_ext.diagnostics.EvaluationResult` as dicts, each with
+        ``train_wall_time``: seconds of training up to it since ``learn`` started, evaluations excluded)
     """
     config = spec.config()
     folder = run_folder(output_dir, spec.method, spec.env_id, spec.seed)
@@ -130,9 +135,14 @@ def run_cell(
         n_eval_episodes=spec.n_eval_episodes,
     )
     evaluations: list[dict[str, Any]] = []
+    clock = {"start": time.perf_counter()}
 
     def evaluated(result: EvaluationResult) -> None:
-        evaluations.append(_plain(result))
+        plain = _plain(result)
+        # Training wall time up to this evaluation: the time since learn() started, every evaluation's time taken out
+        eval_so_far = sum(float(e["time"]) for e in evaluations) + float(plain["time"])
+        plain["train_wall_time"] = max(time.perf_counter() - clock["start"] - eval_so_far, 0.0)
+        evaluations.append(plain)
         atomic_write_text(folder.path / EVALUATIONS_FILE, json.dumps(evaluations, indent=1))
         if on_evaluation is not None:
             on_evaluation(result)
@@ -143,9 +153,14 @@ def run_cell(
         evaluator = OverestimationCallback(
             run.eval_env, eval_freq=spec.eval_freq, n_eval_episodes=spec.n_eval_episodes, on_evaluation=evaluated
         )
-        start = time.perf_counter()
+        start = clock["start"] = time.perf_counter()
         run_life.learn(spec.n_timesteps, [*run.callbacks, evaluator], progress_bar=False)
         wall_time = time.perf_counter() - start
+        if save_model:
+            run.model.save(folder.model_file)  # our DDPG writes its manifest into the zip (persistence.manifest)
+            env = run.model.get_env()
+            if isinstance(env, VecNormalize):
+                env.save(str(folder.vecnormalize_file))
         eval_time = sum(float(evaluation["time"]) for evaluation in evaluations)
         train_time = max(wall_time - eval_time, 1e-9)
         results = {

@@ -5,7 +5,10 @@ The output folder of a search:
 ``best_hyperparams.yml``       the best complete trial as a Zoo-format entry, ``{env_id: {...}}``: the entry the search
                                started from with the trial's parameters (``sb3-ddpg-ext train --hyperparams FILE`` and
                                the Zoo's ``--conf-file FILE`` take it as is); read back by the safe reader before it
-                               is kept
+                               is kept. Its comment says ``status: tuned`` with the held-out check's result (mean and
+                               IQM with CIs over seeds the search never used, :mod:`.final_check`), or ``status:
+                               searched`` without a check, and the command of the search
+``final_check.json``           the best trial's held-out check (seeds, per-seed returns, mean and IQM with CIs)
 ``trials.csv``                 every trial (``study.trials_dataframe()``): number, state, value, parameters, user
                                attributes (``fail_reason``, ``hyperparams``, ``worker``...)
 ``history.png|html``           Optuna's optimisation history
@@ -23,17 +26,20 @@ a full disk leaves the previous file or none, and no temporary file.
 import io
 import os
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes, atomic_write_text
 from sb3_ddpg_ext.config import ZooConfig, read_hyperparams
+from sb3_ddpg_ext.tuning.settings import FINAL_SEED_BASE
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
 __all__ = ["BEST_FILE", "CSV_FILE", "PLOTS", "best_entry", "export_study"]
 
 BEST_FILE = "best_hyperparams.yml"
 CSV_FILE = "trials.csv"
+FINAL_CHECK_FILE = "final_check.json"
 #: Plot name -> Optuna's function name (in ``optuna.visualization`` and ``optuna.visualization.matplotlib``)
 PLOTS = {
     "history": "plot_optimization_history",
@@ -42,8 +48,26 @@ PLOTS = {
 }
 
 
-def best_entry(study: Any, config: ZooConfig, space: SearchSpace) -> "tuple[Any, str] | None":
+def _ci(values: Any) -> str:
+    point, low, high = values
+    return f"{point:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def best_entry(
+    study: Any,
+    config: ZooConfig,
+    space: SearchSpace,
+    settings: Any = None,
+    held_out: "Mapping[str, Any] | None" = None,
+) -> "tuple[Any, str] | None":
     """
+    :param study: the study
+    :param config: the entry the search started from
+    :param space: the search space
+    :param settings: the search (:class:`~sb3_ddpg_ext.tuning.settings.TuneSettings`), for the command it names
+    :param held_out: the best trial's final check (:func:`sb3_ddpg_ext.tuning.final_check.held_out_result`): the
+        entry is then written ``status: tuned`` with that result; without it, ``status: searched`` with the search's
+        value (selected as the best of many, so biased upwards)
     :return: the best complete trial and its entry as Zoo-format YAML (with a comment saying where it comes from), or
         None without a complete trial
     """
@@ -52,11 +76,37 @@ def best_entry(study: Any, config: ZooConfig, space: SearchSpace) -> "tuple[Any,
         return None
     best = max(complete, key=lambda t: t.value)
     entry = config.with_overrides(space.to_overrides(best.params, config.hyperparams))
-    header = (
-        f"# Best trial of the study {study.study_name!r} (sb3-ddpg-ext tune): trial {best.number}, mean return "
-        f"{best.value:.2f}\n# over {len(complete)} complete trials, at n_timesteps {entry.n_timesteps}; train it with\n"
-        f"#   sb3-ddpg-ext train --env {entry.env_id} --hyperparams {BEST_FILE}\n"
+    seeds = best.user_attrs.get("seeds") or ([settings.seed] if settings is not None else [])
+    how = settings.trial_aggregate if settings is not None else "mean"
+    search = (
+        f"search value {best.value:.2f} ({how} of the final returns of seeds {seeds}) of trial {best.number}, the best "
+        f"of {len(complete)} complete trials of the study {study.study_name!r}"
     )
+    command = settings.command() if settings is not None else "sb3-ddpg-ext tune ..."
+    if held_out is not None and held_out.get("trial") == best.number:
+        held = held_out["seeds"]
+        lines = [
+            f"status: tuned. Held-out check: retrained on seeds {held[0]}..{held[-1]}, which the search never used,",
+            f"{held_out['n_timesteps']} steps each, final evaluation of {held_out['n_eval_episodes']} deterministic "
+            "episode(s):",
+            f"  mean return {_ci(held_out['mean'])}, IQM {_ci(held_out['iqm'])} (95% stratified-bootstrap CIs, "
+            f"{len(held) - held_out['diverged']} finite seeds, {held_out['diverged']} diverged)",
+            "  per seed: " + ", ".join(f"{s}: {v:.1f}" for s, v in held_out["returns"].items()),
+            f"Not the search's value: {search}.",
+        ]
+    else:
+        lines = [
+            "status: searched (no held-out check: --final-seeds 0); the value below is the best of a search, biased "
+            "upwards:",
+            f"{search}.",
+        ]
+    lines += [
+        "Search command:",
+        f"  {command}",
+        "Train it with",
+        f"  sb3-ddpg-ext train --env {entry.env_id} --hyperparams {BEST_FILE} --seed {FINAL_SEED_BASE}",
+    ]
+    header = "".join(f"# {line}\n" for line in lines)
     return best, header + entry.to_yaml()
 
 
@@ -88,7 +138,12 @@ def _write_png(axes: Any, path: Path) -> None:
 
 
 def export_study(
-    study: Any, config: ZooConfig, space: SearchSpace, output_dir: "str | os.PathLike[str]"
+    study: Any,
+    config: ZooConfig,
+    space: SearchSpace,
+    output_dir: "str | os.PathLike[str]",
+    settings: Any = None,
+    held_out: "Mapping[str, Any] | None" = None,
 ) -> tuple[dict[str, Path], list[str]]:
     """
     Write the output folder's files (see the module's documentation).
@@ -97,6 +152,8 @@ def export_study(
     :param config: the entry the search started from
     :param space: the search space
     :param output_dir: the folder
+    :param settings: the search (for the command the entry names)
+    :param held_out: the best trial's final check (see :func:`best_entry`; also written as ``final_check.json``)
     :return: the files written (by name) and a message for each one skipped
     """
     import matplotlib
@@ -113,7 +170,12 @@ def export_study(
     if trials:
         files["csv"] = out / CSV_FILE
         atomic_write_text(files["csv"], study.trials_dataframe().to_csv(index=False))
-    best = best_entry(study, config, space)
+    best = best_entry(study, config, space, settings, held_out)
+    if held_out is not None:
+        import json
+
+        files["final_check"] = out / FINAL_CHECK_FILE
+        atomic_write_text(files["final_check"], json.dumps(dict(held_out), indent=1) + "\n")
     if best is None:
         messages.append(f"no complete trial yet: {BEST_FILE} not written")
     else:

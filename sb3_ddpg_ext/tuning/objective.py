@@ -12,12 +12,17 @@ The order matters:
 3. only then the run is built (:func:`sb3_ddpg_ext.run.build.build_run`, seeded by
    :class:`sb3_ddpg_ext.common.seeding.Seeds`), through the run lifecycle (:mod:`sb3_ddpg_ext.run.lifecycle`).
 
-During training the model is evaluated on the run's separate evaluation env with deterministic actions every
-``eval_freq`` steps once learning has started (evaluations of a policy that has not trained tell the pruner
-nothing), and at the end. Each evaluation's mean return is reported (``trial.report(value, step)``, the step being
-the number of env steps); ``trial.should_prune()`` stops the trial (PRUNED). The trial's value is the last
-evaluation's mean return. Non-finite weights, losses or returns, and the ``FloatingPointError`` of DDPG's guard, end
-the trial FAILED with ``fail_reason`` and ``diverged`` in its user attributes; the search goes on.
+**Seeds.** A trial trains ``seeds_per_trial`` runs, seeds ``seed, seed + 1, ...`` (the same for every trial, recorded
+in the trial's user attributes ``seeds`` and ``seed_returns``), one after the other in the trial's worker; the
+workers run trials in parallel (``--n-jobs``). Each run is evaluated on its separate evaluation env with
+deterministic actions every ``eval_freq`` steps once learning has started (evaluations of a policy that has not
+trained tell the pruner nothing), and at the end. **Pruning follows the first seed's curve only**: its evaluations
+are reported (``trial.report(value, step)``, the step being env steps) and ``trial.should_prune()`` may stop the
+trial (PRUNED) during that run, so every trial's intermediate values are one seed's at one budget and compare with
+each other; the later seeds run to the end. The trial's value is the mean (``--trial-aggregate mean``, the default)
+or the IQM (``iqm``) of the seeds' last evaluations. Non-finite weights, losses or returns, and the
+``FloatingPointError`` of DDPG's guard (in any seed), end the trial FAILED with ``fail_reason`` and ``diverged`` in
+its user attributes; the search goes on.
 """
 
 import math
@@ -32,7 +37,7 @@ from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
 from sb3_ddpg_ext.run.build import BuiltRun
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
 from sb3_ddpg_ext.run.training import evaluate
-from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, counts, learning_starts_of
+from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, aggregate, counts, learning_starts_of
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
 __all__ = ["Objective", "TrialEvaluation"]
@@ -42,7 +47,7 @@ class TrialEvaluation(BaseCallback):
     """
     Evaluate every ``eval_freq`` steps once learning has started, report to the trial, stop when it should be pruned.
 
-    :param trial: the Optuna trial
+    :param trial: the Optuna trial (None: evaluate without reporting, a trial's later seeds)
     :param run: the run (built with an evaluation env)
     :param eval_freq: steps between evaluations
     :param n_eval_episodes: episodes of each evaluation
@@ -78,10 +83,11 @@ class TrialEvaluation(BaseCallback):
         mean, std = evaluate(self.run, self.n_eval_episodes)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the evaluation at step {step} returned {mean} +/- {std}")
-        self.trial.report(mean, step)
         self.last_step, self.last_value = step, mean
-        if self.trial.should_prune():
-            self.pruned = True
+        if self.trial is not None:
+            self.trial.report(mean, step)
+            if self.trial.should_prune():
+                self.pruned = True
         return mean
 
 
@@ -169,12 +175,36 @@ class Objective:
         return float("nan")
 
     def _train(self, trial: optuna.Trial, config: ZooConfig) -> float:
+        """
+        Train the trial's seeds one after the other (each its own run), seed 0's evaluations reported to the pruner;
+        :return: the aggregate of the seeds' final returns
+        """
         settings = self.settings
+        returns: dict[str, float] = {}
+        trial.set_user_attr("seeds", settings.trial_seeds)
+        trial.set_user_attr("seed_returns", returns)  # a retry inherits the killed trial's attributes: start afresh
+        for index, seed in enumerate(settings.trial_seeds):
+            returns[str(seed)] = self.train_seed(trial if index == 0 else None, config, seed)
+            trial.set_user_attr("seed_returns", returns)
+        return aggregate(list(returns.values()), settings.trial_aggregate)
+
+    def train_seed(
+        self, trial: "optuna.Trial | None", config: ZooConfig, seed: int, evaluate_every: bool = True
+    ) -> float:
+        """
+        One seed's run, evaluated every ``eval_freq`` steps once learning has started and at the end.
+
+        :param trial: the trial to report to and be pruned by (None: the seed's evaluations are not reported)
+        :param config: the checked entry
+        :param seed: the run's seed
+        :param evaluate_every: False: evaluate at the end only (the final check)
+        :return: the last evaluation's mean return
+        """
+        settings = self.settings
+        freq = settings.evaluation_freq if evaluate_every else config.n_timesteps + 1
         with RunLifecycle() as run_life:
-            run = run_life.build(config, settings.seed, with_eval_env=True, verbose=0, device=settings.device)
-            callback = TrialEvaluation(
-                trial, run, settings.evaluation_freq, settings.n_eval_episodes, learning_starts_of(config)
-            )
+            run = run_life.build(config, seed, with_eval_env=True, verbose=0, device=settings.device)
+            callback = TrialEvaluation(trial, run, freq, settings.n_eval_episodes, learning_starts_of(config))
             run_life.learn(config.n_timesteps, [*run.callbacks, callback])
             if callback.pruned:
                 raise optuna.TrialPruned(f"pruned at step {callback.last_step} (mean return {callback.last_value:.1f})")

@@ -10,15 +10,32 @@ its parameters are queued again and the retry counts when it finishes. Nor does 
 """
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
 
-__all__ = ["TuneSettings", "TuningError", "counts", "learning_starts_of"]
+__all__ = [
+    "AGGREGATES",
+    "FINAL_SEED_BASE",
+    "TuneSettings",
+    "TuningError",
+    "aggregate",
+    "counts",
+    "learning_starts_of",
+]
 
 #: The study's user attribute holding the settings a resumed search must share.
 SETTINGS_ATTR = "sb3_ddpg_ext_tune"
+#: Seeds per trial by default: three runs, so that one lucky seed cannot carry a trial (a search's cost is three
+#: times one seed's; ``--seeds-per-trial 1`` keeps the single-seed search)
+DEFAULT_SEEDS_PER_TRIAL = 3
+#: Held-out seeds of the final check by default (``FINAL_SEED_BASE + i``)
+DEFAULT_FINAL_SEEDS = 5
+#: The final check's first seed: far above any search's seeds (``seed .. seed + seeds_per_trial - 1``)
+FINAL_SEED_BASE = 1000
+AGGREGATES = ("mean", "iqm")
 
 
 class TuningError(HyperparamsError):
@@ -50,6 +67,13 @@ class TuneSettings:
     :param heartbeat_interval: seconds between heartbeats of a running trial
     :param grace_period: seconds without a heartbeat after which a trial counts as dead
     :param max_retry: how many times a dead trial's parameters are queued again
+    :param seeds_per_trial: seeds each trial trains on (``seed``, ``seed + 1``, ...), each its own run, one after the
+        other in the trial's worker; the trial's value aggregates their final returns
+    :param trial_aggregate: ``"mean"`` or ``"iqm"`` (interquartile mean) of the seeds' final returns
+    :param final_seeds: seeds the best entry is retrained on before it is written as tuned
+        (:data:`FINAL_SEED_BASE` ``+ i``, seeds the search never used); 0: no check, the entry is written as searched
+    :param fit_space: fit the default space's budget-bound dimensions to ``n_timesteps`` (see
+        :func:`sb3_ddpg_ext.tuning.space.fit_to_budget`); a space file's dimensions are never changed
     """
 
     env_id: str
@@ -71,6 +95,10 @@ class TuneSettings:
     heartbeat_interval: int = 10
     grace_period: int = 30
     max_retry: int | None = 2
+    seeds_per_trial: int = DEFAULT_SEEDS_PER_TRIAL
+    trial_aggregate: str = "mean"
+    final_seeds: int = DEFAULT_FINAL_SEEDS
+    fit_space: bool = True
 
     @property
     def name(self) -> str:
@@ -82,7 +110,17 @@ class TuneSettings:
         """Steps between evaluations."""
         return self.eval_freq if self.eval_freq is not None else max(1, self.n_timesteps // 5)
 
-    def resolve(self) -> "tuple[ZooConfig, Any]":
+    @property
+    def trial_seeds(self) -> list[int]:
+        """The seeds of every trial: ``seed .. seed + seeds_per_trial - 1``."""
+        return [self.seed + i for i in range(self.seeds_per_trial)]
+
+    @property
+    def held_out_seeds(self) -> list[int]:
+        """The seeds of the final check, which the search never used."""
+        return [FINAL_SEED_BASE + i for i in range(self.final_seeds)]
+
+    def resolve(self, log: "Callable[[str], None] | None" = None) -> "tuple[ZooConfig, Any]":
         """
         :return: the entry trials start from (with ``n_timesteps``) and the search space, both checked
         :raises HyperparamsError: for a bad entry, space or budget
@@ -97,6 +135,21 @@ class TuneSettings:
             raise TuningError(str(error)) from None
         if self.n_trials < 1 or self.n_timesteps < 1 or self.n_eval_episodes < 1 or self.n_jobs < 1:
             raise TuningError("n_trials, n_timesteps, n_eval_episodes and n_jobs must be at least 1")
+        from sb3_ddpg_ext.common.validation import check_int
+
+        try:
+            check_int("seeds_per_trial", self.seeds_per_trial, minimum=1)
+            check_int("final_seeds", self.final_seeds, minimum=0)
+        except (TypeError, ValueError) as error:
+            raise TuningError(str(error)) from None
+        if self.trial_aggregate not in AGGREGATES:
+            raise TuningError(f"unknown trial aggregate {self.trial_aggregate!r}: expected one of {AGGREGATES}")
+        if self.seed + self.seeds_per_trial > FINAL_SEED_BASE and self.final_seeds > 0:
+            raise TuningError(
+                f"the search's seeds {self.seed}..{self.seed + self.seeds_per_trial - 1} reach the final check's "
+                f"held-out seeds (from {FINAL_SEED_BASE}): use a lower --seed",
+                file="command line",
+            )
         if not 0 < self.heartbeat_interval < self.grace_period:
             raise TuningError(
                 f"the grace period ({self.grace_period} s) must be longer than the heartbeat interval "
@@ -105,14 +158,48 @@ class TuneSettings:
             )
         config = resolve_config(self.env_id, self.hyperparams, overrides={"n_timesteps": self.n_timesteps})
         space = load_space(self.space, config)
+        if self.space is None and self.fit_space:
+            from sb3_ddpg_ext.tuning.space import fit_to_budget
+
+            space, notes = fit_to_budget(space, self.n_timesteps, self.evaluation_freq)
+            if log is not None:
+                for note in notes:
+                    log(note)
         check_budget(self, config, space)
         return config, space
+
+    def command(self) -> str:
+        """:return: the ``sb3-ddpg-ext tune`` command of this search (its options that are not the defaults)"""
+        import shlex
+
+        parts = ["sb3-ddpg-ext", "tune", "--env", self.env_id, "--n-trials", str(self.n_trials)]
+        parts += ["--n-timesteps", str(self.n_timesteps)]
+        options = [
+            ("--hyperparams", self.hyperparams, None),
+            ("--space", self.space, None),
+            ("--storage", None if self.storage is None else "URL", None),
+            ("--study-name", self.study_name, None),
+            ("--sampler", self.sampler, "tpe"),
+            ("--pruner", self.pruner if isinstance(self.pruner, str) else "CUSTOM", "median"),
+            ("--eval-freq", self.eval_freq, None),
+            ("--n-eval-episodes", self.n_eval_episodes, 5),
+            ("--seed", self.seed, 0),
+            ("--seeds-per-trial", self.seeds_per_trial, DEFAULT_SEEDS_PER_TRIAL),
+            ("--trial-aggregate", self.trial_aggregate, "mean"),
+            ("--final-seeds", self.final_seeds, DEFAULT_FINAL_SEEDS),
+        ]
+        for flag, value, default in options:
+            if value is not None and value != default:
+                parts += [flag, str(value)]
+        if not self.fit_space:
+            parts.append("--no-fit-space")
+        return shlex.join(parts)
 
     def record(self, config: ZooConfig, space: Any) -> dict[str, Any]:
         """:return: what a study stores of this search, and a resumed one must share"""
         from sb3_ddpg_ext.common.files import to_yaml_safe
 
-        return {
+        record = {
             "env_id": self.env_id,
             "n_timesteps": self.n_timesteps,
             "eval_freq": self.evaluation_freq,
@@ -121,6 +208,9 @@ class TuneSettings:
             "entry": to_yaml_safe(config.hyperparams),
             "space": space.describe(),
         }
+        if self.seeds_per_trial > 1:  # a single-seed search records what it always did (its studies resume)
+            record.update(seeds_per_trial=self.seeds_per_trial, trial_aggregate=self.trial_aggregate)
+        return record
 
 
 def learning_starts_of(config: ZooConfig) -> int:
@@ -173,3 +263,19 @@ def worker_label(worker: int) -> str:
     import socket
 
     return f"{socket.gethostname()}:{os.getpid()}:{worker}"
+
+
+def aggregate(values: "list[float]", how: str) -> float:
+    """
+    :param values: the seeds' final returns
+    :param how: ``"mean"`` or ``"iqm"`` (the mean of the middle 50%, ``rliable.metrics.aggregate_iqm``: below 4
+        values it trims nothing and equals the mean)
+    :return: the aggregate
+    """
+    import numpy as np
+
+    if how == "mean":
+        return float(np.mean(values))
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(values, dtype=float)))

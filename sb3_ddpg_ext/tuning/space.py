@@ -63,7 +63,14 @@ from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
 
-__all__ = ["DEFAULT_NET_ARCHS", "Dimension", "SearchSpace", "default_space"]
+__all__ = [
+    "DEFAULT_NET_ARCHS",
+    "LEARNING_STARTS_FRACTION",
+    "Dimension",
+    "SearchSpace",
+    "default_space",
+    "fit_to_budget",
+]
 
 #: The default choices of ``net_arch`` (read when :func:`default_space` is called).
 DEFAULT_NET_ARCHS: tuple[list[int], ...] = ([64, 64], [256, 256], [400, 300])
@@ -348,3 +355,49 @@ def default_space(her: bool = False) -> SearchSpace:
     """
     dims = [d for d in default_dimensions() if her or d.name not in HER_DIMENSIONS]
     return SearchSpace(tuple(dims))
+
+
+#: The default space's ``learning_starts`` choices are kept up to this fraction of the budget
+LEARNING_STARTS_FRACTION = 0.2
+
+
+def fit_to_budget(space: SearchSpace, n_timesteps: int, eval_freq: int) -> tuple[SearchSpace, list[str]]:
+    """
+    Fit the default space's budget-bound dimensions to a budget (a space file's dimensions are the user's choice and
+    are left alone by the caller):
+
+    * ``learning_starts``: the choices up to :data:`LEARNING_STARTS_FRACTION` of ``n_timesteps`` (and below the last
+      evaluation step), so that every trial trains for most of its budget and is evaluated after it has trained; when
+      none is left, one choice, a tenth of the budget;
+    * ``buffer_size``: the choices below ``n_timesteps`` and the smallest one at or above it (buffers that hold the
+      whole run are the same buffer).
+
+    :param space: the space
+    :param n_timesteps: the budget of a trial
+    :param eval_freq: steps between evaluations
+    :return: the fitted space and one line per dimension changed
+    """
+    dims = list(space.dimensions)
+    notes: list[str] = []
+    for index, dim in enumerate(dims):
+        if dim.kind != "categorical" or dim.largest is None:
+            continue
+        choices = list(dim.choices)
+        if dim.name == "learning_starts":
+            limit = min(LEARNING_STARTS_FRACTION * n_timesteps, n_timesteps - eval_freq)
+            kept = [c for c in choices if c <= limit] or [max(1, n_timesteps // 10)]
+            why = f"at most {LEARNING_STARTS_FRACTION:.0%} of the budget, so that trials train and are evaluated"
+        elif dim.name == "buffer_size":
+            above = [c for c in choices if c >= n_timesteps]
+            kept = [c for c in choices if c < n_timesteps] + ([min(above)] if above else [])
+            why = "buffers that hold the whole run are one choice"
+        else:
+            continue
+        if kept != choices:
+            dims[index] = Dimension(dim.name, "categorical", choices=tuple(kept), when=dim.when)
+            notes.append(
+                f"search space fitted to --n-timesteps {n_timesteps}: {dim.name} choices {choices} -> {kept} ({why})"
+            )
+    if not notes:
+        return space, notes
+    return SearchSpace(tuple(dims), space.fixed, space.source), notes

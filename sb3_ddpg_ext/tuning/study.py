@@ -266,6 +266,7 @@ class TuneResult:
     :param best_params: its parameters
     :param files: what was written (``best``, ``csv``, plots by name)
     :param messages: what was skipped, and why
+    :param held_out: the final check of the best trial (:func:`sb3_ddpg_ext.tuning.final_check.held_out_result`)
     """
 
     study_name: str
@@ -276,9 +277,12 @@ class TuneResult:
     best_params: dict[str, Any]
     files: dict[str, Path] = field(default_factory=dict)
     messages: list[str] = field(default_factory=list)
+    held_out: "dict[str, Any] | None" = None
 
 
-def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> TuneResult:
+def tune(
+    settings: TuneSettings, progress: bool = True, export: bool = True, log: Callable[[str], None] | None = None
+) -> TuneResult:
     """
     Run a search: check it, open (or resume) its study, run ``n_jobs`` workers until the study holds ``n_trials``
     counted trials, and write the best entry, the CSV and the plots to ``output_dir``.
@@ -286,6 +290,7 @@ def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> 
     :param settings: the search
     :param progress: show a progress bar over trials
     :param export: write the output folder's files
+    :param log: where the lines about the fitted space go (default: stderr)
     :return: the result
     :raises HyperparamsError: (or its subclass :class:`TuningError`) for a bad entry, space, budget or study
     :raises StorageError: for a storage that cannot be used (host and port in the message)
@@ -294,7 +299,7 @@ def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> 
     import torch as th
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    config, space = settings.resolve()
+    config, space = settings.resolve(log=log or (lambda text: print(text, file=sys.stderr, flush=True)))
     make_sampler(settings.sampler, 0)  # refuse a sampler that cannot be made before anything starts
     make_pruner(settings.pruner, settings)
     storage = open_storage(
@@ -330,11 +335,21 @@ def tune(settings: TuneSettings, progress: bool = True, export: bool = True) -> 
             errors.append(f"worker {worker} ended with exit status {code}")
     if errors:
         raise TuningError(errors[0] + (f" (and {len(errors) - 1} more worker errors)" if len(errors) > 1 else ""))
-    return summarize(study, settings, config, space, export=export)
+    from sb3_ddpg_ext.tuning.final_check import final_check
+
+    held_out = final_check(study, settings, config, space)
+    return summarize(study, settings, config, space, export=export, held_out=held_out)
 
 
-def summarize(study: Any, settings: TuneSettings, config: ZooConfig, space: SearchSpace, export: bool = True) -> Any:
-    """:return: the :class:`TuneResult` of a study, its files written when ``export``"""
+def summarize(
+    study: Any,
+    settings: TuneSettings,
+    config: ZooConfig,
+    space: SearchSpace,
+    export: bool = True,
+    held_out: "dict[str, Any] | None" = None,
+) -> Any:
+    """:return: the :class:`TuneResult` of a study (with its final check ``held_out``), files written when ``export``"""
     trials = study.get_trials(deepcopy=False)
     states: dict[str, int] = {}
     for trial in trials:
@@ -348,9 +363,12 @@ def summarize(study: Any, settings: TuneSettings, config: ZooConfig, space: Sear
         best_value=None if best is None else best.value,
         best_number=None if best is None else best.number,
         best_params={} if best is None else dict(best.params),
+        held_out=held_out,
     )
     if export:
         from sb3_ddpg_ext.tuning.export import export_study
 
-        result.files, result.messages = export_study(study, config, space, Path(settings.output_dir))
+        result.files, result.messages = export_study(
+            study, config, space, Path(settings.output_dir), settings=settings, held_out=held_out
+        )
     return result
