@@ -57,6 +57,8 @@ def tiny(space_file, tmp_path, **changes):
         eval_freq=200,
         n_eval_episodes=1,
         device="cpu",
+        seeds_per_trial=1,  # one seed and no final check: these tests are about the search's machinery
+        final_seeds=0,
     )
     settings.update(changes)
     return TuneSettings(**settings)
@@ -66,7 +68,8 @@ def tune_args(space_file, output, *extra):
     return [
         "tune", "--env", "Pendulum-v1", "--n-trials", "3", "--n-timesteps", "400", "--space", space_file,
         "--eval-freq", "200", "--n-eval-episodes", "1", "--sampler", "random", "--pruner", "none",
-        "--device", "cpu", "--no-progress-bar", "--output", str(output), *extra,
+        "--device", "cpu", "--no-progress-bar", "--output", str(output), "--seeds-per-trial", "1",
+        "--final-seeds", "0", *extra,
     ]  # fmt: skip
 
 
@@ -230,7 +233,37 @@ def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     assert len(killed) == 1  # the killed trial, failed by the heartbeat check of the rerun, its parameters retried
     retried = [t for t in study.trials if t.system_attrs.get("failed_trial") == killed[0].number]
     assert len(retried) == 1 and retried[0].state.name == "COMPLETE"
-    assert retried[0].params == killed[0].params or not killed[0].params
+    # The kill may land while Optuna writes the trial's parameters one by one: the retry keeps every parameter the
+    # killed trial stored and samples the others (test_a_retry_of_partly_stored_parameters_keeps_them...)
+    assert killed[0].params.items() <= retried[0].params.items()
+    config, space = settings.resolve()
+    assert set(retried[0].params) == set(space.names) - {"gradient_steps"}  # complete (no conditional in TINY_SPACE)
+
+
+def test_a_retry_of_partly_stored_parameters_keeps_them_and_samples_the_rest(tmp_path, space_file):
+    """
+    A trial killed while Optuna was writing its parameters (one storage call each) holds some of them; the retry
+    callback copies those into the retry (as its parameters), whose run keeps them and samples the others: the
+    retried trial is a complete, checked point of the space, and nothing was trained with a half-set.
+    """
+    settings = tiny(space_file, tmp_path, n_trials=1)
+    config, space = settings.resolve()
+    study = open_study(open_storage(None, settings.output_dir), settings, config, space)
+    partial = {"batch_size": 64}
+    distributions = {"batch_size": optuna.distributions.CategoricalDistribution([32, 64])}
+    study.add_trial(  # what RetryFailedTrialCallback queues for a trial killed after its first parameter
+        optuna.trial.create_trial(
+            state=optuna.trial.TrialState.WAITING,
+            params=partial,
+            distributions=distributions,
+            system_attrs={"failed_trial": 0, "retry_history": [0]},
+        )
+    )
+    assert tune(settings, progress=False, export=False).n_counted == 1
+    (trial,) = load(settings).trials
+    assert trial.state.name == "COMPLETE" and trial.params["batch_size"] == 64
+    assert set(trial.params) == {"net_arch", "learning_starts", "batch_size", "buffer_size"}
+    assert trial.user_attrs["hyperparams"]["batch_size"] == 64
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -5,7 +5,11 @@ Optuna and let the pruner stop it.
 The order matters:
 
 1. the trial's stored parameters (a retried trial's, or parameters queued with ``enqueue_trial``: a database anyone
-   may write to) are checked by name and type against the space;
+   may write to) are checked by name and type against the space. They may be **a part of the space only**: Optuna
+   writes a trial's parameters one storage call at a time, so a trial killed while its parameters were being
+   sampled holds some of them, and the retry callback copies exactly those into its retry. The retry keeps them
+   and samples the others (``trial.suggest_*`` returns a stored value, samples a missing one); nothing is built
+   before the whole set is sampled and checked, so no run ever trains on a half-set;
 2. the sampled parameters become a YAML-form entry (:meth:`SearchSpace.to_overrides`), checked by the package's
    reader (``ZooConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
    (FAILED, ``fail_reason`` in its user attributes) and stops the worker with the error, before anything is built;

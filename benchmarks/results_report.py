@@ -1,0 +1,181 @@
+"""
+docs/results.rst from the stored grids, not by hand.
+
+Each grid is a folder ``benchmarks/results/<name>/`` holding the Optuna storage of a ``sb3-ddpg-ext compare`` run
+(``study.db``) and the CSVs the report writes there. The study alone is enough (the run folders, ``runs/``, are not
+needed and are not in the repository): this script reads the completed cells from it, rewrites the grid's report
+files (``report.md``, ``runs.csv``, ``evaluations.csv``, ``summary.json``, the PNGs), copies the PNGs to
+``docs/_static/results/`` and writes one reStructuredText page: per grid and env, the table of every method (final
+return, area under the curve, time to the env's threshold, each as IQM with its 95% CI, the cells completed out of
+those planned), the probability of improvement, the learning curves and overestimation plots, and for a grid whose
+methods come in ``X-const``/``X-sched`` pairs (the noise ablation), whether the schedule helps and by how much.
+
+Usage::
+
+    python benchmarks/results_report.py --grid benchmarks/results/suite --grid benchmarks/results/noise_ablation \\
+        --out docs/results.rst
+"""
+
+import argparse
+import math
+import shutil
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+HEAD = """.. _results:
+
+Results{suffix}
+=======
+
+.. This page is written by ``python benchmarks/results_report.py {args}`` from the stored grids; do not edit it by
+   hand: rerun the command.
+
+Every number is the interquartile mean (IQM) across seeds with its 95% stratified-bootstrap confidence interval
+({reps} replications, rliable); "cells" counts the runs completed out of those planned. Final return: the last
+deterministic evaluation; area under the curve: the evaluation return averaged over training; time to the threshold:
+env steps and training seconds (evaluations excluded) to the first evaluation at or above the env's threshold, IQM
+over the runs that reached it ("reached": how many did). P(A > B) is the probability of improvement of the final
+return.
+"""
+
+
+def _fmt(value: float) -> str:
+    if value is None or not math.isfinite(value):
+        return "—"
+    return f"{value:.1f}" if abs(value) >= 100 else f"{value:.2f}"
+
+
+def _ci(triple: Sequence[float]) -> str:
+    point, low, high = triple
+    if not math.isfinite(point):
+        return "—"
+    return f"{_fmt(point)} [{_fmt(low)}, {_fmt(high)}]"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = [".. list-table::", "   :header-rows: 1", ""]
+    for row in [header, *rows]:
+        lines.append(f"   * - {row[0] or ' '}")
+        lines += [f"     - {cell or ' '}" for cell in row[1:]]
+    return lines + [""]
+
+
+def _title(text: str, char: str) -> list[str]:
+    return [text, char * len(text), ""]
+
+
+def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
+    """:return: the rst of one env of one grid: the table and the probabilities of improvement"""
+    names = part["methods"]
+    rows = []
+    threshold = next((part["table"][m]["threshold"] for m in names if "threshold" in part["table"][m]), None)
+    header = ["method", "cells", "final return", "area under the curve"]
+    if threshold is not None:
+        header += [f"steps to {_fmt(threshold['threshold'])}", f"train s to {_fmt(threshold['threshold'])}", "reached"]
+    header.append("final Q bias (mean)")
+    for method in names:
+        row = part["table"][method]
+        cells = [method, f"{row['cells'][0]}/{row['cells'][1]}", _ci(row["final_return"]["iqm"]), _ci(row["auc"]["iqm"])]
+        if threshold is not None:
+            t = row["threshold"]
+            cells += [_ci(t["steps"]), _ci(t["seconds"]), f"{t['reached']}/{t['runs']}"]
+        cells.append(_fmt(row["final_bias_mean"]))
+        rows.append(cells)
+    lines = _title(env_id, "^")
+    if threshold is not None:
+        lines += [f"Threshold {_fmt(threshold['threshold'])} ({threshold['source']}).", ""]
+    lines += _table(header, rows)
+    if len(names) > 1:
+        poi = part["probability_of_improvement"]
+        lines += [f"Probability of improvement of the final return on {env_id}, P(row > column) [95% CI]:", ""]
+        lines += _table(["", *names], [[x, *["—" if x == y else _ci(poi[x][y]) for y in names]] for x in names])
+    return lines
+
+
+def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
+    """
+    :return: for methods named ``...-const`` and ``...-sched`` (one variant with constant noise, one with the
+        schedule), per env: the IQM difference of the final return and P(sched > const), and plainly whether the
+        schedule helps (the CI of P above 0.5), hurts (below) or makes no measurable difference
+    """
+    lines: list[str] = []
+    for env_id, part in summary.items():
+        names = part["methods"]
+        for const in [m for m in names if m.endswith("-const")]:
+            sched = const[: -len("-const")] + "-sched"
+            if sched not in names:
+                continue
+            a, b = part["table"][sched], part["table"][const]
+            p, low, high = part["probability_of_improvement"][sched][const]
+            diff = a["final_return"]["iqm"][0] - b["final_return"]["iqm"][0]
+            if low > 0.5:
+                verdict = "**the schedule helps**"
+            elif high < 0.5:
+                verdict = "**the schedule hurts**"
+            else:
+                verdict = "**no measurable effect of the schedule** (the CI of P contains 0.5)"
+            lines.append(
+                f"* {env_id}, ``{sched}`` against ``{const}``: final-return IQM {_ci(a['final_return']['iqm'])} "
+                f"against {_ci(b['final_return']['iqm'])} (difference {_fmt(diff)}), P(sched > const) "
+                f"{_ci((p, low, high))} over {a['runs']} and {b['runs']} seeds: {verdict}."
+            )
+    return lines
+
+
+def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: str) -> list[str]:
+    """Rewrite a grid's report from its study and :return: its rst section"""
+    from sb3_ddpg_ext.compare.grid import open_study
+    from sb3_ddpg_ext.compare.report import collect_runs, write_report
+
+    if not (grid / "study.db").is_file():
+        raise SystemExit(f"error: {grid} holds no study.db (run the grid's command first)")
+    study = open_study(None, grid, study_name)
+    files = write_report(study, grid, reps=reps)
+    import json
+
+    summary = json.loads(files["summary"].read_text(encoding="utf-8"))
+    n_runs = len(collect_runs(study))
+    lines = _title(f"Grid ``{grid.name}``", "-")
+    planned = sum(row["cells"][1] for part in summary.values() for row in part["table"].values())
+    lines += [f"From ``{grid.as_posix()}/study.db``: {n_runs} runs completed of {planned} planned in the methods shown.", ""]
+    findings = schedule_findings(summary)
+    if findings:
+        lines += ["Does scheduling the noise help?", "", *findings, ""]
+    static.mkdir(parents=True, exist_ok=True)
+    for name in ("learning_curves", "overestimation"):
+        if name in files:
+            target = static / f"{grid.name}_{name}.png"
+            shutil.copyfile(files[name], target)
+            lines += [f".. image:: /{target.relative_to(docs).as_posix()}", f"   :alt: {name} of {grid.name}", ""]
+    for env_id, part in summary.items():
+        lines += env_section(env_id, part)
+    return lines
+
+
+def main(argv: "list[str] | None" = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--grid", action="append", required=True, type=Path, help="a stored grid folder; repeatable")
+    parser.add_argument("--out", type=Path, default=Path("docs/results.rst"), help="the page (docs/results.rst)")
+    parser.add_argument("--static", type=Path, default=None, help="where the PNGs go (default: DOCS/_static/results)")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications (2000)")
+    parser.add_argument("--study-name", default="compare", help="the grids' study name (compare)")
+    parser.add_argument("--intro", type=Path, default=None, help="an rst file inserted after the head (why, budgets)")
+    args = parser.parse_args(argv)
+    docs = args.out.resolve().parent
+    static = (args.static or docs / "_static" / "results").resolve()
+    shown = " ".join(f"--grid {g.as_posix()}" for g in args.grid) + f" --out {args.out.as_posix()}"
+    lines = HEAD.format(suffix="", args=shown, reps=args.reps).splitlines()
+    lines[3] = "=" * len(lines[2])
+    if args.intro is not None:
+        lines += ["", args.intro.read_text(encoding="utf-8").rstrip(), ""]
+    for grid in args.grid:
+        lines += ["", *grid_section(grid, static, docs, args.reps, args.study_name)]
+    args.out.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    print(f"wrote {args.out} ({len(args.grid)} grid(s)); plots in {static}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

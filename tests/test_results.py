@@ -1,0 +1,264 @@
+"""
+Issue 19's machinery: seeds per trial and the held-out final check of ``tune``, the default space fitted to the
+budget, the README's tune and compare examples, the report's time to a threshold and cell counts, method variants,
+``--save-models``, and docs/results.rst regenerated from a stored grid alone (``benchmarks/results_report.py``).
+"""
+
+import importlib.util
+import json
+import re
+import shlex
+import shutil
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+
+from sb3_ddpg_ext.cli import main
+from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
+from sb3_ddpg_ext.distributed import open_storage
+from sb3_ddpg_ext.tuning import TuneSettings, TuningError, default_space, tune
+from sb3_ddpg_ext.tuning.space import fit_to_budget
+
+REPO = Path(__file__).resolve().parent.parent
+TINY_SPACE = "net_arch: {choices: [[16]]}\nlearning_starts: {choices: [100]}\nbatch_size: {choices: [32, 64]}\n"
+TINY_ENTRY = (
+    "Pendulum-v1:\n  n_timesteps: 1000\n  policy: 'MlpPolicy'\n  learning_starts: 50\n  batch_size: 16\n"
+    "  buffer_size: 2000\n  noise_type: 'normal'\n  noise_std: 0.1\n  policy_kwargs: 'dict(net_arch=[8, 8])'\n"
+)
+VARIANTS = "ou-const:\n  noise_type: 'ornstein-uhlenbeck'\n  noise_schedule: null\nou-sched:\n  noise_type: " \
+    "'ornstein-uhlenbeck'\n  noise_schedule: 'lin_1_0.1'\n"  # fmt: skip
+
+
+def _results_report():
+    spec = importlib.util.spec_from_file_location("results_report", REPO / "benchmarks" / "results_report.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# tune: seeds per trial, final check, fitted space
+# ----------------------------------------------------------------------------------------------------------------
+
+
+def test_trials_aggregate_their_seeds_and_the_entry_records_the_held_out_check(tmp_path):
+    space = tmp_path / "space.yml"
+    space.write_text(TINY_SPACE)
+    settings = TuneSettings(
+        "Pendulum-v1", n_trials=2, n_timesteps=300, space=str(space), output_dir=str(tmp_path / "out"),
+        sampler="random", pruner="none", eval_freq=150, n_eval_episodes=1, device="cpu", seed=3,
+        seeds_per_trial=2, final_seeds=2,
+    )  # fmt: skip
+    result = tune(settings, progress=False)
+    study = optuna.load_study(study_name=settings.name, storage=open_storage(None, settings.output_dir))
+    for trial in study.trials:
+        assert trial.user_attrs["seeds"] == [3, 4]
+        returns = trial.user_attrs["seed_returns"]
+        assert set(returns) == {"3", "4"} and trial.value == pytest.approx(sum(returns.values()) / 2)
+    held = result.held_out
+    assert held is not None and held["seeds"] == [1000, 1001] and held["trial"] == result.best_number
+    assert held["mean"][0] == pytest.approx(sum(held["returns"].values()) / 2)
+    assert held["mean"][1] <= held["mean"][0] <= held["mean"][2]
+    text = (tmp_path / "out" / "best_hyperparams.yml").read_text()
+    assert "# status: tuned. Held-out check: retrained on seeds 1000..1001" in text
+    assert f"mean return {held['mean'][0]:.2f}" in text and "--seeds-per-trial 2" in text and "--seed 3" in text
+    assert json.loads((tmp_path / "out" / "final_check.json").read_text())["returns"] == held["returns"]
+    assert yaml.safe_load(text)["Pendulum-v1"]["n_timesteps"] == 300  # the entry itself reads back
+    # Rerun: the count is made and the check stored, nothing trains again
+    again = tune(settings, progress=False, export=False)
+    assert again.held_out == held and len(study.trials) == 2
+
+
+def test_without_a_final_check_the_entry_says_searched(tmp_path):
+    space = tmp_path / "space.yml"
+    space.write_text(TINY_SPACE)
+    args = [
+        "tune", "--env", "Pendulum-v1", "--n-trials", "1", "--n-timesteps", "300", "--space", str(space),
+        "--eval-freq", "150", "--n-eval-episodes", "1", "--pruner", "none", "--device", "cpu", "--no-progress-bar",
+        "--seeds-per-trial", "1", "--final-seeds", "0", "--output", str(tmp_path / "out"),
+    ]  # fmt: skip
+    assert main(args) == 0
+    text = (tmp_path / "out" / "best_hyperparams.yml").read_text()
+    assert "# status: searched (no held-out check" in text and "status: tuned" not in text
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seeds-per-trial", "0"], "expected a positive integer"),
+        (["--trial-aggregate", "median"], "invalid choice"),
+        (["--seed", "999"], "reach the final check's held-out seeds"),
+    ],
+)
+def test_bad_seed_options_exit_2_with_one_line(tmp_path, capsys, extra, message):
+    args = ["tune", "--env", "Pendulum-v1", "--n-trials", "1", "--n-timesteps", "300", "--output", str(tmp_path)]
+    try:
+        code = main([*args, *extra])
+    except SystemExit as exit_:  # argparse's refusals
+        code = exit_.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+    assert not (tmp_path / "study.db").exists()
+
+
+def test_the_default_space_fits_the_budget_and_says_so():
+    space, notes = fit_to_budget(default_space(), 10_000, 2_000)
+    assert space["learning_starts"].choices == (100, 1000)
+    assert space["buffer_size"].choices == (10_000,)
+    assert len(notes) == 2 and all("fitted to --n-timesteps 10000" in n for n in notes)
+    same, none = fit_to_budget(default_space(), 2_000_000, 400_000)
+    assert none == [] and same == default_space()
+    tiny, _ = fit_to_budget(default_space(), 300, 60)
+    assert tiny["learning_starts"].choices == (30,)
+    lines = []
+    TuneSettings("Pendulum-v1", n_trials=20, n_timesteps=10_000).resolve(log=lines.append)
+    assert [line.split(":")[1].split()[0] for line in lines] == ["buffer_size", "learning_starts"]
+    with pytest.raises(TuningError, match="does not reach past learning_starts 10000"):
+        TuneSettings("Pendulum-v1", n_trials=20, n_timesteps=10_000, fit_space=False).resolve()
+
+
+def _readme_command(word: str) -> list[str]:
+    """The README's first ``sb3-ddpg-ext WORD`` example, continuation lines joined, comment dropped."""
+    text = (REPO / "README.md").read_text()
+    match = re.search(rf"^sb3-ddpg-ext {word} (?:.*\\\n)*.*$", text, flags=re.MULTILINE)
+    assert match, f"no {word} example in README.md"
+    command = match.group(0).replace("\\\n", " ")
+    return shlex.split(command.split("#")[0])[1:]
+
+
+def _shrink(args: list[str], **values: str) -> list[str]:
+    out = list(args)
+    for flag, value in values.items():
+        name = "--" + flag.replace("_", "-")
+        if name in out:
+            out[out.index(name) + 1] = value
+        else:
+            out += [name, value]
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::FutureWarning")
+def test_the_readmes_tune_and_compare_examples_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    tune_args = _readme_command("tune")
+    assert _shrink(tune_args) == tune_args and "--n-timesteps" in tune_args
+    # The example's own budget is accepted (the space fits itself to it), then run at a few hundred steps
+    steps = tune_args[tune_args.index("--n-timesteps") + 1]
+    TuneSettings("Pendulum-v1", n_trials=1, n_timesteps=int(steps)).resolve()
+    small = _shrink(
+        tune_args, n_trials="1", n_timesteps="300", eval_freq="300", n_eval_episodes="1", seeds_per_trial="1",
+        final_seeds="1", device="cpu",
+    )  # fmt: skip
+    assert main([*small, "--no-progress-bar"]) == 0
+    assert "fitted to --n-timesteps 300" in capsys.readouterr().err
+    assert "status: tuned" in (tmp_path / "tuning" / "best_hyperparams.yml").read_text()
+    compare_args = _readme_command("compare")
+    small = _shrink(compare_args, seeds="1", n_timesteps="300", eval_freq="300", n_eval_episodes="1")
+    small += ["--override", "learning_starts=100", "--bootstrap-reps", "100", "--no-progress"]
+    assert main(small) == 0
+    assert (tmp_path / "report" / "report.md").is_file()
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# compare: thresholds, variants, saved models, and the results page from a stored grid
+# ----------------------------------------------------------------------------------------------------------------
+
+
+def test_thresholds_come_from_gymnasium_the_table_or_the_command():
+    assert threshold_of("MountainCarContinuous-v0") == (90.0, "gymnasium reward_threshold")
+    assert threshold_of("Pendulum-v1")[0] == -200.0
+    assert threshold_of("Pendulum-v1", {"Pendulum-v1": -500})[0] == -500.0
+    evaluations = [
+        {"step": 100, "mean_return": -900.0, "train_wall_time": 1.0},
+        {"step": 200, "mean_return": -150.0, "train_wall_time": 2.5},
+        {"step": 300, "mean_return": -100.0, "train_wall_time": 4.0},
+    ]
+    assert time_to_threshold(evaluations, -200.0) == (200.0, 2.5)
+    assert time_to_threshold(evaluations, 0.0) is None
+
+
+@pytest.mark.parametrize(
+    ("presets", "variants", "message"),
+    [
+        ("ddpg-ext@nope", True, "unknown variant 'nope'"),
+        ("ddpg-ext@ou-sched", False, "give --variants FILE"),
+        ("nothing@ou-sched", True, "unknown preset(s) nothing@ou-sched"),
+    ],
+)
+def test_bad_variants_exit_2_with_one_line(tmp_path, capsys, presets, variants, message):
+    entry, variants_file = tmp_path / "tiny.yml", tmp_path / "variants.yml"
+    entry.write_text(TINY_ENTRY)
+    variants_file.write_text(VARIANTS)
+    args = ["compare", "--env", "Pendulum-v1", "--presets", presets, "--hyperparams", str(entry), "--seeds", "1",
+            "--n-timesteps", "200", "--eval-freq", "100", "--output", str(tmp_path / "out")]  # fmt: skip
+    if variants:
+        args += ["--variants", str(variants_file)]
+    try:
+        code = main(args)
+    except SystemExit as exit_:
+        code = exit_.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+    assert not (tmp_path / "out" / "runs").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::FutureWarning")
+def test_results_page_is_regenerated_from_the_stored_grid_alone(tmp_path):
+    entry, variants = tmp_path / "tiny.yml", tmp_path / "variants.yml"
+    entry.write_text(TINY_ENTRY)
+    variants.write_text(VARIANTS)
+    grid = tmp_path / "results" / "ablation"
+
+    def compare(seeds: int, *extra: str) -> int:
+        return main([
+            "compare", "--env", "Pendulum-v1", "--presets", "ddpg-ext@ou-const,ddpg-ext@ou-sched",
+            "--hyperparams", str(entry), "--variants", str(variants), "--seeds", str(seeds), "--n-timesteps", "300",
+            "--eval-freq", "150", "--n-eval-episodes", "1", "--bootstrap-reps", "100", "--output", str(grid),
+            "--no-progress", "--threshold", "Pendulum-v1=-5000", *extra,
+        ])  # fmt: skip
+
+    assert compare(2, "--save-models") == 0
+    model = grid / "runs" / "ddpg-ext@ou-sched" / "Pendulum-v1_seed1" / "model.zip"
+    assert model.is_file()
+    from sb3_ddpg_ext.persistence.manifest import has_manifest
+
+    assert has_manifest(model)
+    hyperparams = yaml.safe_load((model.parent / "hyperparams.yml").read_text())["Pendulum-v1"]
+    assert hyperparams["noise_type"] == "ornstein-uhlenbeck" and hyperparams["noise_schedule"] == "lin_1_0.1"
+    evaluations = json.loads((model.parent / "evaluations.json").read_text())
+    assert [e["step"] for e in evaluations] == [150, 300]
+    assert 0 < evaluations[0]["train_wall_time"] < evaluations[1]["train_wall_time"]
+    report = (grid / "report.md").read_text()
+    assert "steps to -5000 IQM" in report and "| 2/2 |" in report  # every return reaches -5000: 2 of 2 runs
+    # A third seed planned but not run: the page counts 2 of 3 cells
+    assert compare(3, "--n-jobs", "1", "--report-only") == 0
+    from sb3_ddpg_ext.compare import build_grid
+    from sb3_ddpg_ext.compare.grid import open_study, plan_grid
+
+    cells = build_grid(
+        ["Pendulum-v1"], ["ddpg-ext@ou-const", "ddpg-ext@ou-sched"], 3, 300, 150, 1, hyperparams=entry,
+        variants=variants,
+    )  # fmt: skip
+    plan_grid(open_study(None, grid), cells)
+
+    shutil.rmtree(grid / "runs")  # what a fresh clone has: the study and its CSVs
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    out = docs / "results.rst"
+    assert _results_report().main(["--grid", str(grid), "--out", str(out), "--reps", "100"]) == 0
+    rst = out.read_text()
+    assert ".. list-table::" in rst and "Pendulum-v1\n^^^^" in rst
+    assert "2 runs completed" not in rst and "4 runs completed of 6 planned" in rst
+    assert rst.count("2/3") == 2  # cells per method
+    assert "steps to -200" in rst and "reached" in rst  # the default threshold (no --threshold here)
+    assert "Probability of improvement" in rst and "Does scheduling the noise help?" in rst
+    assert re.search(r"``ddpg-ext@ou-sched`` against ``ddpg-ext@ou-const``: .*P\(sched > const\)", rst)
+    for name in ("learning_curves", "overestimation"):
+        png = docs / "_static" / "results" / f"ablation_{name}.png"
+        assert png.read_bytes()[:4] == b"\x89PNG" and f"/_static/results/ablation_{name}.png" in rst
