@@ -29,8 +29,12 @@ HEAD = """.. _results:
 Results{suffix}
 =======
 
-.. This page is written by ``python benchmarks/results_report.py {args}`` from the stored grids; do not edit it by
-   hand: rerun the command.
+This page is generated from the stored grids by::
+
+    python benchmarks/results_report.py {args}
+
+(do not edit it by hand: rerun the command; the grids' run commands are ``benchmarks/suite.sh`` and
+``benchmarks/noise_ablation.sh``, each resumable).
 
 Every number is the interquartile mean (IQM) across seeds with its 95% stratified-bootstrap confidence interval
 ({reps} replications, rliable); "cells" counts the runs completed out of those planned. Final return: the last
@@ -59,7 +63,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     for row in [header, *rows]:
         lines.append(f"   * - {row[0] or ' '}")
         lines += [f"     - {cell or ' '}" for cell in row[1:]]
-    return lines + [""]
+    return [*lines, ""]
 
 
 def _title(text: str, char: str) -> list[str]:
@@ -73,19 +77,25 @@ def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
     threshold = next((part["table"][m]["threshold"] for m in names if "threshold" in part["table"][m]), None)
     header = ["method", "cells", "final return", "area under the curve"]
     if threshold is not None:
-        header += [f"steps to {_fmt(threshold['threshold'])}", f"train s to {_fmt(threshold['threshold'])}", "reached"]
-    header.append("final Q bias (mean)")
+        value = f"{threshold['threshold']:g}"
+        header += [f"steps to {value} (IQM)", f"train s to {value} (IQM)", "reached"]
+    header.append("final Q bias Q - G (mean)")
     for method in names:
         row = part["table"][method]
-        cells = [method, f"{row['cells'][0]}/{row['cells'][1]}", _ci(row["final_return"]["iqm"]), _ci(row["auc"]["iqm"])]
+        cells = [
+            method,
+            f"{row['cells'][0]}/{row['cells'][1]}",
+            _ci(row["final_return"]["iqm"]),
+            _ci(row["auc"]["iqm"]),
+        ]
         if threshold is not None:
             t = row["threshold"]
             cells += [_ci(t["steps"]), _ci(t["seconds"]), f"{t['reached']}/{t['runs']}"]
-        cells.append(_fmt(row["final_bias_mean"]))
+        cells.append(_ci(row["final_bias"]) if "final_bias" in row else _fmt(row["final_bias_mean"]))
         rows.append(cells)
     lines = _title(env_id, "^")
     if threshold is not None:
-        lines += [f"Threshold {_fmt(threshold['threshold'])} ({threshold['source']}).", ""]
+        lines += [f"Threshold {threshold['threshold']:g} ({threshold['source']}).", ""]
     lines += _table(header, rows)
     if len(names) > 1:
         poi = part["probability_of_improvement"]
@@ -139,10 +149,13 @@ def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: st
     n_runs = len(collect_runs(study))
     lines = _title(f"Grid ``{grid.name}``", "-")
     planned = sum(row["cells"][1] for part in summary.values() for row in part["table"].values())
-    lines += [f"From ``{grid.as_posix()}/study.db``: {n_runs} runs completed of {planned} planned in the methods shown.", ""]
+    lines += [
+        f"From ``{grid.as_posix()}/study.db``: {n_runs} runs completed of {planned} planned.",
+        "",
+    ]
     findings = schedule_findings(summary)
     if findings:
-        lines += ["Does scheduling the noise help?", "", *findings, ""]
+        lines += ["**Does scheduling the noise help?**", "", *findings, ""]
     static.mkdir(parents=True, exist_ok=True)
     for name in ("learning_curves", "overestimation"):
         if name in files:
@@ -167,7 +180,7 @@ def main(argv: "list[str] | None" = None) -> int:
     static = (args.static or docs / "_static" / "results").resolve()
     shown = " ".join(f"--grid {g.as_posix()}" for g in args.grid) + f" --out {args.out.as_posix()}"
     lines = HEAD.format(suffix="", args=shown, reps=args.reps).splitlines()
-    lines[3] = "=" * len(lines[2])
+    lines[3] = "=" * len(lines[2])  # the title's underline
     if args.intro is not None:
         lines += ["", args.intro.read_text(encoding="utf-8").rstrip(), ""]
     for grid in args.grid:

@@ -257,7 +257,11 @@ def test_results_page_is_regenerated_from_the_stored_grid_alone(tmp_path):
     assert "2 runs completed" not in rst and "4 runs completed of 6 planned" in rst
     assert rst.count("2/3") == 2  # cells per method
     assert "steps to -200" in rst and "reached" in rst  # the default threshold (no --threshold here)
-    assert "Probability of improvement" in rst and "Does scheduling the noise help?" in rst
+    assert (
+        "Probability of improvement" in rst
+        and "Does scheduling the noise help?" in rst
+        and "python benchmarks/results_report.py --grid" in rst
+    )
     assert re.search(r"``ddpg-ext@ou-sched`` against ``ddpg-ext@ou-const``: .*P\(sched > const\)", rst)
     for name in ("learning_curves", "overestimation"):
         png = docs / "_static" / "results" / f"ablation_{name}.png"

@@ -236,8 +236,14 @@ def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     # The kill may land while Optuna writes the trial's parameters one by one: the retry keeps every parameter the
     # killed trial stored and samples the others (test_a_retry_of_partly_stored_parameters_keeps_them...)
     assert killed[0].params.items() <= retried[0].params.items()
-    config, space = settings.resolve()
-    assert set(retried[0].params) == set(space.names) - {"gradient_steps"}  # complete (no conditional in TINY_SPACE)
+    assert set(retried[0].params) == complete_names(settings.resolve()[1], retried[0].params)
+
+
+def complete_names(space, params):
+    """The parameters a complete sample of the space holds (conditional dimensions where their condition holds)."""
+    return {
+        d.name for d in space.dimensions if d.kind != "same" and (d.when is None or params.get(d.when[0]) in d.when[1])
+    }
 
 
 def test_a_retry_of_partly_stored_parameters_keeps_them_and_samples_the_rest(tmp_path, space_file):
@@ -262,7 +268,7 @@ def test_a_retry_of_partly_stored_parameters_keeps_them_and_samples_the_rest(tmp
     assert tune(settings, progress=False, export=False).n_counted == 1
     (trial,) = load(settings).trials
     assert trial.state.name == "COMPLETE" and trial.params["batch_size"] == 64
-    assert set(trial.params) == {"net_arch", "learning_starts", "batch_size", "buffer_size"}
+    assert set(trial.params) == complete_names(space, trial.params)
     assert trial.user_attrs["hyperparams"]["batch_size"] == 64
 
 

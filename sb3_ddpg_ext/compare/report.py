@@ -246,6 +246,10 @@ def summarise(
             row["cells"] = list(planned) if planned is not None else [len(runs), len(runs)]
             biases = [r.results.get("final_bias", float("nan")) for r in runs]
             row["final_bias_mean"] = float(np.nanmean(biases)) if np.isfinite(biases).any() else float("nan")
+            finite = np.asarray([b for b in biases if math.isfinite(b)], dtype=float).reshape(-1, 1)
+            row["final_bias"] = (
+                interval(finite, metrics.aggregate_mean, reps, seed) if len(finite) else (float("nan"),) * 3
+            )
             table[method] = row
         improvement: dict[str, dict[str, tuple[float, float, float]]] = {}
         from rliable import library
@@ -283,7 +287,7 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
         first: Mapping[str, Any] = next(iter(part["table"].values()), {})
         if "threshold" in first:
             lines += [
-                f"Time to the threshold {_fmt(first['threshold']['threshold'])} ({first['threshold']['source']}): "
+                f"Time to the threshold {first['threshold']['threshold']:g} ({first['threshold']['source']}): "
                 "env steps and training seconds to the first evaluation at or above it, IQM [95% CI] over the runs "
                 "that reached it (reached: runs that did / runs). Cells: runs completed / planned.",
                 "",
@@ -296,8 +300,8 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
         threshold = next((r["threshold"] for r in rows if "threshold" in r), None)
         if threshold is not None:
             header += [
-                f"steps to {_fmt(threshold['threshold'])} IQM",
-                f"train s to {_fmt(threshold['threshold'])} IQM",
+                f"steps to {threshold['threshold']:g} IQM",
+                f"train s to {threshold['threshold']:g} IQM",
                 "reached",
             ]
         header.append("cells")

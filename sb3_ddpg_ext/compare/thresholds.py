@@ -20,7 +20,7 @@ __all__ = ["FALLBACK_THRESHOLDS", "parse_threshold", "threshold_of", "time_to_th
 
 #: Thresholds of envs that Gymnasium registers without a ``reward_threshold``: value and source
 FALLBACK_THRESHOLDS: dict[str, tuple[float, str]] = {
-    "Pendulum-v1": (-200.0, "commonly used (the RL Zoo's DDPG/TD3 reach about -150)"),
+    "Pendulum-v1": (-200.0, "commonly used; the RL Zoo's DDPG and TD3 reach about -150"),
 }
 
 
