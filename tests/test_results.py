@@ -158,7 +158,9 @@ def test_the_readmes_tune_and_compare_examples_run(tmp_path, monkeypatch, capsys
     assert "status: tuned" in (tmp_path / "tuning" / "best_hyperparams.yml").read_text()
     compare_args = _readme_command("compare")
     small = _shrink(compare_args, seeds="1", n_timesteps="300", eval_freq="300", n_eval_episodes="1")
-    small += ["--override", "learning_starts=100", "--bootstrap-reps", "100", "--no-progress"]
+    small += ["--override", "learning_starts=100", "--override", "policy_kwargs=dict(net_arch=[16])",
+              "--override", "batch_size=16", "--override", "buffer_size=1000", "--bootstrap-reps", "100",
+              "--no-progress"]  # fmt: skip
     assert main(small) == 0
     assert (tmp_path / "report" / "report.md").is_file()
 
