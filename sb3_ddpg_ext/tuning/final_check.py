@@ -31,9 +31,8 @@ def best_trial(study: Any) -> Any:
     return max(complete, key=lambda t: t.value) if complete else None
 
 
-def _seed_worker(
-    worker: int, settings: TuneSettings, trial_number: int, seeds: list[int], n_workers: int
-) -> None:  # pragma: no cover - run in worker processes (the in-process path is the same code)
+def _seed_worker(worker: int, settings: TuneSettings, trial_number: int, seeds: list[int], n_workers: int) -> None:
+    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the seeds."""
     _check_seeds(settings, trial_number, [s for i, s in enumerate(seeds) if i % n_workers == worker], worker)
 
 
@@ -80,12 +79,15 @@ def final_check(study: Any, settings: TuneSettings, config: ZooConfig, space: Se
     missing = [s for s in seeds if ATTR.format(best.number, s) not in study.user_attrs]
     if missing:
         n_workers = min(settings.n_jobs, len(missing))
-        if n_workers == 1:
-            _check_seeds(settings, best.number, missing)
-        else:
-            run_workers(
-                n_workers, _seed_worker, settings=settings, trial_number=best.number, seeds=missing, n_workers=n_workers
-            )
+        run_workers(
+            n_workers,
+            _seed_worker,
+            num_threads=settings.num_threads,
+            settings=settings,
+            trial_number=best.number,
+            seeds=missing,
+            n_workers=n_workers,
+        )
     return held_out_result(study, settings, best)
 
 
