@@ -238,3 +238,21 @@ def test_methods_resolve_sb3_ddpg_and_the_zoos_settings():
         "sac|Pendulum-v1|4",
     ]
     assert re.search(r"n_timesteps: 100", cells[0].hyperparams_yaml)
+
+
+def test_a_cell_is_what_it_runs_not_where_its_entry_was_read_from(tmp_path):
+    """The same grid planned from another checkout (another path to the same entry) finds its cells; another budget
+    is refused."""
+    from sb3_ddpg_ext.compare.grid import GridError, open_study, plan_grid
+
+    first, moved = tmp_path / "a" / "tiny.yml", tmp_path / "b" / "tiny.yml"
+    for path in (first, moved):
+        path.parent.mkdir()
+        path.write_text(TINY_ENTRY)
+    output = tmp_path / "grid"
+    grid = open_study(None, output)
+    assert plan_grid(grid, build_grid(["Pendulum-v1"], ["ddpg-ext"], 2, 200, 100, 2, hyperparams=first))["enqueued"]
+    again = plan_grid(grid, build_grid(["Pendulum-v1"], ["ddpg-ext"], 2, 200, 100, 2, hyperparams=moved))
+    assert again["enqueued"] == [] and len(again["in_progress"]) == 2
+    with pytest.raises(GridError, match="other settings \\(hyperparams_yaml, n_timesteps\\)"):
+        plan_grid(grid, build_grid(["Pendulum-v1"], ["ddpg-ext"], 2, 300, 100, 2, hyperparams=moved))

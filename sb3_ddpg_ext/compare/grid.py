@@ -37,6 +37,9 @@ DEFAULT_STUDY = "compare"
 #: Seconds a worker waits between two looks at the study when it has nothing to take.
 POLL_INTERVAL = 2.0
 CELL_STATES = ("done", "running", "waiting", "failed", "missing")
+#: Attributes of a cell that say where its entry came from, recorded but not part of what the cell is: a rerun from
+#: another checkout, or with the Zoo installed elsewhere, finds the same cells.
+LOCATION_ATTRS = frozenset({"source"})
 
 
 class GridError(ValueError):
@@ -111,7 +114,12 @@ def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[
             if t.state in (TrialState.COMPLETE, TrialState.RUNNING, TrialState.WAITING)
         ]
         for trial in live:
-            different = [name for name, value in attrs.items() if trial.user_attrs.get(name) != value]
+            # what the cell is, not where its entry was read from (a file's path differs between checkouts)
+            different = [
+                name
+                for name, value in attrs.items()
+                if name not in LOCATION_ATTRS and trial.user_attrs.get(name) != value
+            ]
             if different:
                 raise GridError(
                     f"the study already has {cell.method} on {cell.env_id} seed {cell.seed} (trial {trial.number}) "
