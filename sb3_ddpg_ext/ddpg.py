@@ -54,7 +54,10 @@ class DDPG(OffPolicyAlgorithm):
     Unlike SB3, which runs DDPG as TD3 with one critic and the tricks switched off, this class is DDPG itself: one
     critic, no target policy smoothing, no delayed updates. The defaults reproduce SB3's DDPG; the DDPG paper's
     choices (separate learning rates, critic weight decay, the action entering the critic at the second layer,
-    small uniform output initialisation) are one argument away, see :mod:`sb3_ddpg_ext.presets`.
+    small uniform output initialisation) are one argument away, see :mod:`sb3_ddpg_ext.presets`. So are TD3's three
+    changes (Fujimoto et al. 2018, https://arxiv.org/abs/1802.09477), with SB3 TD3's names: clipped double-Q
+    (``policy_kwargs=dict(n_critics=2)``), delayed policy updates (``policy_delay``) and target policy smoothing
+    (``target_policy_noise``, ``target_noise_clip``); all three give SB3's TD3 (see ``docs/algorithm.rst``).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a ``DDPGPolicy`` subclass)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -93,6 +96,12 @@ class DDPG(OffPolicyAlgorithm):
     :param critic_weight_decay: L2 weight decay of the critic's optimiser (DDPG paper: 1e-2)
     :param max_grad_norm: clip the gradient norm of actor and critic to this value (None: no clipping)
     :param critic_loss: ``"mse"`` (SB3, the paper) or ``"huber"`` (smooth L1) for the critic's regression
+    :param policy_delay: the actor and the target networks are updated once every ``policy_delay`` gradient steps
+        (counted on ``_n_updates``, as SB3's TD3); 1 (DDPG) updates them at every step, TD3 uses 2
+    :param target_policy_noise: std of the Gaussian noise added to the target policy's action in the Bellman target
+        (target policy smoothing; TD3: 0.2); 0 (DDPG) adds none and draws no random numbers
+    :param target_noise_clip: the target policy noise is clipped to ``[-target_noise_clip, target_noise_clip]``
+        (TD3: 0.5); only used when ``target_policy_noise > 0``
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param noise_schedule: multiplier of the exploration noise (``action_noise``'s scale, ``param_noise``'s target)
@@ -153,6 +162,9 @@ class DDPG(OffPolicyAlgorithm):
         critic_weight_decay: float = 0.0,
         max_grad_norm: float | None = None,
         critic_loss: str = "mse",
+        policy_delay: int = 1,
+        target_policy_noise: float = 0.0,
+        target_noise_clip: float = 0.5,
         stats_window_size: int = 100,
         noise_schedule: float | str | Schedule | None = None,
         param_noise: AdaptiveParamNoise | float | None = None,
@@ -198,6 +210,9 @@ class DDPG(OffPolicyAlgorithm):
         self.critic_weight_decay = args["critic_weight_decay"]
         self.max_grad_norm = args["max_grad_norm"]
         self.critic_loss = args["critic_loss"]
+        self.policy_delay = args["policy_delay"]
+        self.target_policy_noise = args["target_policy_noise"]
+        self.target_noise_clip = args["target_noise_clip"]
         self.train_impl = args["train_impl"]
         self.check_finite = check_bool("check_finite", check_finite)
         # Noise schedule, parameter noise, seeding and sizing of the action noise (sb3_ddpg_ext.noise.exploration)
@@ -284,7 +299,9 @@ class DDPG(OffPolicyAlgorithm):
     @th.no_grad()
     def compute_target_q(self, data: ReplayBufferSamples | DictReplayBufferSamples) -> th.Tensor:
         """
-        Bellman target ``r + gamma^n * (1 - done) * Q'(s', mu'(s'))``, computed without gradients.
+        Bellman target ``r + gamma^n * (1 - done) * min_i Q'_i(s', a')``, computed without gradients, with
+        ``a' = mu'(s')`` or, with target policy smoothing, ``a' = clip(mu'(s') + clip(eps, -c, c), -1, 1)``,
+        ``eps ~ N(0, target_policy_noise)`` (drawn as SB3's TD3 draws it). With one critic, ``Q'(s', mu'(s'))``.
 
         The buffer's ``dones`` are true terminations only: SB3's buffers record a time-limit truncation as not done
         (``handle_timeout_termination``), so we bootstrap past truncations and never past a terminal state.
@@ -294,7 +311,14 @@ class DDPG(OffPolicyAlgorithm):
         """
         # For n-step replay the discount is gamma**n (unless the episode ended earlier)
         discounts = data.discounts if data.discounts is not None else self.gamma
-        next_q = self.critic_target.q1_forward(data.next_observations, self.actor_target(data.next_observations))
+        next_actions = self.actor_target(data.next_observations)
+        if self.target_policy_noise > 0:  # (no draw at all without smoothing: DDPG's random numbers stay DDPG's)
+            noise = data.actions.clone().normal_(0, self.target_policy_noise)
+            noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
+            next_actions = (next_actions + noise).clamp(-1, 1)
+        # Clipped double-Q: the smallest of the target critics' values (the only one's with one critic)
+        next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+        next_q = next_q.min(dim=1, keepdim=True).values
         return data.rewards + (1 - data.dones) * discounts * next_q
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
@@ -306,6 +330,9 @@ class DDPG(OffPolicyAlgorithm):
         :func:`sb3_ddpg_ext.fast.unsupported_reason`): the same numbers to float tolerance, on flat buffers without
         autograd. Both log the same keys; ``fast_path_fallback`` holds why the last call could not use the fast
         path (None if it could or was not asked).
+
+        With ``policy_delay > 1`` the actor step and the soft updates run only on every ``policy_delay``-th gradient
+        step (SB3's TD3); with several critics each is regressed to the same target and their losses summed.
 
         :param gradient_steps: number of gradient steps
         :param batch_size: minibatch size
@@ -319,31 +346,51 @@ class DDPG(OffPolicyAlgorithm):
         fast = self._fast_path() if gradient_steps > 0 else None
         if fast is not None:
             settings = UpdateSettings(
-                gamma=self.gamma, tau=self.tau, max_grad_norm=self.max_grad_norm, huber=self.critic_loss == "huber"
+                gamma=self.gamma,
+                tau=self.tau,
+                max_grad_norm=self.max_grad_norm,
+                huber=self.critic_loss == "huber",
+                policy_delay=self.policy_delay,
+                target_policy_noise=self.target_policy_noise,
+                target_noise_clip=self.target_noise_clip,
             )
-            # (critic loss, actor loss, mean Q), each the mean over the gradient steps
+            # (critic loss, actor loss or None, each critic's mean Q), each the mean over the gradient steps
             means = fast.train(
-                self.replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env=self._vec_normalize_env
+                self.replay_buffer,
+                gradient_steps,
+                batch_size,
+                settings,
+                vec_normalize_env=self._vec_normalize_env,
+                n_updates=self._n_updates,
             )
             self._n_updates += gradient_steps
             self._record_update(*means)
             return
 
         # --- The reference path: autograd and optimizer.step() ------------------------------------------------------
-        actor_losses, critic_losses, q_means = [], [], []
+        actor_losses: list[float] = []
+        critic_losses: list[float] = []
+        q_means: list[list[float]] = []  # per step, each critic's mean Q(s, a)
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             target_q = self.compute_target_q(data)
 
-            # Critic step
-            current_q = self.critic.q1_forward(data.observations, data.actions)
-            critic_loss = self._critic_loss_fn(current_q, target_q)
+            # Critic step: each critic regressed to the one target, their losses summed (SB3's TD3)
+            current_q = self.critic(data.observations, data.actions)
+            critic_loss = sum(self._critic_loss_fn(q, target_q) for q in current_q)
+            assert isinstance(critic_loss, th.Tensor)
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             if self.max_grad_norm is not None:
                 th.nn.utils.clip_grad_norm_(self._critic_params, self.max_grad_norm)
             self.critic.optimizer.step()
+            critic_losses.append(critic_loss.item())
+            q_means.append([q.mean().item() for q in current_q])
+
+            # Delayed policy updates: the actor and the targets only every policy_delay gradient steps
+            if self._n_updates % self.policy_delay != 0:
+                continue
 
             # Actor step: maximise Q(s, mu(s)) with the critic frozen, so no gradient reaches the critic's weights
             for param in self._critic_params:
@@ -362,12 +409,10 @@ class DDPG(OffPolicyAlgorithm):
             polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
             polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
             polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
-
-            critic_losses.append(critic_loss.item())
             actor_losses.append(actor_loss.item())
-            q_means.append(current_q.mean().item())
 
-        self._record_update(float(np.mean(critic_losses)), float(np.mean(actor_losses)), float(np.mean(q_means)))
+        actor_loss_mean = float(np.mean(actor_losses)) if actor_losses else None
+        self._record_update(float(np.mean(critic_losses)), actor_loss_mean, np.mean(q_means, axis=0).tolist())
 
     def _fast_path(self) -> FastMLPUpdate | None:
         """The fast update of the last call if it still backs the policy, else a new one, else None (and why)."""
@@ -379,15 +424,27 @@ class DDPG(OffPolicyAlgorithm):
         self._fast_update, self.fast_path_fallback = fast, reason
         return fast
 
-    def _record_update(self, critic_loss: float, actor_loss: float, q_mean: float) -> None:
-        """Log the update's losses and mean Q-value; with ``check_finite``, stop on one that is not finite."""
+    def _record_update(self, critic_loss: float, actor_loss: float | None, q_means: list[float]) -> None:
+        """
+        Log the update's losses and mean Q-value (``train/q_mean``: the first critic's); with several critics also
+        ``train/q1_mean``, ``train/q2_mean``... and ``train/q_gap`` (mean of Q1 - Q2). ``actor_loss`` is None when
+        no step of the call updated the actor (``policy_delay``), and then not logged, as SB3's TD3. With
+        ``check_finite``, stop on a value that is not finite.
+        """
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", actor_loss)
+        values = {"the critic loss": critic_loss, "the actor loss": actor_loss, "the mean Q-value": q_means[0]}
+        if actor_loss is not None:
+            self.logger.record("train/actor_loss", actor_loss)
         self.logger.record("train/critic_loss", critic_loss)
-        self.logger.record("train/q_mean", q_mean)
+        self.logger.record("train/q_mean", q_means[0])
+        if len(q_means) > 1:
+            for i, q_mean in enumerate(q_means, start=1):
+                self.logger.record(f"train/q{i}_mean", q_mean)
+                values[f"the mean Q-value of critic {i}"] = q_mean
+            self.logger.record("train/q_gap", q_means[0] - q_means[1])
         if self.check_finite:
-            values = {"the critic loss": critic_loss, "the actor loss": actor_loss, "the mean Q-value": q_mean}
-            guard.check_update(values, self._n_updates, self.num_timesteps)
+            checked = {quantity: value for quantity, value in values.items() if value is not None}
+            guard.check_update(checked, self._n_updates, self.num_timesteps)
 
     def _store_transition(
         self,

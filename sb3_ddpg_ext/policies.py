@@ -28,6 +28,8 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_ddpg_ext.common.validation import check_int
+
 
 def hidden_layers(
     input_dim: int, net_arch: list[int], activation_fn: type[nn.Module], layer_norm: bool = False
@@ -139,10 +141,13 @@ class Actor(BasePolicy):
 
 class Critic(BaseModel):
     """
-    Q-value network ``Q(s, a)`` for DDPG: one network, the action joining at hidden layer ``action_layer``.
+    Q-value networks ``Q_i(s, a)``: ``n_critics`` networks (DDPG: one; TD3's clipped double-Q: two), the action
+    joining each at hidden layer ``action_layer``.
 
-    ``forward`` returns a one-element tuple, as SB3's ``ContinuousCritic`` does, so that code written for SB3's DDPG
-    (``th.cat(critic(obs, actions), dim=1)``) keeps working; ``q1_forward`` returns the tensor itself.
+    As SB3's ``ContinuousCritic``: ``forward`` returns a tuple with each network's Q-values (features extracted once),
+    so that code written for SB3's DDPG and TD3 (``th.cat(critic(obs, actions), dim=1)``) keeps working;
+    ``q1_forward`` returns the first network's, the one the actor follows. The first network keeps release 0.1.0's
+    module names (``obs_net``, ``q_net``); network ``i >= 1`` is ``obs_net_i``, ``q_net_i``.
 
     :param observation_space: Observation space
     :param action_space: Action space
@@ -158,6 +163,8 @@ class Critic(BaseModel):
         output layer
     :param layer_norm: Layer normalisation after each hidden linear layer
     :param output_layer_init: Half-width of the uniform initialisation of the output layer (None: PyTorch default)
+    :param n_critics: Number of Q-networks, built one after the other (as SB3's ``ContinuousCritic``, so the same
+        seed gives the same initial weights as SB3's TD3)
     """
 
     features_extractor: BaseFeaturesExtractor
@@ -175,6 +182,7 @@ class Critic(BaseModel):
         action_layer: int = 0,
         layer_norm: bool = False,
         output_layer_init: float | None = None,
+        n_critics: int = 1,
     ):
         super().__init__(
             observation_space,
@@ -190,18 +198,39 @@ class Critic(BaseModel):
         action_dim = get_action_dim(self.action_space)
         self.share_features_extractor = share_features_extractor
         self.action_layer = action_layer
-        self.n_critics = 1
+        self.n_critics = check_int("n_critics", n_critics, minimum=1)
 
-        # Layers before the action joins (may be empty), then layers taking [hidden, action].
+        # Per network: layers before the action joins (may be empty), then layers taking [hidden, action]
         before, after = net_arch[:action_layer], net_arch[action_layer:]
         joint_dim = (before[-1] if before else features_dim) + action_dim
-        self.obs_net = nn.Sequential(*hidden_layers(features_dim, before, activation_fn, layer_norm))
-        output = nn.Linear(after[-1] if after else joint_dim, 1)
-        init_output_layer(output, output_layer_init)
-        self.q_net = nn.Sequential(*hidden_layers(joint_dim, after, activation_fn, layer_norm), output)
+        self.q_networks: list[tuple[nn.Sequential, nn.Sequential]] = []
+        for idx in range(self.n_critics):
+            obs_net = nn.Sequential(*hidden_layers(features_dim, before, activation_fn, layer_norm))
+            output = nn.Linear(after[-1] if after else joint_dim, 1)
+            init_output_layer(output, output_layer_init)
+            q_net = nn.Sequential(*hidden_layers(joint_dim, after, activation_fn, layer_norm), output)
+            suffix = "" if idx == 0 else f"_{idx}"
+            self.add_module(f"obs_net{suffix}", obs_net)
+            self.add_module(f"q_net{suffix}", q_net)
+            self.q_networks.append((obs_net, q_net))
 
     def forward(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, ...]:
-        return (self.q1_forward(obs, actions),)
+        """
+        Each network's Q-value of (obs, actions), shape (batch, 1) each.
+
+        :param obs: observations
+        :param actions: actions scaled to [-1, 1]
+        :return: the Q-values, one tensor per network
+        """
+        if self.n_critics == 1:  # (a subclass that overrides q1_forward keeps its one-critic forward)
+            return (self.q1_forward(obs, actions),)
+        features = self._features(obs)
+        return tuple(q_net(th.cat([obs_net(features), actions], dim=1)) for obs_net, q_net in self.q_networks)
+
+    def _features(self, obs: PyTorchObs) -> th.Tensor:
+        # A shared features extractor is trained by the actor's loss only (as in SB3)
+        with th.set_grad_enabled(th.is_grad_enabled() and not self.share_features_extractor):
+            return self.extract_features(obs, self.features_extractor)
 
     def q1_forward(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         """
@@ -211,10 +240,7 @@ class Critic(BaseModel):
         :param actions: actions scaled to [-1, 1]
         :return: the Q-values
         """
-        # A shared features extractor is trained by the actor's loss only (as in SB3)
-        with th.set_grad_enabled(th.is_grad_enabled() and not self.share_features_extractor):
-            features = self.extract_features(obs, self.features_extractor)
-        return self.q_net(th.cat([self.obs_net(features), actions], dim=1))
+        return self.q_net(th.cat([self.obs_net(self._features(obs)), actions], dim=1))
 
 
 class DDPGPolicy(BasePolicy):
@@ -232,8 +258,8 @@ class DDPGPolicy(BasePolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the optimizer
-    :param n_critics: Number of critics; DDPG has exactly one. Accepted for compatibility with SB3's DDPG, which
-        passes ``n_critics=1``; any other value is an error.
+    :param n_critics: Number of Q-networks of the critic (default 1, DDPG); 2 with ``min`` over them in the target
+        is TD3's clipped double-Q (the ``n_critics`` of SB3's TD3 policies)
     :param share_features_extractor: Whether to share or not the features extractor between the actor and the critic
     :param critic_action_layer: Hidden layer at whose input the action joins the critic (0: SB3, 1: DDPG paper)
     :param layer_norm: Layer normalisation after each hidden linear layer of actor and critic
@@ -263,8 +289,7 @@ class DDPGPolicy(BasePolicy):
         layer_norm: bool = False,
         output_layer_init: float | None = None,
     ):
-        if n_critics != 1:
-            raise ValueError(f"DDPG uses exactly one critic, got n_critics={n_critics} (use TD3 for twin critics)")
+        n_critics = check_int("n_critics", n_critics, minimum=1)
         if output_layer_init is not None and output_layer_init <= 0:
             raise ValueError(f"output_layer_init must be a positive half-width or None, got {output_layer_init}")
         super().__init__(
@@ -287,6 +312,7 @@ class DDPGPolicy(BasePolicy):
         self.critic_action_layer = critic_action_layer
         self.layer_norm = layer_norm
         self.output_layer_init = output_layer_init
+        self.n_critics = n_critics
         common = {
             "observation_space": self.observation_space,
             "action_space": self.action_space,
@@ -301,6 +327,7 @@ class DDPGPolicy(BasePolicy):
             "net_arch": critic_arch,
             "share_features_extractor": share_features_extractor,
             "action_layer": critic_action_layer,
+            "n_critics": n_critics,
         }
         self._build(lr_schedule)
 
@@ -342,7 +369,7 @@ class DDPGPolicy(BasePolicy):
             dict(
                 net_arch=self.net_arch,
                 activation_fn=self.activation_fn,
-                n_critics=1,
+                n_critics=self.n_critics,
                 lr_schedule=self._dummy_schedule,  # not needed to load the policy alone
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,

@@ -208,8 +208,11 @@ def test_unbounded_action_space_rejected():
 
 
 def test_policy_argument_errors():
-    with pytest.raises(ValueError, match="exactly one critic"):
-        small_model(policy_kwargs=dict(net_arch=[8], n_critics=2))
+    with pytest.raises(ValueError, match="n_critics must be at least 1, got 0"):
+        small_model(policy_kwargs=dict(net_arch=[8], n_critics=0))
+    with pytest.raises(TypeError, match="n_critics must be an integer, got True"):
+        small_model(policy_kwargs=dict(net_arch=[8], n_critics=True))
+    assert small_model(policy_kwargs=dict(net_arch=[8], n_critics=np.int64(2))).critic.n_critics == 2
     with pytest.raises(ValueError, match="action_layer=3 is out of range"):
         small_model(policy_kwargs=dict(net_arch=[8, 8], critic_action_layer=3))
     with pytest.raises(ValueError, match="output_layer_init"):

@@ -54,6 +54,10 @@ def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
             if v["max_grad_norm"] is None
             else check_float("max_grad_norm", v["max_grad_norm"], low=0.0, low_open=True)
         ),
+        # TD3's options (Fujimoto et al. 2018), SB3 TD3's names; absent from models saved before 0.2: DDPG's values
+        "policy_delay": check_int("policy_delay", v.get("policy_delay", 1), minimum=1),
+        "target_policy_noise": check_float("target_policy_noise", v.get("target_policy_noise", 0.0), low=0.0),
+        "target_noise_clip": check_float("target_noise_clip", v.get("target_noise_clip", 0.5), low=0.0),
         "critic_loss": check_choice("critic_loss", v["critic_loss"], CRITIC_LOSSES),
         "train_impl": check_choice("train_impl", v["train_impl"], TRAIN_IMPLS),
         # (models saved by release 0.1.0 have no check_finite: the guard is on for them)

@@ -76,10 +76,11 @@ def actor_layers(actor: Actor) -> list[Dense]:
     return [Dense(linear, act) for linear, act in layers]
 
 
-def critic_layers(critic: Critic) -> tuple[list[Dense], int]:
-    """The critic's layers and the index of the one whose input includes the action."""
-    before = mlp_layers(list(critic.obs_net)) or []
-    after = mlp_layers(list(critic.q_net)) or []
+def critic_layers(critic: Critic, index: int = 0) -> tuple[list[Dense], int]:
+    """The layers of the critic's Q-network ``index`` and the index of the one whose input includes the action."""
+    obs_net, q_net = critic.q_networks[index]
+    before = mlp_layers(list(obs_net)) or []
+    after = mlp_layers(list(q_net)) or []
     action_dim = get_action_dim(critic.action_space)  # flattened: Box actions may have several dimensions
     layers = [Dense(linear, act) for linear, act in before]
     layers += [Dense(linear, act, action_dim if i == 0 else 0) for i, (linear, act) in enumerate(after)]

@@ -59,7 +59,7 @@ def unsupported_reason(policy: DDPGPolicy) -> str | None:
     """
     Why the fast update cannot train ``policy``, or None when it can.
 
-    The fast path needs: actor and critic made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
+    The fast path needs: actor and critic (each of its ``n_critics`` Q-networks) made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
     batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
     ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW``
     optimizers with one parameter group, no amsgrad/maximize/differentiable/capturable, a float learning
@@ -74,7 +74,11 @@ def unsupported_reason(policy: DDPGPolicy) -> str | None:
         cls, base = type(part), Actor if name.startswith("actor") else Critic
         if not isinstance(part, base) or cls.extract_features is not BaseModel.extract_features:
             return f"a {name} that is not {base.__name__}, or overrides extract_features"
-        forward = cls.forward is Actor.forward if base is Actor else cls.q1_forward is Critic.q1_forward
+        forward = (
+            cls.forward is Actor.forward
+            if base is Actor
+            else cls.q1_forward is Critic.q1_forward and cls.forward is Critic.forward
+        )
         if not forward:
             return f"a {name} that overrides its forward pass"
         reason = _features_reason(part)
@@ -89,12 +93,17 @@ def unsupported_reason(policy: DDPGPolicy) -> str | None:
         if not layers or layers[-1][1] != "tanh" or any(act is None for _, act in layers[:-1]):
             return "an actor that is not Linear/activation layers ending in tanh"
     for critic in (policy.critic, policy.critic_target):
-        obs_layers = mlp_layers(list(critic.obs_net))
-        q_layers = mlp_layers(list(critic.q_net))
-        if obs_layers is None or not q_layers or q_layers[-1][1] is not None:
-            return "a critic that is not Linear/activation layers"
-        if any(act is None for _, act in obs_layers + q_layers[:-1]):
-            return "a critic with consecutive Linear layers"
+        # Each of the n_critics Q-networks (clipped double-Q: two), the first being critic.obs_net and critic.q_net
+        networks = getattr(critic, "q_networks", None)
+        if not networks or networks[0] != (critic.obs_net, critic.q_net) or len(networks) != critic.n_critics:
+            return "a critic whose Q-networks are not its q_networks"
+        for obs_net, q_net in networks:
+            obs_layers = mlp_layers(list(obs_net))
+            q_layers = mlp_layers(list(q_net))
+            if obs_layers is None or not q_layers or q_layers[-1][1] is not None:
+                return "a critic that is not Linear/activation layers"
+            if any(act is None for _, act in obs_layers + q_layers[:-1]):
+                return "a critic with consecutive Linear layers"
     for optimizer, part in ((policy.actor.optimizer, policy.actor), (policy.critic.optimizer, policy.critic)):
         reason = optimizer_reason(optimizer)
         if reason is not None:

@@ -41,12 +41,18 @@ class UpdateSettings:
     :param tau: soft update coefficient of the target networks
     :param max_grad_norm: clip each network's gradient norm to this (None: no clipping)
     :param huber: regress the critic with the smooth L1 loss instead of the squared error
+    :param policy_delay: update the actor and the targets every this many gradient steps (TD3: 2)
+    :param target_policy_noise: std of the target policy smoothing noise (0: none, nothing drawn)
+    :param target_noise_clip: the smoothing noise is clipped to plus or minus this
     """
 
     gamma: float
     tau: float
     max_grad_norm: float | None = None
     huber: bool = False
+    policy_delay: int = 1
+    target_policy_noise: float = 0.0
+    target_noise_clip: float = 0.5
 
 
 def get_fast_update(policy: DDPGPolicy, cached: FastMLPUpdate | None) -> tuple[FastMLPUpdate | None, str | None]:
@@ -84,8 +90,11 @@ class FastMLPUpdate:
         self.nets = (self.actor, self.critic, self.actor_target, self.critic_target)
         self.actor_layers = actor_layers(policy.actor)
         self.actor_target_layers = actor_layers(policy.actor_target)
-        self.critic_layers, self.join = critic_layers(policy.critic)
-        self.critic_target_layers, _ = critic_layers(policy.critic_target)
+        # One list of layers per Q-network (clipped double-Q: two); the actor follows the first
+        n_critics = policy.critic.n_critics
+        self.critics_layers = [critic_layers(policy.critic, i)[0] for i in range(n_critics)]
+        self.critic_targets_layers = [critic_layers(policy.critic_target, i)[0] for i in range(n_critics)]
+        self.critic_layers, self.join = self.critics_layers[0], critic_layers(policy.critic)[1]
         space = policy.actor.observation_space
         self.dict_keys = (
             list(cast(CombinedExtractor, policy.actor.features_extractor).extractors)
@@ -119,10 +128,10 @@ class FastMLPUpdate:
         self._sb3_scale = type(policy).scale_action is BasePolicy.scale_action and "scale_action" not in vars(policy)
         self._neg_mean_grads: dict[int, th.Tensor] = {}
         # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
-        # forward, the critic's forward and backward, the actor's forward and backward through the critic
+        # forward, the critics' forward and backward, the actor's forward and backward through the first critic
         actor_macs = sum(layer.weight.numel() for layer in self.actor_layers)
         critic_macs = sum(layer.weight.numel() for layer in self.critic_layers)
-        self.macs_per_sample = 3 * actor_macs + 6 * critic_macs
+        self.macs_per_sample = 3 * actor_macs + (4 * n_critics + 2) * critic_macs
 
     def in_sync(self, policy: DDPGPolicy) -> bool:
         """Whether the flat buffers still back ``policy``'s networks and optimisers (else rebuild this object)."""
@@ -230,7 +239,8 @@ class FastMLPUpdate:
         batch_size: int,
         settings: UpdateSettings,
         vec_normalize_env: VecNormalize | None = None,
-    ) -> tuple[float, float, float]:
+        n_updates: int = 0,
+    ) -> tuple[float, float | None, list[float]]:
         """
         Run ``gradient_steps`` updates on minibatches of ``batch_size`` from ``replay_buffer``.
 
@@ -244,15 +254,19 @@ class FastMLPUpdate:
         :param batch_size: minibatch size
         :param settings: discount, soft update coefficient, gradient clipping and critic loss
         :param vec_normalize_env: the ``VecNormalize`` wrapper whose statistics normalise the batches, or None
-        :return: the mean critic loss, actor loss and Q-value over the steps, as the reference path logs them
+        :param n_updates: gradient steps done before this call (the model's ``_n_updates``): step ``k`` of this call
+            updates the actor and the targets when ``n_updates + k`` is a multiple of ``settings.policy_delay``
+        :return: the mean critic loss, actor loss (None if no step updated the actor) and each critic's mean Q-value
+            over the steps, as the reference path logs them
         """
         threads = th.get_num_threads()
         single = threads > 1 and 2e-6 * self.macs_per_sample * batch_size < SINGLE_THREAD_MFLOP
+        args = (replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env, n_updates)
         if not single:
-            return self._train_steps(replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env)
+            return self._train_steps(*args)
         th.set_num_threads(1)
         try:
-            return self._train_steps(replay_buffer, gradient_steps, batch_size, settings, vec_normalize_env)
+            return self._train_steps(*args)
         finally:
             th.set_num_threads(threads)
 
@@ -263,43 +277,70 @@ class FastMLPUpdate:
         batch_size: int,
         settings: UpdateSettings,
         vec_normalize_env: VecNormalize | None,
-    ) -> tuple[float, float, float]:
+        n_updates: int,
+    ) -> tuple[float, float | None, list[float]]:
         gamma, tau, max_grad_norm, huber = settings.gamma, settings.tau, settings.max_grad_norm, settings.huber
-        actor, critic, join = self.actor_layers, self.critic_layers, self.join
-        logs: list[th.Tensor] = []  # per step: the critic loss, mean Q(s, mu(s)) and mean Q(s, a)
+        noise_std, noise_clip = settings.target_policy_noise, settings.target_noise_clip
+        actor, join = self.actor_layers, self.join
+        critic_logs: list[th.Tensor] = []  # per step: the critic loss and each critic's mean Q(s, a), as sums
+        actor_logs: list[th.Tensor] = []  # per actor step: the sum of Q(s, mu(s))
         with th.no_grad():
-            for _ in range(gradient_steps):
+            for step in range(1, gradient_steps + 1):
                 batch, self.sampler = sample_batch(
                     replay_buffer, batch_size, gamma, vec_normalize_env, self.dict_keys, self.sampler
                 )
                 x, actions, next_x, rewards, bootstrap = batch
 
-                # Bellman target r + (1 - done) * gamma * Q'(s', mu'(s')), from the target networks
+                # Bellman target r + (1 - done) * gamma * min_i Q'_i(s', a'), from the target networks, with
+                # a' = mu'(s') or its smoothed version: the reference's noise, drawn by the same call in the same order
                 next_actions = mlp_forward(self.actor_target_layers, next_x)
-                next_q = mlp_forward(self.critic_target_layers, next_x, next_actions, join)
+                if noise_std > 0:
+                    noise = actions.clone().normal_(0, noise_std).clamp_(-noise_clip, noise_clip)
+                    next_actions = (next_actions + noise).clamp_(-1, 1)
+                next_q = mlp_forward(self.critic_targets_layers[0], next_x, next_actions, join)
+                for target_layers in self.critic_targets_layers[1:]:
+                    next_q = th.minimum(next_q, mlp_forward(target_layers, next_x, next_actions, join))
                 target_q = th.addcmul(rewards, bootstrap, next_q)
 
-                # Critic step: the loss's gradient (what MseLossBackward0 / SmoothL1LossBackward0 give), backward, Adam
-                inputs: list[th.Tensor] = []
-                outputs: list[th.Tensor] = []
-                current_q = mlp_forward(critic, x, actions, join, inputs, outputs)
-                td_error = current_q - target_q
-                if huber:
-                    grad_q = td_error.clamp(-1.0, 1.0).mul_(1.0 / current_q.numel())
-                else:
-                    grad_q = td_error * (2.0 / current_q.numel())
-                mlp_backward(critic, outputs, grad_q, inputs, join)
+                # Critic step: each critic's loss gradient (what MseLossBackward0 / SmoothL1LossBackward0 give, the
+                # sum of the losses passing it unchanged), its backward, then one Adam step over all of them
+                step_logs: list[th.Tensor] = []
+                for critic in self.critics_layers:
+                    inputs: list[th.Tensor] = []
+                    outputs: list[th.Tensor] = []
+                    current_q = mlp_forward(critic, x, actions, join, inputs, outputs)
+                    td_error = current_q - target_q
+                    if huber:
+                        grad_q = td_error.clamp(-1.0, 1.0).mul_(1.0 / current_q.numel())
+                    else:
+                        grad_q = td_error * (2.0 / current_q.numel())
+                    mlp_backward(critic, outputs, grad_q, inputs, join)
+                    # The per-sample losses: their sum (divided below) is the mean, cheaper over this narrow tensor
+                    step_logs.append(
+                        F.smooth_l1_loss(td_error, th.zeros_like(td_error), reduction="none")
+                        if huber
+                        else td_error.square()
+                    )
+                    step_logs.append(current_q)
                 if max_grad_norm is not None:
                     self.critic.clip_grad_norm(max_grad_norm)
                 self.critic.adam_step()
+                critic_logs.append(th.cat(step_logs, dim=1).sum(0))
 
-                # Actor step: ascend Q(s, mu(s)); the gradient goes through the (updated) critic to the action only
+                # Delayed policy updates: the actor and the targets only every policy_delay gradient steps
+                if (n_updates + step) % settings.policy_delay != 0:
+                    continue
+
+                # Actor step: ascend Q_1(s, mu(s)); the gradient goes through the (updated) first critic to the
+                # action only
                 actor_inputs: list[th.Tensor] = []
                 actor_outputs: list[th.Tensor] = []
                 critic_outputs: list[th.Tensor] = []
                 pi = mlp_forward(actor, x, inputs=actor_inputs, outputs=actor_outputs)
-                q_pi = mlp_forward(critic, x, pi, join, outputs=critic_outputs)
-                grad_pi = mlp_backward(critic, critic_outputs, self._grad_of_neg_mean(q_pi), join=join, to_action=True)
+                q_pi = mlp_forward(self.critic_layers, x, pi, join, outputs=critic_outputs)
+                grad_pi = mlp_backward(
+                    self.critic_layers, critic_outputs, self._grad_of_neg_mean(q_pi), join=join, to_action=True
+                )
                 assert grad_pi is not None  # to_action=True returns the gradient with respect to the action
                 mlp_backward(actor, actor_outputs, grad_pi, actor_inputs)
                 if max_grad_norm is not None:
@@ -309,19 +350,14 @@ class FastMLPUpdate:
                 # Soft update of the targets (no batch norm here, so no running statistics to copy)
                 self.critic_target.soft_update_from(self.critic, tau)
                 self.actor_target.soft_update_from(self.actor, tau)
-
-                # The three logged means in one reduction: the loss is the mean of the per-sample losses. A sum
-                # (divided below) costs half as much as a mean over this narrow tensor
-                per_sample_loss = (
-                    F.smooth_l1_loss(td_error, th.zeros_like(td_error), reduction="none")
-                    if huber
-                    else td_error.square()
-                )
-                logs.append(th.cat([per_sample_loss, q_pi, current_q], dim=1).sum(0))
+                actor_logs.append(q_pi.sum(0))
 
             # One host sync for the logs of all the steps
-            values = th.stack(logs).tolist()
-            critic_losses, q_pi_sums, q_sums = zip(*values)
-        # the mean over steps of each step's mean, as the reference path logs them
-        count = len(values) * current_q.shape[0]
-        return sum(critic_losses) / count, -sum(q_pi_sums) / count, sum(q_sums) / count
+            sums = th.stack(critic_logs).tolist()
+            actor_sums = th.stack(actor_logs).tolist() if actor_logs else []
+        # the mean over steps of each step's mean, as the reference path logs them: the critic loss is the sum of
+        # the critics' losses; the actor loss the mean over the steps that updated the actor
+        rows = x.shape[0]
+        columns = [sum(column) / (len(sums) * rows) for column in zip(*sums)]
+        actor_loss = -sum(value for (value,) in actor_sums) / (len(actor_sums) * rows) if actor_sums else None
+        return sum(columns[0::2]), actor_loss, columns[1::2]
