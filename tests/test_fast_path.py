@@ -25,7 +25,8 @@ from sb3_ddpg_ext.fast import flat as flat_module
 from sb3_ddpg_ext.fast import update as update_module
 from sb3_ddpg_ext.fast.sampler import DirectSampler, sample_batch
 
-LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/q_mean", "train/n_updates")
+LOG_KEYS = ("train/critic_loss", "train/actor_loss", "train/q_mean", "train/n_updates", "train/q2_mean", "train/q_gap")
+TD3_SETTINGS = dict(policy_delay=2, target_policy_noise=0.2, target_noise_clip=0.5)
 
 
 def filled_model(impl: str, env="Pendulum-v1", policy="MlpPolicy", fill: int = 120, **kwargs) -> DDPG:
@@ -44,7 +45,7 @@ def run_updates(model: DDPG, calls: int = 6, batch_size: int = 32) -> list[list[
     logs = []
     for i in range(calls):
         model.train(gradient_steps=1 + i % 3, batch_size=batch_size)
-        logs.append([model.logger.name_to_value[key] for key in LOG_KEYS])
+        logs.append([model.logger.name_to_value.get(key, math.nan) for key in LOG_KEYS])
     return logs
 
 
@@ -107,11 +108,45 @@ EQUIVALENCE_CASES = {
     ),
     "full buffer, 2 envs": dict(env=pendulum_2_envs, buffer_size=40),
     "VecNormalize": dict(env=lambda: VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0))),
+    "TD3": dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2), **TD3_SETTINGS),
+    "TD3, 2 envs, n-step, VecNormalize": dict(
+        env=lambda: VecNormalize(make_vec_env("Pendulum-v1", n_envs=2, seed=0)),
+        n_steps=2,
+        policy_kwargs=dict(net_arch=[16, 16], n_critics=2),
+        **TD3_SETTINGS,
+    ),
+    "3 critics, delay 3, clipped noise, huber, clipping, paper options": dict(
+        policy_delay=3,
+        target_policy_noise=0.5,
+        target_noise_clip=0.3,
+        critic_loss="huber",
+        max_grad_norm=0.5,
+        critic_weight_decay=1e-2,
+        policy_kwargs=dict(net_arch=[16, 8], n_critics=3, critic_action_layer=1, output_layer_init=3e-3),
+    ),
+    "TD3, tanh, AdamW, shared extractor": dict(
+        policy_kwargs=dict(
+            net_arch=dict(pi=[16], qf=[24, 8]),
+            activation_fn=nn.Tanh,
+            optimizer_class=th.optim.AdamW,
+            share_features_extractor=True,
+            n_critics=2,
+        ),
+        **TD3_SETTINGS,
+    ),
     "HER, Dict of MultiBinary": dict(
         env=lambda: BitFlippingEnv(n_bits=4, continuous=True, max_steps=4),
         policy="MultiInputPolicy",
         replay_buffer_class=HerReplayBuffer,
         fill=60,
+    ),
+    "TD3, HER": dict(
+        env=lambda: BitFlippingEnv(n_bits=4, continuous=True, max_steps=4),
+        policy="MultiInputPolicy",
+        replay_buffer_class=HerReplayBuffer,
+        fill=60,
+        policy_kwargs=dict(net_arch=[16, 16], n_critics=2),
+        **TD3_SETTINGS,
     ),
 }
 
@@ -130,6 +165,40 @@ def test_fast_and_reference_paths_give_the_same_numbers(case):
     # Same losses, same parameters and optimizer states, to float tolerance
     assert_same_logs(fast_logs, reference_logs)
     assert_same_model(fast, reference)
+
+
+@pytest.mark.parametrize("impl", ["reference", "fast"])
+def test_td3_options_on_both_paths(impl):
+    """Delayed updates leave actor and targets alone between actor steps; smoothing draws from torch's generator."""
+    model = filled_model(impl, policy_kwargs=dict(net_arch=[16, 16], n_critics=2), **TD3_SETTINGS)
+    assert len(model.critic(*[th.zeros(2, n) for n in (3, 1)])) == 2
+    frozen = [p.detach().clone() for net in (model.actor, model.actor_target, model.critic_target) for p in net.parameters()]
+    critic = [p.detach().clone() for p in model.critic.parameters()]
+    model.train(gradient_steps=1, batch_size=32)  # update 1: the critics only
+    assert (model._fast_update is not None) == (impl == "fast")
+    now = [p for net in (model.actor, model.actor_target, model.critic_target) for p in net.parameters()]
+    assert all(th.equal(a, b) for a, b in zip(frozen, now))
+    assert not any(th.equal(a, b) for a, b in zip(critic, model.critic.parameters()))
+    assert "train/actor_loss" not in model.logger.name_to_value  # no actor step: not logged (SB3's TD3)
+    values = model.logger.name_to_value
+    assert values["train/q_mean"] == values["train/q1_mean"]
+    assert values["train/q_gap"] == pytest.approx(values["train/q1_mean"] - values["train/q2_mean"])
+    model.train(gradient_steps=1, batch_size=32)  # update 2: the actor and the targets too
+    now = [p for net in (model.actor, model.actor_target, model.critic_target) for p in net.parameters()]
+    assert not any(th.equal(a, b) for a, b in zip(frozen, now))
+    assert np.isfinite(model.logger.name_to_value["train/actor_loss"])
+    # Smoothing draws one (batch, action_dim) tensor of normals per update, as SB3's TD3; without it, none
+    state = th.get_rng_state()
+    model.train(gradient_steps=3, batch_size=32)
+    after = th.get_rng_state()
+    th.set_rng_state(state)
+    for _ in range(3):
+        th.zeros(32, 1).normal_(0, 0.2)
+    assert th.equal(th.get_rng_state(), after)
+    model.target_policy_noise = 0.0
+    state = th.get_rng_state()
+    model.train(gradient_steps=3, batch_size=32)
+    assert th.equal(th.get_rng_state(), state)
 
 
 def test_single_tensor_adam_formula_where_the_fused_kernel_is_missing(monkeypatch):
