@@ -131,8 +131,9 @@ class StopAt(BaseCallback):
         return self.num_timesteps < self.step
 
 
-def make_model(env, train_impl: str = "reference") -> DDPG:
+def make_model(env, train_impl: str = "reference", **kwargs) -> DDPG:
     noise = OUNoise(np.zeros(1), 0.3 * np.ones(1))
+    kwargs.setdefault("policy_kwargs", dict(net_arch=[16, 16]))
     return DDPG(
         "MlpPolicy",
         env,
@@ -141,9 +142,9 @@ def make_model(env, train_impl: str = "reference") -> DDPG:
         learning_starts=50,
         batch_size=32,
         buffer_size=2000,
-        policy_kwargs=dict(net_arch=[16, 16]),
         seed=3,
         train_impl=train_impl,
+        **kwargs,
     )
 
 
@@ -171,6 +172,24 @@ def test_python_api_resumes_exactly_on_the_fast_path(tmp_path):
     stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
     resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total and resumed._fast_update is not None
+    assert same_weights(whole, resumed)
+
+
+# TD3's three options; a delay of 3 so that the resumed run must count its updates from the checkpoint's
+TD3_KWARGS = dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=3, target_policy_noise=0.2)
+
+
+@pytest.mark.parametrize("impl", ["reference", "fast"])
+def test_td3_settings_resume_exactly(tmp_path, impl):
+    """The smoothing noise comes from torch's generator: its state is in the checkpoint (rng.pt)."""
+    total = 600
+    whole = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), impl, **TD3_KWARGS)
+    whole.learn(total)
+    stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), impl, **TD3_KWARGS)
+    stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
+    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    assert resumed.num_timesteps == total and (resumed._fast_update is not None) == (impl == "fast")
+    assert (resumed.policy_delay, resumed.target_policy_noise, resumed.critic.n_critics) == (3, 0.2, 2)
     assert same_weights(whole, resumed)
 
 

@@ -242,6 +242,9 @@ ROUND_TRIPS = {
     "sb3_noise": dict(n_envs=2, action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))),
     "sb3_ou_noise": dict(action_noise=OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.1 * np.ones(1))),
     "huber_clip_decay": dict(critic_loss="huber", max_grad_norm=1.0, critic_weight_decay=1e-3, train_freq=(2, "step")),
+    "td3_options": dict(
+        policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=2, target_policy_noise=0.2, target_noise_clip=0.3
+    ),
 }
 
 
@@ -261,6 +264,9 @@ def test_round_trip_weights_only_acts_alike(tmp_path, case):
     assert loaded.learning_rate == model.learning_rate
     assert loaded.critic_learning_rate == model.critic_learning_rate
     assert loaded.train_freq == model.train_freq and loaded.critic_loss == model.critic_loss
+    for name in ("policy_delay", "target_policy_noise", "target_noise_clip"):
+        assert getattr(loaded, name) == getattr(model, name)
+    assert loaded.critic.n_critics == model.critic.n_critics
     if model.action_noise is not None:
         # Both loads seed NumPy's global generator (and SB3's noises, which draw from it) from the model's seed
         draws = []
@@ -286,9 +292,15 @@ def test_dict_observations_multi_input_policy(tmp_path):
         np.testing.assert_array_equal(loaded._last_obs[key], model._last_obs[key])
 
 
-def test_weights_only_and_unpickling_loads_train_on_identically(tmp_path):
+@pytest.mark.parametrize("td3", [False, True])
+def test_weights_only_and_unpickling_loads_train_on_identically(tmp_path, td3):
     """Both loads give the same model: trained on with the same env, they end with the same weights, bit for bit."""
-    model = trained(make_vec_env("Pendulum-v1", n_envs=2, seed=0), action_noise=OUNoise(np.zeros(1), 0.2))
+    options = (
+        dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=2, target_policy_noise=0.2)
+        if td3
+        else {}
+    )
+    model = trained(make_vec_env("Pendulum-v1", n_envs=2, seed=0), action_noise=OUNoise(np.zeros(1), 0.2), **options)
     model.save(tmp_path / "m.zip")
     results = []
     for weights_only in (False, True):
@@ -384,6 +396,9 @@ HOSTILE = {
     "schedule": (lambda m: m["exploration"].update(noise_schedule="sin_1"), r"unknown schedule 'sin_1'"),
     "policy": (lambda m: m.update(policy="os.system"), r"policy must be one of"),
     "format": (lambda m: m.update(format_version=99), r"manifest format 99"),
+    "policy_delay": (lambda m: m["arguments"].update(policy_delay=0), r"policy_delay must be at least 1, got 0"),
+    "target_noise": (lambda m: m["arguments"].update(target_policy_noise=-0.1), r"target_policy_noise must be"),
+    "n_critics": (lambda m: m["arguments"].update(policy_kwargs="dict(n_critics=0)"), r"n_critics must be at least 1"),
     "not_representable": (lambda m: m["not_representable"].append("x: y"), r"weights_only=False"),
 }
 

@@ -81,7 +81,7 @@ _SCHEDULES = ("learning_rate", "actor_learning_rate", "critic_learning_rate")
 _PLAIN = (
     "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "gradient_steps", "optimize_memory_usage",
     "n_steps", "tensorboard_log", "verbose", "seed", "critic_weight_decay", "max_grad_norm", "critic_loss",
-    "train_impl",
+    "train_impl", "policy_delay", "target_policy_noise", "target_noise_clip",
 )  # fmt: skip
 _BUFFERS = ("ReplayBuffer", "DictReplayBuffer", "NStepReplayBuffer", "HerReplayBuffer")
 _TRUST = "load it with weights_only=False, which unpickles its data: only for files you trust"
