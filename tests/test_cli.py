@@ -148,6 +148,21 @@ def test_preset_replaces_the_algorithm_settings(tmp_path, tiny_file, capsys):
             "key 'gama': unknown key for DDPG (did you mean 'gamma'?)",
         ),
         ("Pendulum-v1:\n  n_timesteps: 10\n  policy: 'MlpPolicy'\n", "Pendulum-v7", "unknown env id 'Pendulum-v7'"),
+        *(
+            (
+                f"Pendulum-v1:\n  n_timesteps: 10\n  policy: 'MlpPolicy'\n  {line}\n",
+                "Pendulum-v1",
+                message,
+            )
+            for line, message in (
+                ("policy_delay: 0", "key 'policy_delay': policy_delay must be at least 1, got 0"),
+                ("policy_delay: true", "key 'policy_delay': policy_delay must be an integer, got True"),
+                ("target_policy_noise: -0.2", "key 'target_policy_noise': target_policy_noise must be non-negative"),
+                ("target_noise_clip: -1", "key 'target_noise_clip': target_noise_clip must be non-negative"),
+                ('policy_kwargs: "dict(n_critics=0)"', "key 'policy_kwargs': n_critics must be at least 1, got 0"),
+                ('policy_kwargs: "dict(n_critics=True)"', "key 'policy_kwargs': n_critics must be an integer"),
+            )
+        ),
     ],
 )
 def test_errors_are_reported_without_a_traceback(tmp_path, capsys, text, env, message):
@@ -156,7 +171,7 @@ def test_errors_are_reported_without_a_traceback(tmp_path, capsys, text, env, me
     assert run_train(tmp_path, "--env", env, "--hyperparams", str(path)) == 2
     err = capsys.readouterr().err
     assert f"error: {path}" in err and message in err
-    assert "Traceback" not in err
+    assert "Traceback" not in err and sum("error:" in line for line in err.splitlines()) == 1
     assert not (tmp_path / "logs").exists()
 
 

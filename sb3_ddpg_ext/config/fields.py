@@ -285,6 +285,11 @@ def check_policy_kwargs(where: Where, policy_class: type, value: Any) -> dict[st
                     "policy_kwargs",
                     f"net_arch must be a list of positive layer sizes (or a dict of them), got {arch!r}",
                 )
+    if "n_critics" in kwargs:  # TD3's clipped double-Q: the policy's own check and message
+        try:
+            kwargs["n_critics"] = check_int("n_critics", kwargs["n_critics"], minimum=1)
+        except (TypeError, ValueError) as error:
+            raise where.error("policy_kwargs", str(error)) from None
     for name in ("optimizer_kwargs", "features_extractor_kwargs"):
         if name in kwargs and not isinstance(kwargs[name], dict):
             raise where.error("policy_kwargs", f"{name} must be a mapping, got {kwargs[name]!r}")
