@@ -539,3 +539,31 @@ def test_the_ou_theta_is_searched_and_reaches_the_noise():
     run.close()
     gaussian = space.to_overrides({"noise_type": "normal", "noise_std": 0.2})
     assert gaussian["noise_theta"] is None  # an entry's theta does not survive a switch to Gaussian noise
+
+
+def test_td3_options_are_dimensions_off_by_default(tmp_path):
+    """TD3's options are searched only when asked for; a trial's values reach the model (n_critics in policy_kwargs)."""
+    from sb3_ddpg_ext.run.build import build_run
+
+    td3_names = {"n_critics", "policy_delay", "target_policy_noise", "target_noise_clip"}
+    assert not td3_names & set(default_space().names) and not td3_names & set(load_space().names)
+    assert td3_names <= set(default_space(td3=True).names)
+    path = tmp_path / "space.yml"
+    path.write_text("n_critics: {}\npolicy_delay: {choices: [1, 2]}\ntarget_policy_noise: {}\ntarget_noise_clip: {}\n")
+    config = resolve_config("Pendulum-v1")
+    space = load_space(path, config)
+    assert space["policy_delay"].choices == (1, 2) and space["n_critics"].choices == (1, 2)
+    params = {"net_arch": "64x64", "n_critics": 2, "policy_delay": 2, "target_policy_noise": 0.2, "target_noise_clip": 0.5}
+    overrides = space.to_overrides(params, config.hyperparams)
+    run = build_run(config.with_overrides(overrides), seed=0, with_eval_env=False)
+    model = run.model
+    assert model.critic.n_critics == 2 and model.policy.net_arch == [64, 64]
+    assert (model.policy_delay, model.target_policy_noise, model.target_noise_clip) == (2, 0.2, 0.5)
+    run.close()
+    # A bound the constructor refuses is an error when the space is loaded
+    path.write_text("policy_delay: {choices: [0, 2]}\n")
+    with pytest.raises(HyperparamsError, match="policy_delay must be at least 1"):
+        load_space(path, config)
+    path.write_text("n_critics: {choices: [0, 2]}\n")
+    with pytest.raises(HyperparamsError, match="n_critics must be at least 1"):
+        load_space(path, config)

@@ -30,6 +30,17 @@ dimension                      default range                           entry key
 ``goal_selection_strategy``
 =============================  ======================================  ===============================================
 
+**TD3's options** (Fujimoto et al. 2018) are dimensions that are off by default: the default space searches DDPG.
+A space file turns one on by naming it, with ``{}`` for the range below or a range of its own
+(``n_critics: {}``, ``policy_delay: {choices: [1, 2]}``); ``default_space(td3=True)`` has all four.
+
+=============================  ======================================  ===============================================
+``n_critics``                  1, 2                                    ``n_critics`` of ``policy_kwargs`` (rest kept)
+``policy_delay``               1, 2, 3                                 ``policy_delay``
+``target_policy_noise``        0, 0.1, 0.2, 0.3                        ``target_policy_noise``
+``target_noise_clip``          0.3, 0.5, 1.0 (when the noise is > 0)   ``target_noise_clip``
+=============================  ======================================  ===============================================
+
 Net architectures are stored in a study as strings (``"64x64"``), Optuna's categorical values being scalars.
 
 **Fixed values.** Every dimension above is searched unless the space file marks it ``fixed: true``; a fixed
@@ -86,13 +97,19 @@ INT_KEYS = (
     "gradient_steps",
     "n_sampled_goal",
     "n_steps",
+    "n_critics",
+    "policy_delay",
 )
 HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
+#: TD3's options: dimensions only when asked for (a space file naming them, or ``default_space(td3=True)``)
+TD3_DIMENSIONS = ("n_critics", "policy_delay", "target_policy_noise", "target_noise_clip")
+#: Dimensions that set a key of ``policy_kwargs`` (the entry's other ``policy_kwargs`` are kept)
+POLICY_KWARGS_DIMENSIONS = ("net_arch", "n_critics")
 NOT_SEARCHABLE = {
     "n_timesteps": "the budget is --n-timesteps",
     "ou_theta": "it is called noise_theta (the entry's key for the Ornstein-Uhlenbeck noise's theta)",
     "policy": "the policy is the entry's",
-    "policy_kwargs": "search net_arch instead (the entry's other policy_kwargs are kept)",
+    "policy_kwargs": "search net_arch or n_critics instead (the entry's other policy_kwargs are kept)",
     "replay_buffer_kwargs": "search n_sampled_goal and goal_selection_strategy instead",
 }
 SPEC_KEYS = ("low", "high", "log", "choices", "fixed")
@@ -206,6 +223,10 @@ def default_dimensions() -> list[Dimension]:
         Dimension("noise_floor", "float", 0.0, 0.5, when=("noise_schedule", decaying)),
         Dimension("n_sampled_goal", "int", 1, 5),
         Dimension("goal_selection_strategy", "categorical", choices=("final", "episode", "future")),
+        Dimension("n_critics", "categorical", choices=(1, 2)),
+        Dimension("policy_delay", "categorical", choices=(1, 2, 3)),
+        Dimension("target_policy_noise", "categorical", choices=(0.0, 0.1, 0.2, 0.3)),
+        Dimension("target_noise_clip", "categorical", choices=(0.3, 0.5, 1.0), when=("target_policy_noise", (0.1, 0.2, 0.3))),
     ]
 
 
@@ -316,9 +337,10 @@ class SearchSpace:
         base = {} if base is None else base
         out: dict[str, Any] = {}
         her: dict[str, Any] = {}
+        policy: dict[str, Any] = {}
         for name, value in params.items():
-            if name == "net_arch":
-                out["policy_kwargs"] = _merge_kwargs(base.get("policy_kwargs"), {"net_arch": _arch(value)}, name)
+            if name in POLICY_KWARGS_DIMENSIONS:
+                policy[name] = _arch(value) if name == "net_arch" else value
             elif name == "noise_schedule":
                 prefix = SCHEDULE_KINDS[value]
                 floor = params.get("noise_floor", 0.0)
@@ -331,6 +353,8 @@ class SearchSpace:
                 out[name] = value
         if out.get("noise_type") == "normal":
             out["noise_theta"] = None  # an entry's OU theta does not apply to Gaussian noise
+        if policy:
+            out["policy_kwargs"] = _merge_kwargs(base.get("policy_kwargs"), policy, "policy_kwargs")
         if her:
             out["replay_buffer_kwargs"] = _merge_kwargs(base.get("replay_buffer_kwargs"), her, "replay_buffer_kwargs")
         for dim in self.dimensions:
@@ -348,12 +372,17 @@ def uses_her(config: ZooConfig | None) -> bool:
     return buffer is not None and buffer.__name__ == "HerReplayBuffer"
 
 
-def default_space(her: bool = False) -> SearchSpace:
+def default_space(her: bool = False, td3: bool = False) -> SearchSpace:
     """
     :param her: include HER's dimensions (``n_sampled_goal``, ``goal_selection_strategy``)
+    :param td3: include TD3's options (:data:`TD3_DIMENSIONS`)
     :return: the default DDPG search space
     """
-    dims = [d for d in default_dimensions() if her or d.name not in HER_DIMENSIONS]
+    dims = [
+        d
+        for d in default_dimensions()
+        if (her or d.name not in HER_DIMENSIONS) and (td3 or d.name not in TD3_DIMENSIONS)
+    ]
     return SearchSpace(tuple(dims))
 
 

@@ -16,6 +16,7 @@ from sb3_ddpg_ext.tuning.space import (
     NOT_SEARCHABLE,
     SCHEDULE_KINDS,
     SPEC_KEYS,
+    TD3_DIMENSIONS,
     Dimension,
     SearchSpace,
     arch_name,
@@ -91,12 +92,18 @@ def load_space(
     if not her:
         for name in HER_DIMENSIONS:
             dims.pop(name)
+    # TD3's options are off unless the file names them ({}: their default range)
+    optional = {name: dims.pop(name) for name in TD3_DIMENSIONS}
     fixed: list[str] = []
     where = None if path is None else str(path)
     changes = {} if path is None else load_hyperparams_file(path)
     for name, spec in changes.items():
         if name in NOT_SEARCHABLE:
             raise HyperparamsError(f"cannot be searched: {NOT_SEARCHABLE[name]}", file=where, key=name)
+        if name in optional and name not in dims:
+            dims[name] = optional[name]
+            if not spec:
+                continue
         unknown = sorted(set(spec) - set(SPEC_KEYS))
         if unknown:
             raise HyperparamsError(f"unknown settings {unknown}: expected {list(SPEC_KEYS)}", file=where, key=name)
