@@ -16,6 +16,25 @@ name            algorithm           settings
                                     settings on SB3's implementation): the baseline our DDPG is compared to
 ==============  ==================  ==========================================================================
 
+**The ladder from DDPG to TD3** (Fujimoto et al. 2018, the ablation of its section 6.1): each rung is our DDPG with
+TD3's base settings (those of the ``td3`` preset: lr 1e-3, buffer 1e6, batch 256, tau 0.005, gamma 0.99, learning
+starts at 100 steps, [400, 300], Gaussian exploration noise of std 0.1) and one of TD3's three changes, or all three;
+so only that change differs between two rungs, and ``ladder-td3`` is the ``td3`` preset on our (fast) update.
+
+=================  =================================  =====================================================
+name               change to DDPG                     options
+=================  =================================  =====================================================
+``ladder-ddpg``    none: DDPG with TD3's settings     ``n_critics=1``, ``policy_delay=1``, no target noise
+``ladder-cdq``     + clipped double-Q                 ``policy_kwargs=dict(n_critics=2)``
+``ladder-delay``   + delayed policy updates           ``policy_delay=2``
+``ladder-smooth``  + target policy smoothing          ``target_policy_noise=0.2``, ``target_noise_clip=0.5``
+``ladder-td3``     all three: TD3                     the three above
+=================  =================================  =====================================================
+
+``sb3-ddpg-ext compare --presets ladder-ddpg,ladder-cdq,ladder-delay,ladder-smooth,ladder-td3,td3,sac`` runs the
+ladder beside SB3's TD3 and SAC (with ``--diagnostics``, each method's critic overestimation too); see
+``docs/algorithm.rst``.
+
 Each preset is written in the form of a YAML entry (the keys of ``hyperparams/ddpg_ext.yml``, without the env's
 setup) and built by the same reader, :func:`sb3_ddpg_ext.config.parse_entry`: a preset, a YAML entry and a
 preset applied to a YAML entry (:func:`apply_preset`, what ``sb3-ddpg-ext train --preset`` does) all reach the
@@ -79,6 +98,31 @@ class Preset:
 def _preset(name: str, algo: str, summary: str, reference: str, **hyperparams: Any) -> Preset:
     return Preset(name, algo, summary, reference, MappingProxyType(hyperparams))
 
+
+#: TD3's base settings (SB3's TD3 defaults, the TD3 paper's exploration noise), shared by the rungs of the ladder.
+_TD3_BASE: dict[str, Any] = dict(
+    learning_rate=1e-3,
+    buffer_size=1_000_000,
+    learning_starts=100,
+    batch_size=256,
+    tau=0.005,
+    gamma=0.99,
+    train_freq=1,
+    gradient_steps=1,
+    noise_type="normal",
+    noise_std=0.1,
+)
+_CDQ = {"policy_kwargs": {"net_arch": [400, 300], "n_critics": 2}}
+_DELAY = {"policy_delay": 2}
+_SMOOTH = {"target_policy_noise": 0.2, "target_noise_clip": 0.5}
+_TD3_PAPER = "Fujimoto et al. 2018, Addressing function approximation error in actor-critic methods"
+_LADDER = (
+    ("ladder-ddpg", "DDPG with TD3's base settings: the ladder's first rung", {}),
+    ("ladder-cdq", "DDPG + clipped double-Q (two critics, min in the target)", _CDQ),
+    ("ladder-delay", "DDPG + delayed policy updates (actor and targets every 2 critic steps)", _DELAY),
+    ("ladder-smooth", "DDPG + target policy smoothing (noise 0.2 clipped at 0.5)", _SMOOTH),
+    ("ladder-td3", "DDPG + all three changes: TD3 on our update", {**_CDQ, **_DELAY, **_SMOOTH}),
+)
 
 #: The presets by name.
 PRESETS: Mapping[str, Preset] = MappingProxyType(
@@ -168,6 +212,16 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 gradient_steps=1,
                 policy_kwargs={"net_arch": [400, 300]},
             ),
+            *(
+                _preset(
+                    name,
+                    "ddpg_ext",
+                    summary,
+                    f"{_TD3_PAPER}, section 6.1 (ablation); stable_baselines3.TD3's defaults",
+                    **{**_TD3_BASE, "policy_kwargs": {"net_arch": [400, 300]}, **change},
+                )
+                for name, summary, change in _LADDER
+            ),
         )
     }
 )
@@ -209,7 +263,8 @@ def get_preset(
     """
     The algorithm class and constructor arguments of a preset: ``algo_class(env=env, **kwargs)`` builds it.
 
-    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``)
+    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``, the
+        ladder's ``"ladder-..."``)
     :param action_space: the env's action space, needed by the presets with action noise (the noise is sized to it)
     :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
     :param n_envs: number of envs the noise is for

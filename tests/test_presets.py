@@ -127,3 +127,48 @@ def test_sb3_ddpg_is_stable_baselines3s_ddpg_with_its_defaults(env):
     assert preset.action_noise is None and preset.policy.net_arch == default.policy.net_arch
     # the same settings as the 'ddpg' preset, on SB3's implementation
     assert dict(PRESETS["sb3-ddpg"].hyperparams) == dict(PRESETS["ddpg"].hyperparams)
+
+
+LADDER = ["ladder-ddpg", "ladder-cdq", "ladder-delay", "ladder-smooth", "ladder-td3"]
+
+
+def test_the_ladder_changes_one_thing_at_a_time(env):
+    assert set(LADDER) <= set(list_presets())
+    base = dict(PRESETS["ladder-ddpg"].hyperparams)
+    changes = {
+        "ladder-cdq": {"policy_kwargs"},
+        "ladder-delay": {"policy_delay"},
+        "ladder-smooth": {"target_policy_noise", "target_noise_clip"},
+        "ladder-td3": {"policy_kwargs", "policy_delay", "target_policy_noise", "target_noise_clip"},
+    }
+    for name, keys in changes.items():
+        hyperparams = dict(PRESETS[name].hyperparams)
+        changed = {key for key in {*base, *hyperparams} if base.get(key) != hyperparams.get(key)}
+        assert changed == keys, name
+    # Our TD3 has the td3 preset's settings (SB3's TD3 has two critics by default)
+    td3 = dict(PRESETS["td3"].hyperparams)
+    ours = dict(PRESETS["ladder-td3"].hyperparams)
+    assert ours.pop("policy_kwargs") == {**td3.pop("policy_kwargs"), "n_critics": 2}
+    assert {k: v for k, v in ours.items() if k not in ("train_freq", "gradient_steps")} == td3
+    expected = {
+        "ladder-ddpg": (1, 1, 0.0),
+        "ladder-cdq": (2, 1, 0.0),
+        "ladder-delay": (1, 2, 0.0),
+        "ladder-smooth": (1, 1, 0.2),
+        "ladder-td3": (2, 2, 0.2),
+    }
+    for name, (n_critics, delay, noise) in expected.items():
+        algo_class, kwargs = get_preset(name, env.action_space, seed=0)
+        model = algo_class(env=env, seed=0, **kwargs)
+        assert algo_class is DDPG and model.train_impl == "fast"
+        assert (model.critic.n_critics, model.policy_delay, model.target_policy_noise) == (n_critics, delay, noise)
+        assert model.batch_size == 256 and model.policy.net_arch == [400, 300]
+        np.testing.assert_allclose(model.action_noise.sigma, [0.1])
+
+
+def test_compare_accepts_the_ladder():
+    from sb3_ddpg_ext.compare.methods import list_methods, resolve_method
+
+    assert {*LADDER, "td3", "sac"} <= set(list_methods())
+    config = resolve_method("ladder-td3", "Pendulum-v1")
+    assert config.model_kwargs["policy_delay"] == 2 and config.model_kwargs["policy_kwargs"]["n_critics"] == 2

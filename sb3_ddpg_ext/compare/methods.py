@@ -3,7 +3,7 @@ What a comparison compares: methods, each one way of getting a checked entry for
 
 =====================  ===========================================================================================
 ``ddpg-ext``           our DDPG with the env's entry of ``--hyperparams`` (default: ``hyperparams/ddpg_ext.yml``)
-preset names           :data:`sb3_ddpg_ext.presets.PRESETS` (``ddpg``, ``ddpg-paper``, ``td3``, ``sac``,
+preset names           :data:`sb3_ddpg_ext.presets.PRESETS` (``ddpg``, ``ddpg-paper``, ``td3``, ``sac``, ``ladder-*``,
                        ``sb3-ddpg``) applied to the env's entry of ``--hyperparams``: the preset's algorithm settings,
                        the entry's env setup (:func:`sb3_ddpg_ext.presets.apply_preset`)
 ``zoo-ddpg``,          SB3's DDPG, TD3 or SAC with the env's entry of the RL Zoo's own tuned file
