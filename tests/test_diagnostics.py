@@ -124,3 +124,36 @@ def test_q_stats_of_one_critic_and_of_sac(algo):
     recorded = stats.record()
     assert recorded["q_min"] <= recorded["q_mean"] <= recorded["q_max"]
     assert ("critic_gap_mean" in recorded) == (algo is SAC)  # DDPG has one critic, SAC two
+
+
+@pytest.mark.parametrize("algo", ["ddpg-twin", TD3])
+def test_twin_critics_each_logged_with_their_gap(algo, tmp_path):
+    """Our DDPG with n_critics=2 and SB3's TD3 alike: each critic's Q and bias, their gap, the bias of their min."""
+    kwargs = tiny()
+    if algo == "ddpg-twin":
+        kwargs["policy_kwargs"]["n_critics"] = 2
+        model = DDPG("MlpPolicy", "Pendulum-v1", seed=0, policy_delay=2, target_policy_noise=0.2, **kwargs)
+    else:
+        model = TD3("MlpPolicy", "Pendulum-v1", seed=0, **kwargs)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    stats = QStatsCallback(log_freq=10**9)
+    eval_env = make_vec_env("Pendulum-v1", n_envs=1, seed=1)
+    evaluation = OverestimationCallback(eval_env, eval_freq=200, n_eval_episodes=1)
+    model.learn(400, callback=[stats, evaluation], log_interval=1)
+    recorded = stats.record()
+    assert {"q1_mean", "q2_mean", "critic_gap_mean", "q_min_critics_mean"} <= set(recorded)
+    assert recorded["q1_mean"] == pytest.approx(recorded["q_mean"])
+    assert recorded["critic_gap_mean"] == pytest.approx(recorded["q1_mean"] - recorded["q2_mean"], abs=1e-5)
+    assert recorded["q_min_critics_mean"] <= min(recorded["q1_mean"], recorded["q2_mean"]) + 1e-6
+    result = evaluation.evaluations[-1]
+    assert len(result["critic_biases"]) == 2 and result["critic_biases"][0] == pytest.approx(result["bias"])
+    assert result["min_critics_bias"] <= min(result["critic_biases"]) + 1e-6
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    expected = {
+        "diagnostics/overestimation_bias_q2",
+        "diagnostics/overestimation_bias_min_critics",
+        "diagnostics/eval_q_gap",
+    }
+    assert expected <= set(header)
+    if algo == "ddpg-twin":  # and the update logs both critics (train/q_mean is the first's, as with one critic)
+        assert {"train/q_mean", "train/q1_mean", "train/q2_mean", "train/q_gap"} <= set(header)

@@ -2,13 +2,15 @@
 Callbacks of the diagnostics, for any training with our DDPG, SB3's DDPG and TD3, or SAC.
 
 * :class:`QStatsCallback`: every ``log_freq`` steps, Q of a batch sampled from the replay buffer: mean, min, max,
-  a histogram (TensorBoard), Q of the policy's own action, and with twin critics (TD3, SAC) the gap between them.
+  a histogram (TensorBoard), Q of the policy's own action, and with twin critics (TD3, SAC, our DDPG with
+  ``n_critics=2``) each critic's mean and the gap between them.
 * :class:`OverestimationCallback`: every ``eval_freq`` steps, deterministic episodes on an evaluation env, with the
   critic's ``Q(s_t, a_t)`` against the discounted return observed from ``s_t``
   (:func:`sb3_ddpg_ext.diagnostics.overestimation_bias`); it is also an evaluation (mean return over the episodes).
 
 The critic is the algorithm's ``critic`` and its first Q-network (``q1_forward``): DDPG's only one, TD3's first (the
-one its actor follows), SAC's first. SAC's policy is stochastic: its critic is evaluated at the action the
+one its actor follows), SAC's first. With several critics, each critic's bias and that of their minimum (what
+clipped double-Q bootstraps from) are estimated too. SAC's policy is stochastic: its critic is evaluated at the action the
 evaluation takes, the deterministic one (the mean squashed by tanh), so for SAC the bias is that of the soft Q of
 the deterministic policy, which includes the entropy bonus SAC's targets carry.
 """
@@ -54,8 +56,8 @@ class QStatsCallback(BaseCallback):
     """
     Log Q statistics of sampled replay batches under ``diagnostics/``: ``q_mean``, ``q_min``, ``q_max``,
     ``q_policy_mean`` (Q of the policy's deterministic action), ``q_histogram`` (TensorBoard only); with twin
-    critics ``critic_gap_mean`` (mean of Q1 - Q2), ``critic_gap_abs_mean`` and ``q_min_critics_mean`` (mean of
-    min(Q1, Q2), what TD3's and SAC's targets use).
+    critics ``q1_mean``, ``q2_mean``... (each critic's), ``critic_gap_mean`` (mean of Q1 - Q2),
+    ``critic_gap_abs_mean`` and ``q_min_critics_mean`` (mean of min(Q1, Q2), what TD3's and SAC's targets use).
 
     :param log_freq: every this many calls (steps of the vectorised env)
     :param batch_size: size of the sampled batch (default: the model's)
@@ -96,6 +98,7 @@ class QStatsCallback(BaseCallback):
             "q_policy_mean": float(q_policy.mean()),
         }
         if len(values) >= 2:
+            stats.update({f"q{i}_mean": float(value.mean()) for i, value in enumerate(values, start=1)})
             gap = values[0] - values[1]
             stats["critic_gap_mean"] = float(gap.mean())
             stats["critic_gap_abs_mean"] = float(gap.abs().mean())
@@ -111,7 +114,8 @@ class QStatsCallback(BaseCallback):
 class EvaluationResult(dict):
     """One evaluation: ``step``, ``mean_return``, ``std_return``, ``returns``, ``lengths``, the bias estimate's
     fields (``bias``, ``normalised_bias``, ``mean_q``, ``mean_discounted_return``, ``n_bias_states``) and ``time``
-    (seconds the evaluation took)."""
+    (seconds the evaluation took); with several critics also ``critic_biases`` and ``critic_mean_qs`` (one per
+    critic) and ``min_critics_bias`` (the bias of their minimum)."""
 
 
 def evaluate_with_q(
@@ -135,6 +139,8 @@ def evaluate_with_q(
     gamma = float(getattr(model, "gamma", 0.99) if gamma is None else gamma)
     tail = default_tail(gamma) if tail is None else tail
     critic = _critic(model)
+    n_critics = int(getattr(critic, "n_critics", 1))
+    critic_q_values: list[list[float]] = [[] for _ in range(n_critics)] if n_critics > 1 else []
     start = time.perf_counter()
     q_values: list[float] = []
     rewards: list[float] = []
@@ -151,6 +157,9 @@ def evaluate_with_q(
             obs_tensor, _ = model.policy.obs_to_tensor(obs)  # type: ignore[arg-type]
             action_tensor = th.as_tensor(np.asarray(scaled), dtype=th.float32, device=model.device)
             q_values.append(float(critic.q1_forward(obs_tensor, action_tensor).reshape(-1)[0]))
+            if critic_q_values:
+                for values, q in zip(critic_q_values, critic(obs_tensor, action_tensor)):
+                    values.append(float(q.reshape(-1)[0]))
         obs, reward, done, infos = env.step(action)
         rewards.append(float(reward[0]))
         episode_return += float(reward[0])
@@ -163,6 +172,15 @@ def evaluate_with_q(
             lengths.append(int(monitor["l"]) if monitor is not None else episode_length)
             episode_return, episode_length = 0.0, 0
     estimate: OverestimationEstimate = overestimation_bias(q_values, rewards, gamma, ends, truncated, tail=tail)
+    twin: dict[str, Any] = {}
+    if critic_q_values:
+        per_critic = [overestimation_bias(qs, rewards, gamma, ends, truncated, tail=tail) for qs in critic_q_values]
+        lowest = overestimation_bias(np.min(critic_q_values, axis=0), rewards, gamma, ends, truncated, tail=tail)
+        twin = dict(
+            critic_biases=[e.bias for e in per_critic],
+            critic_mean_qs=[e.mean_q for e in per_critic],
+            min_critics_bias=lowest.bias,
+        )
     return EvaluationResult(
         step=int(model.num_timesteps),
         mean_return=float(np.mean(returns)),
@@ -175,6 +193,7 @@ def evaluate_with_q(
         mean_discounted_return=estimate.mean_return,
         n_bias_states=estimate.n_states,
         time=time.perf_counter() - start,
+        **twin,
     )
 
 
@@ -183,7 +202,9 @@ class OverestimationCallback(BaseCallback):
     Every ``eval_freq`` steps (and at the end of training, when the last evaluation was earlier), evaluate the
     policy deterministically on ``eval_env`` and estimate the critic's bias along those episodes; record
     ``diagnostics/overestimation_bias``, ``diagnostics/overestimation_bias_normalised``, ``diagnostics/eval_q_mean``,
-    ``diagnostics/eval_discounted_return`` and ``eval/mean_reward``.
+    ``diagnostics/eval_discounted_return`` and ``eval/mean_reward``; with several critics also
+    ``diagnostics/overestimation_bias_q1``, ``..._q2``... (each critic's), ``diagnostics/eval_q1_mean``...,
+    ``diagnostics/overestimation_bias_min_critics`` (of their minimum) and ``diagnostics/eval_q_gap`` (Q1 - Q2).
 
     :param eval_env: the evaluation env (one env), or a function that builds it (called when training starts)
     :param eval_freq: every this many env steps (over all training envs)
@@ -245,6 +266,12 @@ class OverestimationCallback(BaseCallback):
         self.logger.record("diagnostics/overestimation_bias_normalised", result["normalised_bias"])
         self.logger.record("diagnostics/eval_q_mean", result["mean_q"])
         self.logger.record("diagnostics/eval_discounted_return", result["mean_discounted_return"])
+        if "critic_biases" in result:
+            for i, (bias, mean_q) in enumerate(zip(result["critic_biases"], result["critic_mean_qs"]), start=1):
+                self.logger.record(f"diagnostics/overestimation_bias_q{i}", bias)
+                self.logger.record(f"diagnostics/eval_q{i}_mean", mean_q)
+            self.logger.record("diagnostics/overestimation_bias_min_critics", result["min_critics_bias"])
+            self.logger.record("diagnostics/eval_q_gap", result["critic_mean_qs"][0] - result["critic_mean_qs"][1])
         if self.verbose:
             print(
                 f"step {result['step']}: return {result['mean_return']:.1f} +/- {result['std_return']:.1f}, "
