@@ -346,23 +346,13 @@ class DDPG(OffPolicyAlgorithm):
         fast = self._fast_path() if gradient_steps > 0 else None
         if fast is not None:
             settings = UpdateSettings(
-                gamma=self.gamma,
-                tau=self.tau,
-                max_grad_norm=self.max_grad_norm,
-                huber=self.critic_loss == "huber",
-                policy_delay=self.policy_delay,
-                target_policy_noise=self.target_policy_noise,
+                gamma=self.gamma, tau=self.tau, max_grad_norm=self.max_grad_norm, huber=self.critic_loss == "huber",
+                policy_delay=self.policy_delay, target_policy_noise=self.target_policy_noise,
                 target_noise_clip=self.target_noise_clip,
-            )
+            )  # fmt: skip
             # (critic loss, actor loss or None, each critic's mean Q), each the mean over the gradient steps
-            means = fast.train(
-                self.replay_buffer,
-                gradient_steps,
-                batch_size,
-                settings,
-                vec_normalize_env=self._vec_normalize_env,
-                n_updates=self._n_updates,
-            )
+            buffer, vec_normalize = self.replay_buffer, self._vec_normalize_env
+            means = fast.train(buffer, gradient_steps, batch_size, settings, vec_normalize, n_updates=self._n_updates)
             self._n_updates += gradient_steps
             self._record_update(*means)
             return

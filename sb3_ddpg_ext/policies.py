@@ -168,6 +168,8 @@ class Critic(BaseModel):
     """
 
     features_extractor: BaseFeaturesExtractor
+    obs_net: nn.Sequential  # the first Q-network's layers (registered by add_module, with the others')
+    q_net: nn.Sequential
 
     def __init__(
         self,

@@ -116,7 +116,7 @@ _CDQ = {"policy_kwargs": {"net_arch": [400, 300], "n_critics": 2}}
 _DELAY = {"policy_delay": 2}
 _SMOOTH = {"target_policy_noise": 0.2, "target_noise_clip": 0.5}
 _TD3_PAPER = "Fujimoto et al. 2018, Addressing function approximation error in actor-critic methods"
-_LADDER = (
+_LADDER: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("ladder-ddpg", "DDPG with TD3's base settings: the ladder's first rung", {}),
     ("ladder-cdq", "DDPG + clipped double-Q (two critics, min in the target)", _CDQ),
     ("ladder-delay", "DDPG + delayed policy updates (actor and targets every 2 critic steps)", _DELAY),

@@ -471,7 +471,7 @@ def test_td3_options_are_entry_keys(tmp_path):
     path = tmp_path / "td3.yml"
     path.write_text(
         "Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  policy_delay: 2\n  target_policy_noise: 0.2\n"
-        "  target_noise_clip: 0.5\n  policy_kwargs: \"dict(net_arch=[16, 16], n_critics=2)\"\n"
+        '  target_noise_clip: 0.5\n  policy_kwargs: "dict(net_arch=[16, 16], n_critics=2)"\n'
     )
     config = read_hyperparams("Pendulum-v1", path)
     assert config.model_kwargs["policy_delay"] == 2 and config.model_kwargs["policy_kwargs"]["n_critics"] == 2
@@ -485,7 +485,7 @@ def test_td3_options_are_entry_keys(tmp_path):
         ("policy_delay: 1.5", r"key 'policy_delay': policy_delay must be an integer"),
         ("target_policy_noise: true", r"key 'target_policy_noise': target_policy_noise must be a number"),
         ("target_noise_clip: -0.5", r"key 'target_noise_clip': target_noise_clip must be non-negative"),
-        ("policy_kwargs: \"dict(n_critics=0)\"", r"key 'policy_kwargs': n_critics must be at least 1, got 0"),
+        ('policy_kwargs: "dict(n_critics=0)"', r"key 'policy_kwargs': n_critics must be at least 1, got 0"),
     ):
         path.write_text(f"Pendulum-v1:\n  n_timesteps: 100\n  policy: 'MlpPolicy'\n  {line}\n")
         with pytest.raises(HyperparamsError, match=message):

@@ -172,7 +172,9 @@ def test_td3_options_on_both_paths(impl):
     """Delayed updates leave actor and targets alone between actor steps; smoothing draws from torch's generator."""
     model = filled_model(impl, policy_kwargs=dict(net_arch=[16, 16], n_critics=2), **TD3_SETTINGS)
     assert len(model.critic(*[th.zeros(2, n) for n in (3, 1)])) == 2
-    frozen = [p.detach().clone() for net in (model.actor, model.actor_target, model.critic_target) for p in net.parameters()]
+    frozen = [
+        p.detach().clone() for net in (model.actor, model.actor_target, model.critic_target) for p in net.parameters()
+    ]
     critic = [p.detach().clone() for p in model.critic.parameters()]
     model.train(gradient_steps=1, batch_size=32)  # update 1: the critics only
     assert (model._fast_update is not None) == (impl == "fast")

@@ -243,7 +243,10 @@ ROUND_TRIPS = {
     "sb3_ou_noise": dict(action_noise=OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.1 * np.ones(1))),
     "huber_clip_decay": dict(critic_loss="huber", max_grad_norm=1.0, critic_weight_decay=1e-3, train_freq=(2, "step")),
     "td3_options": dict(
-        policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=2, target_policy_noise=0.2, target_noise_clip=0.3
+        policy_kwargs=dict(net_arch=[16, 16], n_critics=2),
+        policy_delay=2,
+        target_policy_noise=0.2,
+        target_noise_clip=0.3,
     ),
 }
 
@@ -296,9 +299,7 @@ def test_dict_observations_multi_input_policy(tmp_path):
 def test_weights_only_and_unpickling_loads_train_on_identically(tmp_path, td3):
     """Both loads give the same model: trained on with the same env, they end with the same weights, bit for bit."""
     options = (
-        dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=2, target_policy_noise=0.2)
-        if td3
-        else {}
+        dict(policy_kwargs=dict(net_arch=[16, 16], n_critics=2), policy_delay=2, target_policy_noise=0.2) if td3 else {}
     )
     model = trained(make_vec_env("Pendulum-v1", n_envs=2, seed=0), action_noise=OUNoise(np.zeros(1), 0.2), **options)
     model.save(tmp_path / "m.zip")

@@ -46,7 +46,9 @@ def _models(steps: int, ours_kwargs: dict, theirs_kwargs: dict | None = None) ->
 
 
 def _max_difference(ours: DDPG, theirs: TD3) -> float:
-    return max(float((a - b).abs().max().detach()) for a, b in zip(ours.policy.parameters(), theirs.policy.parameters()))
+    return max(
+        float((a - b).abs().max().detach()) for a, b in zip(ours.policy.parameters(), theirs.policy.parameters())
+    )
 
 
 @pytest.mark.slow

@@ -553,7 +553,13 @@ def test_td3_options_are_dimensions_off_by_default(tmp_path):
     config = resolve_config("Pendulum-v1")
     space = load_space(path, config)
     assert space["policy_delay"].choices == (1, 2) and space["n_critics"].choices == (1, 2)
-    params = {"net_arch": "64x64", "n_critics": 2, "policy_delay": 2, "target_policy_noise": 0.2, "target_noise_clip": 0.5}
+    params = {
+        "net_arch": "64x64",
+        "n_critics": 2,
+        "policy_delay": 2,
+        "target_policy_noise": 0.2,
+        "target_noise_clip": 0.5,
+    }
     overrides = space.to_overrides(params, config.hyperparams)
     run = build_run(config.with_overrides(overrides), seed=0, with_eval_env=False)
     model = run.model

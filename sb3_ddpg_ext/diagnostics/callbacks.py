@@ -10,9 +10,9 @@ Callbacks of the diagnostics, for any training with our DDPG, SB3's DDPG and TD3
 
 The critic is the algorithm's ``critic`` and its first Q-network (``q1_forward``): DDPG's only one, TD3's first (the
 one its actor follows), SAC's first. With several critics, each critic's bias and that of their minimum (what
-clipped double-Q bootstraps from) are estimated too. SAC's policy is stochastic: its critic is evaluated at the action the
-evaluation takes, the deterministic one (the mean squashed by tanh), so for SAC the bias is that of the soft Q of
-the deterministic policy, which includes the entropy bonus SAC's targets carry.
+clipped double-Q bootstraps from) are estimated too. SAC's policy is stochastic: its critic is evaluated at the
+action the evaluation takes, the deterministic one (the mean squashed by tanh), so for SAC the bias is that of the
+soft Q of the deterministic policy, which includes the entropy bonus SAC's targets carry.
 """
 
 import time

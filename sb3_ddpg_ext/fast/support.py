@@ -59,12 +59,12 @@ def unsupported_reason(policy: DDPGPolicy) -> str | None:
     """
     Why the fast update cannot train ``policy``, or None when it can.
 
-    The fast path needs: actor and critic (each of its ``n_critics`` Q-networks) made of ``nn.Linear`` with ``ReLU``/``Tanh`` activations (no LayerNorm, no
-    batch norm, no other modules, no hooks), a features extractor that only flattens (``FlattenExtractor``, or
-    ``CombinedExtractor`` over Box and MultiBinary spaces that are not images), ``th.optim.Adam``/``AdamW``
-    optimizers with one parameter group, no amsgrad/maximize/differentiable/capturable, a float learning
-    rate and an unwrapped ``step``, float32 parameters, and the CPU. Everything else is trained by the reference
-    path.
+    The fast path needs: actor and critic (each of its ``n_critics`` Q-networks) made of ``nn.Linear`` with
+    ``ReLU``/``Tanh`` activations (no LayerNorm, no batch norm, no other modules, no hooks), a features extractor
+    that only flattens (``FlattenExtractor``, or ``CombinedExtractor`` over Box and MultiBinary spaces that are not
+    images), ``th.optim.Adam``/``AdamW`` optimizers with one parameter group, no
+    amsgrad/maximize/differentiable/capturable, a float learning rate and an unwrapped ``step``, float32 parameters,
+    and the CPU. Everything else is trained by the reference path.
 
     :param policy: the DDPG model's policy (its actor, critic, their targets and optimizers)
     :return: a short reason, or None

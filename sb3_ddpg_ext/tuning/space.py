@@ -226,7 +226,9 @@ def default_dimensions() -> list[Dimension]:
         Dimension("n_critics", "categorical", choices=(1, 2)),
         Dimension("policy_delay", "categorical", choices=(1, 2, 3)),
         Dimension("target_policy_noise", "categorical", choices=(0.0, 0.1, 0.2, 0.3)),
-        Dimension("target_noise_clip", "categorical", choices=(0.3, 0.5, 1.0), when=("target_policy_noise", (0.1, 0.2, 0.3))),
+        Dimension(
+            "target_noise_clip", "categorical", choices=(0.3, 0.5, 1.0), when=("target_policy_noise", (0.1, 0.2, 0.3))
+        ),
     ]
 
 
