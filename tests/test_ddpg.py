@@ -44,6 +44,10 @@ def linear_layers(module: nn.Module) -> list[nn.Linear]:
         (dict(critic_weight_decay=-0.1), "critic_weight_decay"),
         (dict(max_grad_norm=0.0), "max_grad_norm"),
         (dict(critic_loss="l1"), "critic_loss"),
+        (dict(policy_delay=0), "policy_delay must be at least 1, got 0"),
+        (dict(target_policy_noise=-0.2), "target_policy_noise must be non-negative, got -0.2"),
+        (dict(target_noise_clip=-0.5), "target_noise_clip must be non-negative, got -0.5"),
+        (dict(target_policy_noise=float("nan")), "target_policy_noise must be a finite number"),
     ],
 )
 def test_bad_arguments_raise_clear_errors(kwargs, match):
@@ -59,7 +63,19 @@ def test_bad_argument_types():
 
 
 @pytest.mark.parametrize(
-    "name", ["tau", "gamma", "critic_weight_decay", "max_grad_norm", "learning_rate", "batch_size", "n_steps"]
+    "name",
+    [
+        "tau",
+        "gamma",
+        "critic_weight_decay",
+        "max_grad_norm",
+        "learning_rate",
+        "batch_size",
+        "n_steps",
+        "policy_delay",
+        "target_policy_noise",
+        "target_noise_clip",
+    ],
 )
 def test_booleans_are_not_numbers(name):
     with pytest.raises(TypeError, match=name):
@@ -80,6 +96,9 @@ def test_booleans_are_not_numbers(name):
         ("buffer_size", np.int32(1000)),
         ("learning_starts", np.uint8(10)),
         ("gradient_steps", np.int16(2)),
+        ("policy_delay", np.int64(2)),
+        ("target_policy_noise", np.float32(0.2)),
+        ("target_noise_clip", np.float64(0.3)),
     ],
 )
 def test_numpy_scalars_become_python_numbers(name, value):
@@ -87,6 +106,8 @@ def test_numpy_scalars_become_python_numbers(name, value):
     model = small_model(**{name: value})
     assert type(getattr(model, name)) is (float if isinstance(value, np.floating) else int)
     assert getattr(model, name) == value
+    if name == "target_noise_clip":
+        model.target_policy_noise = 0.1  # (the clip is used with noise only)
     model.learn(30)
     assert model._n_updates > 0
     if name == "learning_rate":
@@ -117,6 +138,9 @@ def saved(tmp_path):
         (dict(batch_size=0), ValueError, "batch_size"),
         (dict(critic_learning_rate=lambda _: -1.0), ValueError, "critic_learning_rate"),
         (dict(tau=True), TypeError, "tau"),
+        (dict(policy_delay=0), ValueError, "policy_delay must be at least 1"),
+        (dict(policy_delay=True), TypeError, "policy_delay must be an integer"),
+        (dict(target_policy_noise=-1.0), ValueError, "target_policy_noise must be non-negative"),
     ],
 )
 def test_load_checks_its_keyword_arguments(saved, kwargs, error, match):
