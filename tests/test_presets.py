@@ -164,6 +164,8 @@ def test_the_ladder_changes_one_thing_at_a_time(env):
         assert (model.critic.n_critics, model.policy_delay, model.target_policy_noise) == (n_critics, delay, noise)
         assert model.batch_size == 256 and model.policy.net_arch == [400, 300]
         np.testing.assert_allclose(model.action_noise.sigma, [0.1])
+    model.learn(104)  # the last, ladder-td3: our TD3 trains on the fast path
+    assert model._n_updates == 4 and model._fast_update is not None and model.fast_path_fallback is None
 
 
 def test_compare_accepts_the_ladder():
