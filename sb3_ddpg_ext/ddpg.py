@@ -185,7 +185,7 @@ class DDPG(OffPolicyAlgorithm):
             args["batch_size"],
             args["tau"],
             args["gamma"],
-            train_freq,
+            args["train_freq"],
             args["gradient_steps"],
             action_noise=action_noise,
             replay_buffer_class=replay_buffer_class,
@@ -197,7 +197,7 @@ class DDPG(OffPolicyAlgorithm):
             tensorboard_log=tensorboard_log,
             verbose=verbose,
             device=device,
-            seed=seed,
+            seed=args["seed"],
             sde_support=False,
             # The action space is checked below with a clearer error than SB3's assertion.
             supported_action_spaces=None,

@@ -2,7 +2,7 @@
 
 import argparse
 
-__all__ = ["device", "n_jobs", "non_negative_int", "num_threads", "positive_int"]
+__all__ = ["device", "n_jobs", "non_negative_int", "num_threads", "positive_int", "study_name"]
 
 
 def _integer(text: str, minimum: int, what: str) -> int:
@@ -82,3 +82,13 @@ def device(text: str) -> str:
     elif parsed.type != "cpu":
         raise argparse.ArgumentTypeError(f"unsupported device {text!r}: expected auto, cpu, cuda, cuda:N or mps")
     return text
+
+
+def study_name(text: str) -> str:
+    """:return: a study's name (:data:`sb3_ddpg_ext.distributed.storage.STUDY_NAME_PATTERN`: it names a folder too)"""
+    from sb3_ddpg_ext.distributed import StorageError, check_study_name
+
+    try:
+        return check_study_name(text)
+    except StorageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None

@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
+from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int, study_name
 from sb3_ddpg_ext.compare import GridError, build_grid, list_methods, run_comparison
 from sb3_ddpg_ext.compare.methods import is_method
 from sb3_ddpg_ext.compare.thresholds import parse_threshold
@@ -128,7 +128,9 @@ def add_parser(sub: Any) -> None:
         "--storage", default=None, metavar="URL",
         help="Optuna storage: sqlite:///FILE, postgresql://USER@HOST:PORT/DB, mysql://... (default: OUTPUT/study.db)",
     )  # fmt: skip
-    parser.add_argument("--study-name", default="compare", help="the study's name (default: compare)")
+    parser.add_argument(
+        "--study-name", type=study_name, default="compare", help="the study: letters, digits, . _ - (default: compare)"
+    )
     parser.add_argument(
         "--n-jobs", type=n_jobs, default=None,
         help="worker processes here, at most 2 per core (default: one per core available, at most 8 and the runs)",

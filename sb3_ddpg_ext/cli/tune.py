@@ -7,7 +7,7 @@ hyperparameters (:func:`sb3_ddpg_ext.tuning.tune`), embedded in the output folde
 import argparse
 from typing import Any
 
-from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int
+from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int, study_name
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
 from sb3_ddpg_ext.tuning.settings import AGGREGATES, DEFAULT_FINAL_SEEDS, DEFAULT_SEEDS_PER_TRIAL, FINAL_SEED_BASE
 
@@ -91,7 +91,9 @@ def add_parser(sub: Any) -> None:
         metavar="URL",
         help="Optuna storage: postgresql://USER@HOST:PORT/DB, mysql://... or sqlite:///FILE (default: OUTPUT/study.db)",
     )
-    tune.add_argument("--study-name", default=None, help="the study (default: ddpg_ext-ENV)")
+    tune.add_argument(
+        "--study-name", type=study_name, default=None, help="the study: letters, digits, . _ - (default: ddpg_ext-ENV)"
+    )
     tune.add_argument(
         "--n-jobs",
         type=n_jobs,

@@ -12,10 +12,17 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS
-from sb3_ddpg_ext.common.validation import check_bool, check_choice, check_float, check_int, check_learning_rate
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, MAX_BUFFER_SIZE, TRAIN_IMPLS
+from sb3_ddpg_ext.common.validation import (
+    check_bool,
+    check_choice,
+    check_float,
+    check_int,
+    check_learning_rate,
+    check_seed,
+)
 
-__all__ = ["UnsupportedActionSpaceError", "check_action_space", "check_ddpg_arguments"]
+__all__ = ["UnsupportedActionSpaceError", "check_action_space", "check_ddpg_arguments", "check_train_freq"]
 
 
 class UnsupportedActionSpaceError(ValueError, AssertionError):
@@ -41,11 +48,13 @@ def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
         "learning_rate": check_learning_rate("learning_rate", v["learning_rate"]),
         "actor_learning_rate": check_learning_rate("actor_learning_rate", v["actor_learning_rate"], allow_none=True),
         "critic_learning_rate": check_learning_rate("critic_learning_rate", v["critic_learning_rate"], allow_none=True),
-        "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1),
+        "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1, maximum=MAX_BUFFER_SIZE),
         "learning_starts": check_int("learning_starts", v["learning_starts"], minimum=0),
         "batch_size": check_int("batch_size", v["batch_size"], minimum=1),
         "tau": check_float("tau", v["tau"], low=0.0, high=1.0, low_open=True),
         "gamma": check_float("gamma", v["gamma"], low=0.0, high=1.0),
+        "train_freq": check_train_freq("train_freq", v["train_freq"]),
+        "seed": check_seed("seed", v.get("seed")),
         "gradient_steps": check_int("gradient_steps", v["gradient_steps"], minimum=-1),  # -1: as many as env steps
         "n_steps": check_int("n_steps", v["n_steps"], minimum=1),
         "critic_weight_decay": check_float("critic_weight_decay", v["critic_weight_decay"], low=0.0),
@@ -63,6 +72,25 @@ def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
         # (models saved by release 0.1.0 have no check_finite: the guard is on for them)
         "check_finite": check_bool("check_finite", v.get("check_finite", True)),
     }
+
+
+def check_train_freq(name: str, value: Any) -> Any:
+    """
+    SB3's ``train_freq``: a positive integer, or a pair ``(n, "step" | "episode")`` (SB3's ``TrainFreq`` included).
+
+    :return: the value with its frequency as a Python int (SB3 refuses a NumPy integer there), in the same form
+    :raises TypeError: for a frequency that is not an integer
+    :raises ValueError: for a frequency below 1 or an unknown unit
+    """
+    if isinstance(value, tuple | list):
+        if len(value) != 2:
+            raise ValueError(f"{name} must be an integer or a pair (n, 'step' | 'episode'), got {value!r}")
+        frequency, unit = value
+        if getattr(unit, "value", unit) not in ("step", "episode"):
+            raise ValueError(f"{name}'s unit must be 'step' or 'episode', got {unit!r}")
+        checked = check_int(name, frequency, minimum=1)
+        return type(value)(checked, unit) if hasattr(value, "_fields") else (checked, unit)  # SB3's TrainFreq kept
+    return check_int(name, value, minimum=1)
 
 
 def check_action_space(action_space: spaces.Space) -> None:

@@ -3,7 +3,7 @@ Choices shared by the algorithm, the noise and the configuration reader, in a mo
 each of them can name the same tuple without importing the others.
 """
 
-__all__ = ["CRITIC_LOSSES", "NOISE_TYPES", "TRAIN_IMPLS"]
+__all__ = ["CRITIC_LOSSES", "MAX_BUFFER_SIZE", "NOISE_TYPES", "TRAIN_IMPLS"]
 
 #: Values of ``DDPG(critic_loss=...)``.
 CRITIC_LOSSES = ("mse", "huber")
@@ -11,3 +11,6 @@ CRITIC_LOSSES = ("mse", "huber")
 TRAIN_IMPLS = ("fast", "reference")
 #: Values of ``noise_type`` in hyperparameter files and of :func:`sb3_ddpg_ext.noise.make_action_noise`.
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+#: The largest ``buffer_size`` the constructor, the reader and the search space accept: a replay buffer is allocated
+#: whole, and a larger one (``buffer_size: 1e12`` asks for terabytes) cannot be a real run's.
+MAX_BUFFER_SIZE = 100_000_000

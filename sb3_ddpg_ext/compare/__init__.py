@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sb3_ddpg_ext.common.validation import check_seed, is_integer
 from sb3_ddpg_ext.compare.grid import (
     DEFAULT_STUDY,
     POLL_INTERVAL,
@@ -78,9 +79,19 @@ def build_grid(
     variant_entries = load_variants(variants) if variants is not None else None
     if not envs or not methods:
         raise GridError("give at least one env and one method")
-    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    for name, values in (("--env", list(envs)), ("--presets", list(methods))):
+        repeated = sorted({value for value in values if values.count(value) > 1})
+        if repeated:
+            raise GridError(f"{name} repeats {', '.join(repeated)}: give each once")
+    seed_list = list(range(seeds)) if is_integer(seeds) else list(seeds)  # type: ignore[arg-type]
     if not seed_list:
         raise GridError("give at least one seed")
+    try:
+        seed_list = [check_seed("seed", seed, allow_none=False) for seed in seed_list]
+    except (TypeError, ValueError) as error:
+        raise GridError(str(error)) from None
+    if len(set(seed_list)) != len(seed_list):
+        raise GridError(f"the seeds repeat a value: {seed_list}")
     budgets = _per_env("--n-timesteps", [n_timesteps] if isinstance(n_timesteps, int) else n_timesteps, envs)
     freqs = _per_env("--eval-freq", [eval_freq] if isinstance(eval_freq, int) else eval_freq, envs)
     if n_eval_episodes < 1:
@@ -95,6 +106,7 @@ def build_grid(
             config = resolve_method(
                 method, env_id, hyperparams, n_timesteps=budget, overrides=overrides, variants=variant_entries
             )
+            _check_env(config, method)
             for seed in seed_list:
                 cells.append(
                     CellSpec(
@@ -110,6 +122,21 @@ def build_grid(
                     )
                 )
     return cells
+
+
+def _check_env(config: Any, method: str) -> None:
+    """Make the method's env once (its ``env_kwargs`` and wrappers) and refuse an action space the algorithms cannot
+    act in (a ``Discrete`` one): refused before anything runs, not by every worker."""
+    from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space
+    from sb3_ddpg_ext.run.build import make_env
+
+    env = make_env(config, n_envs=1, seed=0)
+    try:
+        check_action_space(env.action_space)
+    except UnsupportedActionSpaceError as error:
+        raise GridError(f"{config.env_id}: {method} cannot run on this env: {error}") from None
+    finally:
+        env.close()
 
 
 @dataclass
@@ -170,8 +197,8 @@ def run_comparison(
     from sb3_ddpg_ext.distributed import run_workers
 
     output = Path(output_dir)
+    study = open_study(storage, output, study_name, heartbeat_interval, grace_period)  # refused: nothing written
     output.mkdir(parents=True, exist_ok=True)
-    study = open_study(storage, output, study_name, heartbeat_interval, grace_period)
     plan = plan_grid(study, cells) if run else {"enqueued": [], "done": [], "in_progress": []}
     if progress and run:
         print(

@@ -29,7 +29,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.compare.run import CellSpec, run_cell
-from sb3_ddpg_ext.distributed import open_storage, sqlite_lock
+from sb3_ddpg_ext.distributed import StorageError, check_study_name, open_storage, sqlite_lock
 
 __all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
 
@@ -54,6 +54,10 @@ def open_study(
     grace_period: int | None = None,
 ) -> optuna.Study:
     """:return: the comparison's study (created if needed) on the engine's storage"""
+    try:
+        check_study_name(study_name)
+    except StorageError as error:
+        raise GridError(str(error)) from None
     kwargs = {}
     if heartbeat_interval is not None:
         kwargs["heartbeat_interval"] = heartbeat_interval

@@ -16,7 +16,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from torch import nn
 
 from sb3_ddpg_ext import schedules
-from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, MAX_BUFFER_SIZE, TRAIN_IMPLS
 from sb3_ddpg_ext.common.errors import HyperparamsError
 from sb3_ddpg_ext.common.safe_eval import safe_eval, suggest
 from sb3_ddpg_ext.common.validation import (
@@ -63,10 +63,10 @@ def _checked(where: Where, key: str, check: Callable[..., Any], value: Any, *arg
         raise where.error(key, str(error)) from None
 
 
-def int_value(where: Where, key: str, value: Any, minimum: int | None = None) -> int:
+def int_value(where: Where, key: str, value: Any, minimum: int | None = None, maximum: int | None = None) -> int:
     if isinstance(value, (float, np.floating)) and float(value).is_integer():
         value = int(value)  # !!float 1e6 for n_timesteps, as the Zoo writes it
-    return _checked(where, key, check_int, value, minimum=minimum)
+    return _checked(where, key, check_int, value, minimum=minimum, maximum=maximum)
 
 
 def float_value(
@@ -298,7 +298,9 @@ def check_policy_kwargs(where: Where, policy_class: type, value: Any) -> dict[st
 
 def check_model_key(where: Where, key: str, value: Any) -> Any:
     """Type and range of the algorithms' arguments that have one; others pass through as written."""
-    if key in ("buffer_size", "batch_size", "n_steps", "stats_window_size", "policy_delay", "target_update_interval"):
+    if key == "buffer_size":
+        return int_value(where, key, value, minimum=1, maximum=MAX_BUFFER_SIZE)
+    if key in ("batch_size", "n_steps", "stats_window_size", "policy_delay", "target_update_interval"):
         return int_value(where, key, value, minimum=1)
     if key in ("learning_starts",):
         return int_value(where, key, value, minimum=0)

@@ -16,9 +16,11 @@ __all__ = [
     "DEFAULT_HYPERPARAMS",
     "HYPERPARAMS_DIR",
     "MAX_FILE_BYTES",
+    "MAX_YAML_DEPTH",
     "MAX_YAML_NODES",
     "default_hyperparams_path",
     "load_hyperparams_file",
+    "safe_load_yaml",
 ]
 
 #: Directory of the hyperparameter files shipped with the package (``hyperparams/ddpg_ext.yml`` at the top of the
@@ -29,6 +31,7 @@ DEFAULT_HYPERPARAMS = HYPERPARAMS_DIR / "ddpg_ext.yml"
 
 MAX_FILE_BYTES = 1 << 20  # hyperparameter files are small; refuse anything larger before parsing it
 MAX_YAML_NODES = 100_000  # bounds the work on YAML alias expansion ("billion laughs")
+MAX_YAML_DEPTH = 50  # hyperparameter files nest a few levels; PyYAML's parser recurses (RecursionError past ~1000)
 
 
 class _SafeLoader(yaml.SafeLoader):
@@ -52,19 +55,63 @@ class _SafeLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-def _count_nodes(value: Any, limit: int = MAX_YAML_NODES) -> None:
-    """Walk the loaded YAML (aliases counted each time they appear) and stop past ``limit`` nodes."""
-    stack, count = [value], 0
+def _count_nodes(value: Any, limit: int = MAX_YAML_NODES, max_depth: int = MAX_YAML_DEPTH) -> None:
+    """Walk the loaded YAML (aliases counted each time they appear) and stop past ``limit`` nodes or ``max_depth``
+    levels of nesting."""
+    stack, count = [(value, 0)], 0
     while stack:
-        item = stack.pop()
+        item, depth = stack.pop()
         count += 1
         if count > limit:
             raise ValueError(f"the file expands to more than {limit} values (YAML aliases?)")
+        if depth > max_depth:
+            raise ValueError(f"the YAML is nested deeper than {max_depth} levels")
         if isinstance(item, dict):
-            stack.extend(item.keys())
-            stack.extend(item.values())
+            stack.extend((child, depth + 1) for child in (*item.keys(), *item.values()))
         elif isinstance(item, list):
-            stack.extend(item)
+            stack.extend((child, depth + 1) for child in item)
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of flow collections (``[``, ``{``) or of indentation levels, counted without parsing (a
+    bound checked before PyYAML's recursive parser sees the text)."""
+    deepest = depth = 0
+    for char in text:
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth = max(0, depth - 1)
+    indents = {len(line) - len(line.lstrip(" ")) for line in text.splitlines() if line.strip()}
+    return max(deepest, len(indents))
+
+
+def safe_load_yaml(text: str) -> Any:
+    """
+    Parse YAML text with the package's safe loader: PyYAML's safe loader (no Python tags), no duplicate keys, at most
+    :data:`MAX_YAML_NODES` values once aliases are expanded and :data:`MAX_YAML_DEPTH` levels of nesting.
+
+    :param text: the YAML text
+    :return: the value
+    :raises ValueError: naming what was refused (one line)
+    """
+    if _nesting(text) > 2 * MAX_YAML_DEPTH:  # brackets inside strings count too: a generous bound
+        raise ValueError(f"the YAML is nested deeper than {MAX_YAML_DEPTH} levels")
+    try:
+        data = yaml.load(text, Loader=_SafeLoader)
+    except yaml.constructor.ConstructorError as error:
+        hint = " (YAML tags that build Python objects are not allowed)" if "python/" in str(error) else ""
+        raise ValueError(f"not a safe YAML file{hint}: {_one_line(error)}") from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"not a valid YAML file: {_one_line(error)}") from None
+    except RecursionError:
+        raise ValueError(f"the YAML is nested deeper than {MAX_YAML_DEPTH} levels") from None
+    _count_nodes(data)
+    return data
+
+
+def _one_line(error: Exception) -> str:
+    return " ".join(str(error).split())
 
 
 def default_hyperparams_path(algo: str = "ddpg_ext") -> Path:
@@ -108,14 +155,7 @@ def load_hyperparams_file(path: "str | os.PathLike[str]") -> dict[str, dict[str,
     if "\x00" in text:
         raise HyperparamsError("not a text file (it holds NUL bytes): a hyperparameter file is YAML text", file=path)
     try:
-        data = yaml.load(text, Loader=_SafeLoader)
-    except yaml.constructor.ConstructorError as error:
-        hint = " (YAML tags that build Python objects are not allowed)" if "python/" in str(error) else ""
-        raise HyperparamsError(f"not a safe YAML file{hint}: {error}", file=path) from None
-    except yaml.YAMLError as error:
-        raise HyperparamsError(f"not a valid YAML file: {error}", file=path) from None
-    try:
-        _count_nodes(data)
+        data = safe_load_yaml(text)
     except ValueError as error:
         raise HyperparamsError(str(error), file=path) from None
     if data is None:

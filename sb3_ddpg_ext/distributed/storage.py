@@ -13,6 +13,7 @@ The worker processes are :mod:`sb3_ddpg_ext.distributed.workers`.
 
 import contextlib
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,9 @@ from urllib.parse import urlsplit
 
 __all__ = [
     "DEFAULT_STORAGE_FILE",
+    "STUDY_NAME_PATTERN",
     "StorageError",
+    "check_study_name",
     "open_storage",
     "sqlite_lock",
     "storage_url",
@@ -31,6 +34,12 @@ DEFAULT_STORAGE_FILE = "study.db"
 #: Seconds between two heartbeats of a running trial, and without one after which it counts as dead.
 HEARTBEAT_INTERVAL = 10
 GRACE_PERIOD = 30
+#: A study's name: letters, digits, ``.``, ``_``, ``-`` (not first), at most 128 characters. Names become folders
+#: (``logs/tune/<name>``) and database rows (Optuna's column holds 512): no ``/``, no ``..``, nothing too long.
+STUDY_NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}"
+#: Seconds to wait for a database server to answer a connection.
+CONNECT_TIMEOUT = 10
+_SQLITE_HEADER = b"SQLite format 3\x00"
 
 
 class StorageError(RuntimeError):
@@ -42,6 +51,21 @@ class StorageError(RuntimeError):
 _DRIVERS = {"postgresql": ("psycopg2", "psycopg"), "postgres": ("psycopg2", "psycopg"), "mysql": ("pymysql", "MySQLdb")}
 
 
+def check_study_name(name: str) -> str:
+    """
+    :param name: a study's name
+    :return: the name
+    :raises StorageError: for a name outside :data:`STUDY_NAME_PATTERN` (a path, ``..``, over 128 characters)
+    """
+    if not isinstance(name, str) or re.fullmatch(STUDY_NAME_PATTERN, name) is None or ".." in name:
+        shown = repr(name) if len(str(name)) <= 60 else f"{str(name)[:57]!r}... ({len(name)} characters)"
+        raise StorageError(
+            f"bad study name {shown}: use letters, digits, '.', '_' and '-' (not first, no '..'), "
+            "at most 128 characters"
+        )
+    return name
+
+
 def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
     """
     The SQLAlchemy URL of a storage.
@@ -50,16 +74,27 @@ def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
         ``mysql://...`` (a driver is chosen among those installed when the URL names none)
     :param output_dir: the output folder (for the embedded file)
     :return: the URL
-    :raises StorageError: for a scheme that is not a database, or no installed driver
+    :raises StorageError: for a scheme that is not a database, a bad port, an in-memory SQLite database (worker
+        processes cannot share it), or no installed driver
     """
     if url is None:
         return f"sqlite:///{Path(output_dir).resolve() / DEFAULT_STORAGE_FILE}"
-    scheme = urlsplit(url).scheme
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 (urlsplit checks the port only when asked)
+    except ValueError as error:
+        raise StorageError(f"bad storage URL {redacted(url)!r}: {error}") from None
+    scheme = parts.scheme
     dialect, _, driver = scheme.partition("+")
     if dialect not in ("sqlite", "postgresql", "postgres", "mysql"):
         raise StorageError(
             f"unsupported storage URL {redacted(url)!r}: expected sqlite:///FILE, postgresql://USER@HOST:PORT/DB "
             "or mysql://USER@HOST:PORT/DB"
+        )
+    if dialect == "sqlite" and (_sqlite_path(url) in ("", ":memory:") or "mode=memory" in url):
+        raise StorageError(
+            f"storage URL {url!r} is an in-memory SQLite database, which the worker processes cannot share: give a "
+            "file (sqlite:///FILE), or leave --storage out for OUTPUT/study.db"
         )
     if dialect == "postgres":  # SQLAlchemy knows only the long name
         url = "postgresql" + url[len("postgres") :]
@@ -75,6 +110,22 @@ def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:
         f"no {dialect} driver is installed for {redacted(url)!r}: pip install "
         f"{'psycopg2-binary' if dialect == 'postgresql' else 'pymysql'} (or sb3-ddpg-ext[tune])"
     )
+
+
+def _sqlite_path(url: str) -> str:
+    return url.partition(":///")[2].partition("?")[0] if url.startswith("sqlite") else ""
+
+
+def _check_sqlite_file(url: str) -> None:
+    """:raises StorageError: for an existing file that is not an SQLite database (before anything writes beside it)"""
+    path = Path(_sqlite_path(url))
+    if path.is_dir():
+        raise StorageError(f"the SQLite file {str(path)!r} is a folder")
+    if path.is_file() and path.stat().st_size > 0:
+        with open(path, "rb") as file:
+            header = file.read(len(_SQLITE_HEADER))
+        if header != _SQLITE_HEADER:
+            raise StorageError(f"{str(path)!r} is not an SQLite database: give another --storage file")
 
 
 def redacted(url: str) -> str:
@@ -115,14 +166,18 @@ def open_storage(
     import optuna
     import sqlalchemy.exc
 
-    Path(output_dir).mkdir(parents=True, exist_ok=True)
-    full_url = storage_url(url, output_dir)
+    full_url = storage_url(url, output_dir)  # a bad URL is refused before anything is written
     engine_kwargs: dict[str, Any] = {}
     if full_url.startswith("sqlite"):
+        _check_sqlite_file(full_url)
+        if url is None:  # the embedded file's folder (a given URL's folder must exist)
+            Path(output_dir).mkdir(parents=True, exist_ok=True)
         # Several worker processes share the file: wait for its lock instead of failing at once
         engine_kwargs["connect_args"] = {"timeout": 120}
     else:
+        # A server that does not answer (a firewalled port) fails within seconds, not at the OS's TCP timeout
         engine_kwargs["pool_pre_ping"] = True
+        engine_kwargs["connect_args"] = {"connect_timeout": CONNECT_TIMEOUT}
     try:
         with warnings.catch_warnings():  # the heartbeat arguments are "experimental" in Optuna 4 and 5
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -148,6 +203,9 @@ def open_storage(
     except sqlalchemy.exc.OperationalError as error:
         reason = str(error.orig).strip().splitlines()[0] if error.orig is not None else str(error).splitlines()[0]
         raise StorageError(f"cannot reach the database at {_where(full_url)}: {reason}") from None
+    except sqlalchemy.exc.DatabaseError as error:  # a file or server that is not an Optuna database
+        reason = str(error.orig).strip().splitlines()[0] if error.orig is not None else str(error).splitlines()[0]
+        raise StorageError(f"cannot use the database at {_where(full_url)}: {reason}") from None
     except sqlalchemy.exc.ArgumentError as error:
         raise StorageError(f"bad storage URL {redacted(url or full_url)!r}: {error}") from None
     except ImportError as error:
@@ -164,7 +222,7 @@ def sqlite_lock(url: str) -> Iterator[None]:
 
     :param url: the storage's URL
     """
-    path = url.partition(":///")[2] if url.startswith("sqlite") else ""
+    path = _sqlite_path(url)
     if not path or path == ":memory:":
         yield
         return

@@ -283,6 +283,13 @@ def build_run(
                 config.file,
                 config.entry,
             ) from None
+        except MemoryError as error:  # a replay buffer larger than this machine's memory, allocated whole
+            raise HyperparamsError(
+                f"{config.algo_class.__name__} for {config.env_id} does not fit in memory (buffer_size "
+                f"{config.model_kwargs.get('buffer_size', 'default')}): {error}",
+                config.file,
+                config.entry,
+            ) from None
         eval_env = make_env(config, n_envs=1, seed=seeds.eval_env, eval_env=True) if with_eval_env else None
     except BaseException:
         env.close()

@@ -142,11 +142,18 @@ class RunFolder:
         """
         :return: ``run.yml``, read safely
         :raises FileNotFoundError: when the folder has none (not a run folder)
-        :raises ValueError: when it is not a mapping
+        :raises ValueError: when it is not a mapping, not safe YAML (a Python tag), too large or nested too deeply
         """
+        from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES, safe_load_yaml
+
         if not self.run_file.is_file():
             raise FileNotFoundError(f"{str(self.path)!r} is not a run folder: it has no {RUN_FILE}")
-        info = yaml.safe_load(self.run_file.read_text(encoding="utf-8"))
+        if self.run_file.stat().st_size > MAX_FILE_BYTES:
+            raise ValueError(f"{self.run_file} is larger than {MAX_FILE_BYTES} bytes")
+        try:
+            info = safe_load_yaml(self.run_file.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as error:
+            raise ValueError(f"{self.run_file}: {error}") from None
         if not isinstance(info, dict):
             raise ValueError(f"{self.run_file} is not a mapping")
         return info

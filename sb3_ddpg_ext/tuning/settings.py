@@ -129,6 +129,13 @@ class TuneSettings:
         from sb3_ddpg_ext.run.build import resolve_config
         from sb3_ddpg_ext.tuning.space_file import load_space
 
+        if self.study_name is not None:
+            from sb3_ddpg_ext.distributed import StorageError, check_study_name
+
+            try:
+                check_study_name(self.study_name)
+            except StorageError as error:
+                raise TuningError(str(error), file="command line") from None
         try:  # booleans, too many workers for the cores, more threads than cores
             plan_workers(self.n_jobs, self.num_threads)
         except (TypeError, ValueError) as error:

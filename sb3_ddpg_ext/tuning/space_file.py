@@ -147,6 +147,12 @@ def _probe(space: SearchSpace, config: ZooConfig, where: str | None) -> None:
         if dim.kind == "same" or (dim.when is not None and first.get(dim.when[0]) not in dim.when[1]):
             continue
         first[dim.name] = dim.low if dim.kind in ("float", "int") else dim.choices[0]
+    # Each value alone first (the error names its own key), then with the other dimensions at their first value
+    for alone in (True, False):
+        _probe_values(space, config, where, {} if alone else first)
+
+
+def _probe_values(space: SearchSpace, config: ZooConfig, where: str | None, first: dict[str, Any]) -> None:
     for dim in space.dimensions:
         if dim.kind == "same":
             continue
