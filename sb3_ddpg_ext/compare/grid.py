@@ -28,8 +28,8 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_ddpg_ext.compare.run import CellSpec, run_cell
-from sb3_ddpg_ext.distributed import StorageError, check_study_name, open_storage, sqlite_lock
+from sb3_ddpg_ext.compare.run import CellError, CellSpec, run_cell
+from sb3_ddpg_ext.distributed import StorageError, check_study_name, claim_study, open_storage, sqlite_lock
 
 __all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
 
@@ -65,7 +65,23 @@ def open_study(
         kwargs["grace_period"] = grace_period
     storage = open_storage(storage_url, output_dir, **kwargs)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
+    study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
+    reason = claim_study(study, "compare", _not_a_comparison)
+    if reason is not None:
+        raise GridError(f"study {study_name!r} is not a comparison: {reason}; use another --study-name or --storage")
+    return study
+
+
+def _not_a_comparison(study: optuna.Study) -> str | None:
+    """What makes an unmarked study another command's: tune's record, or trials that are not cells."""
+    if any(key.startswith("sb3_ddpg_ext_") for key in study.user_attrs):
+        return f"it holds {', '.join(sorted(study.user_attrs))} (made by sb3-ddpg-ext tune)"
+    if study.directions != [optuna.study.StudyDirection.MAXIMIZE]:
+        return "it does not maximise"
+    others = [trial.number for trial in study.get_trials(deepcopy=False) if "cell" not in trial.user_attrs]
+    if others:
+        return f"it has trials that are not comparison runs ({len(others)}, the first trial {others[0]})"
+    return None
 
 
 def fail_stale(study: optuna.Study) -> None:
@@ -80,7 +96,7 @@ def cell_trials(study: optuna.Study) -> dict[str, list[FrozenTrial]]:
     cells: dict[str, list[FrozenTrial]] = {}
     for trial in study.get_trials(deepcopy=False):
         key = trial.user_attrs.get("cell")
-        if key is not None and not trial.user_attrs.get("skipped"):
+        if isinstance(key, str) and not trial.user_attrs.get("skipped"):
             cells.setdefault(key, []).append(trial)
     return cells
 
@@ -233,14 +249,17 @@ def work(
             continue
         trial = optuna.trial.Trial(study, trial_id)
         attrs = storage.get_trial(trial_id).user_attrs
-        if "cell" not in attrs:  # not a comparison trial: leave it to whoever made it
-            storage.set_trial_state_values(trial_id, state=TrialState.FAIL)
+        try:  # a shared database anyone may write to: the stored cell passes the command line's rules first
+            spec = CellSpec.from_attrs(attrs)
+        except CellError as error:
+            say(f"pid {os.getpid()}: trial {trial.number} refused, nothing run or removed: {error}")
+            trial.set_user_attr("error", f"refused: {error}"[:2000])
+            study.tell(trial, state=TrialState.FAIL)
             continue
-        if _is_duplicate(study, trial_id, attrs["cell"]):
+        if _is_duplicate(study, trial_id, spec.key):
             trial.set_user_attr("skipped", "duplicate of another trial of the cell")
             study.tell(trial, state=TrialState.FAIL)
             continue
-        spec = CellSpec.from_attrs(attrs)
         say(f"pid {os.getpid()}: trial {trial.number}: {spec.method} on {spec.env_id}, seed {spec.seed}")
         try:
             with _Heartbeat(storage, trial_id):

@@ -26,6 +26,7 @@ import io
 import json
 import math
 import os
+import sys
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -34,10 +35,12 @@ from typing import Any
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.common.files import atomic_write_text
+from sb3_ddpg_ext.common.validation import is_number
 from sb3_ddpg_ext.compare.grid import cell_trials
+from sb3_ddpg_ext.compare.run import CellError, check_cell_attrs
 from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
 
 __all__ = [
@@ -48,6 +51,7 @@ __all__ = [
     "cell_counts",
     "collect_runs",
     "interval",
+    "run_record",
     "write_report",
 ]
 
@@ -101,20 +105,65 @@ def area_under_curve(steps: Sequence[float], returns: Sequence[float]) -> float:
     return area / float(steps_array[-1] - steps_array[0])
 
 
-def collect_runs(study: optuna.Study) -> list[RunRecord]:
-    """:return: one record per completed cell (the first COMPLETE trial of each), sorted by method, env and seed"""
+#: Results a completed trial must hold as finite numbers, and each of its evaluations.
+NEEDED_RESULTS = ("final_return", "wall_time", "steps_per_s")
+NEEDED_EVALUATION = ("step", "mean_return")
+
+
+def _finite(name: str, value: Any) -> None:
+    if not is_number(value) or not math.isfinite(float(value)):
+        raise ValueError(f"{name} is not a finite number: {str(value)[:60]!r}")
+
+
+def run_record(trial: FrozenTrial) -> RunRecord:
+    """
+    :param trial: a COMPLETE comparison trial
+    :return: its record, its values checked (a shared database anyone may write to)
+    :raises ValueError: naming what is missing or of the wrong type
+    """
+    attrs = trial.user_attrs
+    try:
+        cell = check_cell_attrs(attrs)
+    except CellError as error:
+        raise ValueError(str(error)) from None
+    results = {key[len("result_") :]: value for key, value in attrs.items() if key.startswith("result_")}
+    evaluations = results.pop("evaluations", None)
+    for name in NEEDED_RESULTS:
+        _finite(f"result_{name}", results.get(name))
+    for name, value in results.items():
+        if value is not None and not is_number(value):
+            raise ValueError(f"result_{name} is not a number: {str(value)[:60]!r}")
+    if not isinstance(evaluations, list) or not evaluations or not all(isinstance(e, dict) for e in evaluations):
+        raise ValueError("result_evaluations is not a non-empty list of evaluations")
+    for evaluation in evaluations:
+        for name in NEEDED_EVALUATION:
+            _finite(f"an evaluation's {name}", evaluation.get(name))
+        if not is_number(evaluation.get("bias")):  # the bias plot's values (NaN where it could not be measured)
+            raise ValueError(f"an evaluation's bias is not a number: {str(evaluation.get('bias'))[:60]!r}")
+        for name in EVALUATION_COLUMNS[3:-1]:  # what the CSV writes, besides the cell and the trial
+            value = evaluation.get(name)
+            if value is not None and not is_number(value):
+                raise ValueError(f"an evaluation's {str(name)[:40]} is not a number: {str(value)[:60]!r}")
+    return RunRecord(cell["method"], cell["env_id"], cell["seed"], trial.number, results, evaluations)
+
+
+def collect_runs(study: optuna.Study, log: Callable[[str], None] | None = None) -> list[RunRecord]:
+    """
+    :param study: the comparison's study
+    :param log: where the line about a skipped trial goes (default: stderr)
+    :return: one record per completed cell (the first COMPLETE trial of each whose results pass the checks; a trial
+        whose do not is skipped with a warning line naming it), sorted by method, env and seed
+    """
+    say = log or (lambda text: print(text, file=sys.stderr, flush=True))
     records = []
     for trials in cell_trials(study).values():
         complete = [trial for trial in trials if trial.state == TrialState.COMPLETE]
-        if not complete:
-            continue
-        trial = min(complete, key=lambda t: t.number)
-        attrs = trial.user_attrs
-        results = {key[len("result_") :]: value for key, value in attrs.items() if key.startswith("result_")}
-        evaluations = results.pop("evaluations")
-        records.append(
-            RunRecord(attrs["method"], attrs["env_id"], int(attrs["seed"]), trial.number, results, evaluations)
-        )
+        for trial in sorted(complete, key=lambda t: t.number):
+            try:
+                records.append(run_record(trial))
+                break
+            except ValueError as error:
+                say(f"warning: trial {trial.number} of study {study.study_name!r} is left out of the report: {error}")
     return sorted(records, key=lambda r: (r.env_id, r.method, r.seed))
 
 

@@ -17,23 +17,30 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_ddpg_ext.common.files import atomic_write_text
+from sb3_ddpg_ext.common.validation import check_int, check_seed
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, parse_entry
 from sb3_ddpg_ext.config.entry import algorithm_class
+from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES, safe_load_yaml
 from sb3_ddpg_ext.diagnostics import EvaluationResult, OverestimationCallback
 from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
 
-__all__ = ["ALGO_KEYS", "CellSpec", "algo_key", "run_cell", "run_folder"]
+__all__ = ["ALGO_KEYS", "CellError", "CellSpec", "algo_key", "check_cell_attrs", "run_cell", "run_folder"]
 
 EVALUATIONS_FILE = "evaluations.json"
 
 
 #: The algorithm keys a cell may name (a study names no class to import).
 ALGO_KEYS = ("ddpg_ext", "sb3-ddpg", "td3", "sac")
+#: Longest env id and source text a stored cell may hold.
+MAX_ENV_ID, MAX_SOURCE = 128, 4096
+
+
+class CellError(HyperparamsError):
+    """A stored cell that does not pass the command line's rules (a shared database anyone may write to)."""
 
 
 def algo_key(config: ZooConfig) -> str:
@@ -81,21 +88,88 @@ class CellSpec:
 
     @classmethod
     def from_attrs(cls, attrs: Mapping[str, Any]) -> "CellSpec":
-        """:param attrs: a trial's user attributes; :return: the cell"""
-        names = cls.__dataclass_fields__
-        return cls(**{name: attrs[name] for name in names})
+        """
+        :param attrs: a trial's user attributes
+        :return: the cell, every value checked by the command line's rules (:func:`check_cell_attrs`)
+        :raises CellError: naming the value refused
+        """
+        return cls(**check_cell_attrs(attrs))
 
     def config(self) -> ZooConfig:
         """:return: the entry, checked again by the reader"""
         if self.algo not in ALGO_KEYS:
-            raise HyperparamsError(f"unknown algorithm key {self.algo!r} in the study: expected one of {ALGO_KEYS}")
-        entry = yaml.safe_load(self.hyperparams_yaml)[self.env_id]
-        return parse_entry(entry, self.env_id, algo=self.algo, file=self.source, entry=self.env_id)
+            raise CellError(f"unknown algorithm key {self.algo!r} in the study: expected one of {ALGO_KEYS}")
+        try:
+            entries = safe_load_yaml(self.hyperparams_yaml)
+        except ValueError as error:
+            raise CellError(f"the cell's hyperparams_yaml is refused: {error}") from None
+        if not isinstance(entries, dict) or not isinstance(entries.get(self.env_id), dict):
+            raise CellError(f"the cell's hyperparams_yaml has no mapping for {self.env_id!r}")
+        return parse_entry(entries[self.env_id], self.env_id, algo=self.algo, file=self.source, entry=self.env_id)
+
+
+def check_cell_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
+    """
+    Check a stored cell by the command line's rules, before anything is removed or built: the method is one of
+    :func:`~sb3_ddpg_ext.compare.methods.list_methods`, the env id a Gymnasium id, the seed a non-negative integer
+    (NumPy integers accepted, booleans refused), the budget and protocol positive integers (``eval_freq`` at most
+    ``n_timesteps``), the algorithm one of :data:`ALGO_KEYS`, the entry YAML that the safe reader parses.
+
+    :param attrs: a trial's user attributes
+    :return: the cell's fields, as Python values
+    :raises CellError: naming the field and the value
+    """
+    from gymnasium.envs.registration import ENV_ID_RE
+
+    from sb3_ddpg_ext.compare.methods import is_method, list_methods
+
+    names = list(CellSpec.__dataclass_fields__)
+    missing = [name for name in names if name not in attrs]
+    if missing:
+        raise CellError(f"the stored cell lacks {', '.join(missing)}")
+    fields = {name: attrs[name] for name in names}
+    try:
+        if not isinstance(fields["method"], str) or not is_method(fields["method"]):
+            raise ValueError(
+                f"method must be one of {', '.join(list_methods())} (or METHOD@VARIANT), got {fields['method']!r}"
+            )
+        env_id = fields["env_id"]
+        if not isinstance(env_id, str) or len(env_id) > MAX_ENV_ID or ENV_ID_RE.fullmatch(env_id) is None:
+            raise ValueError(f"env_id must be a Gymnasium env id, got {str(env_id)[:MAX_ENV_ID]!r}")
+        fields["seed"] = check_seed("seed", fields["seed"], allow_none=False)
+        for name in ("n_timesteps", "eval_freq", "n_eval_episodes"):
+            fields[name] = check_int(name, fields[name], minimum=1)
+        if fields["eval_freq"] > fields["n_timesteps"]:
+            raise ValueError(f"eval_freq {fields['eval_freq']} is larger than n_timesteps {fields['n_timesteps']}")
+        if fields["algo"] not in ALGO_KEYS:
+            raise ValueError(f"algo must be one of {', '.join(ALGO_KEYS)}, got {fields['algo']!r}")
+        for name, limit in (("hyperparams_yaml", MAX_FILE_BYTES), ("source", MAX_SOURCE)):
+            if not isinstance(fields[name], str) or len(fields[name]) > limit:
+                raise ValueError(f"{name} must be a text of at most {limit} characters")
+    except (TypeError, ValueError) as error:
+        raise CellError(f"the stored cell is refused: {error}") from None
+    cell = attrs.get("cell")
+    key = f"{fields['method']}|{fields['env_id']}|{fields['seed']}"
+    if cell is not None and cell != key:
+        raise CellError(f"the stored cell is refused: its key {str(cell)[:200]!r} is not {key!r}")
+    return fields
 
 
 def run_folder(output_dir: "str | os.PathLike[str]", method: str, env_id: str, seed: int) -> RunFolder:
-    """:return: the folder of a cell's run, ``OUTPUT/runs/<method>/<env>_seed<k>``"""
-    return RunFolder(Path(output_dir) / "runs" / method / f"{env_id}_seed{seed}")
+    """
+    :return: the folder of a cell's run, ``OUTPUT/runs/<method>/<env>_seed<k>``
+    :raises CellError: when it would resolve outside ``OUTPUT/runs/<method>/`` (a symbolic link on the way, a name
+        that climbs out) or is itself a symbolic link
+    """
+    output = Path(output_dir).resolve()
+    base = Path(output_dir) / "runs" / method
+    path = base / f"{env_id}_seed{seed}"
+    inside = base.resolve()
+    if not inside.is_relative_to(output) or inside != output / "runs" / method:
+        raise CellError(f"the run folders of {method} would be {inside}, outside {output / 'runs'}: refused")
+    if path.is_symlink() or not path.resolve().is_relative_to(inside) or path.resolve() == inside:
+        raise CellError(f"the run folder {path} leads outside {inside}: refused")
+    return RunFolder(path)
 
 
 def _plain(result: EvaluationResult) -> dict[str, Any]:
@@ -121,6 +195,7 @@ def run_cell(
         ``evaluations`` (list of :class:`~sb3_ddpg_ext.diagnostics.EvaluationResult` as dicts, each with
         ``train_wall_time``: seconds of training up to it since ``learn`` started, evaluations excluded)
     """
+    check_cell_attrs(spec.to_attrs())  # the command line's rules, before anything is removed or built
     config = spec.config()
     folder = run_folder(output_dir, spec.method, spec.env_id, spec.seed)
     if folder.path.exists():  # an attempt killed or failed before

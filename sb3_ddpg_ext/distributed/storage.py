@@ -14,16 +14,18 @@ The worker processes are :mod:`sb3_ddpg_ext.distributed.workers`.
 import contextlib
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 __all__ = [
     "DEFAULT_STORAGE_FILE",
+    "STUDY_KIND_ATTR",
     "STUDY_NAME_PATTERN",
     "StorageError",
     "check_study_name",
+    "claim_study",
     "open_storage",
     "sqlite_lock",
     "storage_url",
@@ -37,6 +39,8 @@ GRACE_PERIOD = 30
 #: A study's name: letters, digits, ``.``, ``_``, ``-`` (not first), at most 128 characters. Names become folders
 #: (``logs/tune/<name>``) and database rows (Optuna's column holds 512): no ``/``, no ``..``, nothing too long.
 STUDY_NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}"
+#: The study user attribute saying which command made the study (``"tune"``, ``"compare"``): each refuses the other's.
+STUDY_KIND_ATTR = "sb3_ddpg_ext_kind"
 #: Seconds to wait for a database server to answer a connection.
 CONNECT_TIMEOUT = 10
 _SQLITE_HEADER = b"SQLite format 3\x00"
@@ -64,6 +68,31 @@ def check_study_name(name: str) -> str:
             "at most 128 characters"
         )
     return name
+
+
+def claim_study(study: Any, kind: str, foreign: Callable[[Any], str | None]) -> str | None:
+    """
+    Check which command made a study, and mark an unmarked one as ``kind``'s (:data:`STUDY_KIND_ATTR`).
+
+    :param study: the Optuna study
+    :param kind: the command opening it (``"tune"``, ``"compare"``)
+    :param foreign: for an unmarked study, what makes it another's (None: nothing), checked before it is marked
+    :return: why the study is not this command's (nothing was changed), or None once it is marked as ``kind``'s
+    """
+    made_by = study.user_attrs.get(STUDY_KIND_ATTR)
+    if made_by is None:
+        reason = foreign(study)
+        if reason is not None:
+            return reason
+        try:
+            study.set_user_attr(STUDY_KIND_ATTR, kind)
+        except Exception:  # another machine marked it at the same moment (a unique-key race): read theirs
+            made_by = study.user_attrs.get(STUDY_KIND_ATTR)
+            if made_by is None:
+                raise
+    if made_by is not None and made_by != kind:
+        return f"it was made by sb3-ddpg-ext {str(made_by)[:40]}, not {kind}"
+    return None
 
 
 def storage_url(url: str | None, output_dir: "str | os.PathLike[str]") -> str:

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
-from sb3_ddpg_ext.distributed import open_storage, run_workers
+from sb3_ddpg_ext.distributed import claim_study, open_storage, run_workers
 from sb3_ddpg_ext.tuning.objective import Objective
 from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR, TuneSettings, TuningError, counts, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
@@ -107,6 +107,9 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
             f"study {name!r} in {where} has direction {directions}; this search maximises the mean return: "
             "use another --study-name"
         )
+    reason = claim_study(study, "tune", _not_a_search)
+    if reason is not None:
+        raise TuningError(f"study {name!r} in {where} is not a search: {reason}; use another --study-name")
     stored = study.user_attrs.get(SETTINGS_ATTR)
     if stored is None:
         if study.get_trials(deepcopy=False):
@@ -129,6 +132,18 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
             )
     check_stored_trials(study, space, config)
     return study
+
+
+def _not_a_search(study: Any) -> str | None:
+    """What makes an unmarked study another command's: comparison runs among its trials, or trials without the record
+    of a search."""
+    trials = study.get_trials(deepcopy=False)
+    cells = [trial.number for trial in trials if "cell" in trial.user_attrs]
+    if cells:
+        return f"it holds comparison runs (trial {cells[0]}, made by sb3-ddpg-ext compare)"
+    if trials and SETTINGS_ATTR not in study.user_attrs:
+        return "it has trials, and no record of its search (not made by sb3-ddpg-ext tune)"
+    return None
 
 
 def _short(value: Any, limit: int = 160) -> str:
