@@ -14,10 +14,11 @@ from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positiv
 from sb3_ddpg_ext.common.validation import check_bool, check_int, check_seed
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
 from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint, read_state
+from sb3_ddpg_ext.persistence.manifest import has_manifest
 from sb3_ddpg_ext.presets import PRESETS, list_presets
 from sb3_ddpg_ext.run.build import resolve_config
 from sb3_ddpg_ext.run.folder import RunFolder
+from sb3_ddpg_ext.run.resume import ResumePoint, check_hyperparams_unchanged, find_resume_point
 from sb3_ddpg_ext.run.training import train_and_save
 
 
@@ -38,7 +39,7 @@ def set_num_threads(n: int | None) -> str:
     return f"PyTorch: {th.get_num_threads()} thread(s) ({reason})"
 
 
-def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str, Any]]:
+def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str, Any], ResumePoint]:
     """The config, folder and settings of the run ``--resume`` names, read back from its ``run.yml``."""
     folder = RunFolder(args.resume)
     if not folder.path.is_dir():
@@ -70,17 +71,59 @@ def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str
                 settings[key] = check(info[key])
             except (TypeError, ValueError) as error:
                 raise HyperparamsError(str(error), file=folder.run_file, key=key) from None
-    latest = latest_checkpoint(folder.checkpoint_dir)
-    if latest is not None:
+    _refuse_changed_options(args, info, folder)
+    check_hyperparams_unchanged(folder, info)
+    point = find_resume_point(
+        folder, info, weights_only=issubclass(config.algo_class, DDPG), unsafe_pickle=args.unsafe_pickle
+    )
+    if (
+        point.checkpoint is not None
+        and issubclass(config.algo_class, DDPG)
+        and has_manifest(point.checkpoint / "model.zip")
+    ):
         try:
-            read_state(latest)
-            if issubclass(config.algo_class, DDPG):
-                # Weights-only, with its bounds: a model file that cannot be rebuilt (or asks for more than it
-                # holds) is refused here, before the folder changes (SB3's algorithms' files can only be unpickled)
-                DDPG.load(latest / "model.zip", device="cpu")
+            # Weights-only, with its bounds: a model file that cannot be rebuilt (or asks for more than it holds)
+            # is refused here, before the folder changes (SB3's algorithms' files can only be unpickled)
+            DDPG.load(point.checkpoint / "model.zip", device="cpu")
         except (OSError, ValueError) as error:
-            raise HyperparamsError(f"the latest checkpoint cannot be read: {error}", file=latest) from None
-    return config, folder, settings
+            raise HyperparamsError(f"the latest checkpoint cannot be read: {error}", file=point.checkpoint) from None
+    return config, folder, settings, point
+
+
+#: The options that define a run: (option, ``run.yml``'s key, the value recorded for a run started without it).
+_RUN_OPTIONS = (
+    ("--env", "env_id", None),
+    ("--seed", "seed", 0),
+    ("--n-timesteps", "n_timesteps", None),
+    ("--preset", "preset", None),
+    ("--eval-freq", "eval_freq", -1),
+    ("--n-eval-episodes", "n_eval_episodes", 10),
+    ("--save-freq", "save_freq", 0),
+)
+
+
+def _refuse_changed_options(args: argparse.Namespace, info: dict[str, Any], folder: RunFolder) -> None:
+    """``--resume`` continues a run as it started: an option that defines the run and differs from ``run.yml`` (or
+    ``--hyperparams``, the run's entry being its own ``hyperparams.yml``) is refused, never silently ignored."""
+    if args.hyperparams is not None:
+        raise HyperparamsError(
+            f"--hyperparams cannot be given with --resume: the run's entry is {folder.hyperparams_file}",
+            file="command line",
+        )
+    for option, key, default in _RUN_OPTIONS:
+        given = getattr(args, option[2:].replace("-", "_"))
+        if given is not None and given != info.get(key, default):
+            raise HyperparamsError(
+                f"{option} {given} differs from the run's {key} {info.get(key, default)!r} ({folder.run_file}): "
+                f"--resume continues the run as it started; leave {option} out",
+                file="command line",
+            )
+    if args.checkpoint_without_buffer and info.get("checkpoint_replay_buffer", True):
+        raise HyperparamsError(
+            f"--checkpoint-without-buffer differs from the run's checkpoint_replay_buffer true ({folder.run_file}): "
+            "leave it out with --resume",
+            file="command line",
+        )
 
 
 def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace) -> list[Any]:
@@ -103,24 +146,38 @@ def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace
 
 def _train(args: argparse.Namespace) -> int:
     threads_line = set_num_threads(args.num_threads)
+    # Defaults filled here: None in the parser tells a resume which options were given (see _refuse_changed_options)
     settings: dict[str, Any] = {
-        "seed": args.seed,
-        "eval_freq": args.eval_freq,
-        "n_eval_episodes": args.n_eval_episodes,
-        "save_freq": args.save_freq,
+        "seed": 0 if args.seed is None else args.seed,
+        "eval_freq": -1 if args.eval_freq is None else args.eval_freq,
+        "n_eval_episodes": 10 if args.n_eval_episodes is None else args.n_eval_episodes,
+        "save_freq": 0 if args.save_freq is None else args.save_freq,
         "checkpoint_replay_buffer": not args.checkpoint_without_buffer,
     }
     if args.resume is not None:
-        config, folder, saved = _resume_settings(args)
+        config, folder, saved, point = _resume_settings(args)
         settings.update(saved)
-        print(f"Resuming {folder.path} ({config.algo_class.__name__} on {config.env_id}, {config.n_timesteps} steps)")
+        where = (
+            f"from {point.checkpoint.relative_to(folder.path)} (step {point.step})"
+            if point.checkpoint is not None
+            else "from step 0 (the run wrote no checkpoint)"
+        )
+        print(
+            f"Resuming {folder.path} {where}: {config.algo_class.__name__} on {config.env_id}, "
+            f"{config.n_timesteps} steps"
+        )
+        if point.not_exact:
+            print(f"note: the resumed run is not exact ({'; '.join(point.not_exact)}); run.yml records it")
     else:
+        if args.unsafe_pickle:
+            raise HyperparamsError("--unsafe-pickle is for --resume only", file="command line")
+        env_id = args.env or "Pendulum-v1"
         overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
         # Everything that can be refused is checked before the run folder exists: a refused start leaves nothing
-        config = resolve_config(args.env, args.hyperparams, preset=args.preset, overrides=overrides)
-        folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), args.env)
+        config = resolve_config(env_id, args.hyperparams, preset=args.preset, overrides=overrides)
+        folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), env_id)
         print(
-            f"Training {config.algo_class.__name__} on {args.env} for {config.n_timesteps} steps "
+            f"Training {config.algo_class.__name__} on {env_id} for {config.n_timesteps} steps "
             f"({config.file}, entry {config.entry!r}) in {folder.path}"
         )
     print(threads_line)
@@ -135,6 +192,7 @@ def _train(args: argparse.Namespace) -> int:
             callbacks=_diagnostics(config, settings, args) if args.diagnostics else (),
             resume=args.resume is not None,
             allow_paths_outside_run=args.allow_paths_outside_run,
+            unsafe_pickle=args.unsafe_pickle,
             **settings,
         )
     except HyperparamsError:
@@ -168,7 +226,7 @@ def add_parser(sub: Any) -> None:
         description="Train from the env's entry of a Zoo-format YAML file (or its 'default' entry), log to "
         "TensorBoard and csv, save the model with its resolved hyperparameters and evaluate it.",
     )
-    train.add_argument("--env", default="Pendulum-v1", help="Gymnasium environment id (default: Pendulum-v1)")
+    train.add_argument("--env", default=None, help="Gymnasium environment id (default: Pendulum-v1)")
     train.add_argument(
         "--hyperparams", default=None, metavar="FILE", help=f"Zoo-format YAML file (default: {DEFAULT_HYPERPARAMS})"
     )
@@ -179,14 +237,14 @@ def add_parser(sub: Any) -> None:
         help="use a preset's algorithm settings instead of the entry's (the env's setup still comes from the entry)",
     )
     train.add_argument(
-        "--seed", type=non_negative_int, default=0, help="seed of the model, the envs and the noise (default: 0)"
+        "--seed", type=non_negative_int, default=None, help="seed of the model, the envs and the noise (default: 0)"
     )
     train.add_argument("--n-timesteps", type=positive_int, default=None, help="training steps (default: the entry's)")
     train.add_argument(
-        "--eval-freq", type=int, default=-1, help="evaluate every N steps during training (default: only at the end)"
+        "--eval-freq", type=int, default=None, help="evaluate every N steps during training (default: only at the end)"
     )
     train.add_argument(
-        "--n-eval-episodes", "--eval-episodes", type=positive_int, default=10, help="episodes per evaluation"
+        "--n-eval-episodes", "--eval-episodes", type=positive_int, default=None, help="episodes per evaluation (10)"
     )
     train.add_argument("--log-folder", default="logs", help="runs go to LOG_FOLDER/ddpg_ext/ENV_N (default: logs)")
     train.add_argument("--device", type=device, default="auto", help="PyTorch device (default: auto)")
@@ -208,7 +266,7 @@ def add_parser(sub: Any) -> None:
     train.add_argument(
         "--save-freq",
         type=non_negative_int,
-        default=0,
+        default=None,
         help="write a checkpoint every N steps into RUN/checkpoints (model, optimisers, replay buffer, generators, "
         "envs): a killed run resumes exactly with --resume (default: 0, none)",
     )
@@ -226,6 +284,13 @@ def add_parser(sub: Any) -> None:
         "--resume",
         metavar="RUN_DIR",
         default=None,
-        help="continue a killed run from its latest checkpoint (its settings come from RUN_DIR/run.yml)",
+        help="continue a killed run from its latest checkpoint (its settings come from RUN_DIR/run.yml: options "
+        "that differ from them are refused)",
+    )
+    train.add_argument(
+        "--unsafe-pickle",
+        action="store_true",
+        help="with --resume: let a checkpoint's model.zip without a manifest be unpickled (SB3's TD3/SAC, "
+        "0.1.0 files); only for run folders you trust",
     )
     train.set_defaults(func=_train)

@@ -89,7 +89,9 @@ def check_train_freq(name: str, value: Any) -> Any:
         if getattr(unit, "value", unit) not in ("step", "episode"):
             raise ValueError(f"{name}'s unit must be 'step' or 'episode', got {unit!r}")
         checked = check_int(name, frequency, minimum=1)
-        return type(value)(checked, unit) if hasattr(value, "_fields") else (checked, unit)  # SB3's TrainFreq kept
+        if hasattr(value, "_fields"):  # SB3's TrainFreq (a loaded model's) stays one
+            return value._replace(frequency=checked)  # type: ignore[union-attr]
+        return (checked, unit)
     return check_int(name, value, minimum=1)
 
 

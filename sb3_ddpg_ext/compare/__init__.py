@@ -87,7 +87,7 @@ def build_grid(
     if not seed_list:
         raise GridError("give at least one seed")
     try:
-        seed_list = [check_seed("seed", seed, allow_none=False) for seed in seed_list]
+        seed_list = [int(check_seed("seed", seed, allow_none=False) or 0) for seed in seed_list]
     except (TypeError, ValueError) as error:
         raise GridError(str(error)) from None
     if len(set(seed_list)) != len(seed_list):

@@ -23,6 +23,7 @@ leaves each file whole or absent, and ``run.yml`` says whether the run finished.
 
 import datetime
 import glob
+import hashlib
 import os
 import sys
 from collections.abc import Mapping
@@ -36,6 +37,7 @@ from sb3_ddpg_ext.common.files import atomic_write_text, to_yaml_safe, versions
 __all__ = [
     "RUN_FILE",
     "RunFolder",
+    "hyperparams_digest",
     "next_run_dir",
 ]
 
@@ -60,6 +62,11 @@ def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
         if suffix.isdigit() and path[: -len(suffix) - 1].endswith(env_id):
             largest = max(largest, int(suffix))
     return Path(folder) / f"{env_id}_{largest + 1}"
+
+
+def hyperparams_digest(text: str) -> str:
+    """:return: the SHA-256 of a ``hyperparams.yml``'s text (recorded in ``run.yml`` as ``hyperparams_sha256``)"""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _now() -> str:
@@ -199,12 +206,14 @@ class RunFolder:
         :param seed: the run's seed
         :param info: more to record, or values replacing the entry's (``n_timesteps``)
         """
-        self.write_hyperparams(config.to_yaml())
+        text = config.to_yaml()
+        self.write_hyperparams(text)
         described = {
             "env_id": config.env_id,
             "algorithm": f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
             "hyperparams_file": config.file,
             "entry": config.entry,
+            "hyperparams_sha256": hyperparams_digest(text),  # a resume refuses a changed hyperparams.yml
             "seed": seed,
             "n_timesteps": config.n_timesteps,
         }

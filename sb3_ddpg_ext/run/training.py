@@ -19,11 +19,14 @@ from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalizati
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
 from sb3_ddpg_ext.config import ZooConfig
-from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, latest_checkpoint, load_checkpoint, read_state
+from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, load_checkpoint, read_state
+from sb3_ddpg_ext.persistence.manifest import has_manifest
 from sb3_ddpg_ext.persistence.resume_logs import KeptLogs
 from sb3_ddpg_ext.run.build import BuiltRun, make_env
 from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
+from sb3_ddpg_ext.run.resume import check_hyperparams_unchanged, find_resume_point
 
 __all__ = ["AtomicEvalCallback", "TrainResult", "evaluate", "train_and_save"]
 
@@ -120,6 +123,7 @@ def train_and_save(
     checkpoint_replay_buffer: bool = True,
     resume: bool = False,
     allow_paths_outside_run: bool = False,
+    unsafe_pickle: bool = False,
 ) -> TrainResult:
     """
     Train from a config, save the model and its hyperparameters, evaluate it, in one run folder.
@@ -141,23 +145,35 @@ def train_and_save(
     :param callbacks: more callbacks for ``learn``
     :param save_freq: env steps between checkpoints (<= 0: none)
     :param checkpoint_replay_buffer: checkpoints hold the replay buffer (False: smaller, resumed runs not exact)
-    :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it has none)
+    :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it never wrote one),
+        checked first by :func:`sb3_ddpg_ext.run.resume.find_resume_point` (a refusal changes nothing); what makes
+        the resumed run inexact is recorded in ``run.yml`` under ``resumed_not_exact``
     :param allow_paths_outside_run: let the entry's callbacks write outside the run folder
+    :param unsafe_pickle: with ``resume``, allow a checkpoint whose ``model.zip`` would be unpickled (no manifest)
     :return: what was written and measured
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
-    folder.path.mkdir(parents=True, exist_ok=True)
-    checkpoint = latest_checkpoint(folder.checkpoint_dir) if resume else None
+    checkpoint, not_exact = None, []
     if resume:
+        # Checked before anything in the folder changes (run.resume): the checkpoint, its paths, the entry
         info = folder.read_info()
-        folder.update_info(
-            status="running",
-            resumes=int(info.get("resumes", 0)) + 1,
-            resumed_from=None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
+        check_hyperparams_unchanged(folder, info)
+        point = find_resume_point(
+            folder, info, weights_only=issubclass(config.algo_class, DDPG), unsafe_pickle=unsafe_pickle
         )
+        checkpoint, not_exact = point.checkpoint, point.not_exact
+        changes: dict[str, Any] = {
+            "status": "running",
+            "resumes": int(info.get("resumes", 0)) + 1,
+            "resumed_from": None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
+        }
+        if not_exact:
+            changes["resumed_not_exact"] = not_exact
+        folder.update_info(**changes)
     else:
+        folder.path.mkdir(parents=True, exist_ok=True)
         folder.begin(
             config,
             seed,
@@ -175,12 +191,14 @@ def train_and_save(
         )
         restore: list[BaseCallback] = []
         if checkpoint is not None:
-            run.model, restore_callback, state = load_checkpoint(
-                checkpoint, config.algo_class, run.env, eval_env=run.eval_env, device=device
+            # Weights-only where the checkpoint has a manifest; unpickled only with unsafe_pickle (checked above)
+            unpickle = {"weights_only": False} if unsafe_pickle and issubclass(config.algo_class, DDPG) else {}
+            if unpickle and has_manifest(checkpoint / "model.zip"):
+                unpickle = {}
+            run.model, restore_callback, _ = load_checkpoint(
+                checkpoint, config.algo_class, run.env, eval_env=run.eval_env, device=device, **unpickle
             )
             restore.append(restore_callback)
-            if not state["exact"]:
-                folder.update_info(resumed_not_exact=state["not_exact_because"])
         model = run.model
         formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
         model.set_logger(configure(str(folder.path), formats))
