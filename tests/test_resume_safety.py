@@ -1,0 +1,165 @@
+"""
+``train --resume`` of a run folder that is not as the run left it, through the real entry point: refused with exit
+status 2 and one line, the folder (and any other run's) untouched, or resumed saying from where and how exactly.
+"""
+
+import json
+import shutil
+import zipfile
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sb3_ddpg_ext.run.folder import RunFolder
+from test_reliability import assert_refused, entry, sb3_ddpg_ext
+
+
+def snapshot(root: Path) -> dict[str, tuple[int, int]]:
+    """Every file and link under ``root``: size and modification time."""
+    return {
+        str(path.relative_to(root)): (path.lstat().st_size, path.lstat().st_mtime_ns)
+        for path in sorted(root.rglob("*"))
+        if path.is_file() or path.is_symlink()
+    }
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    """A run with checkpoints at steps 100 and 200, as a killed run leaves it (status running)."""
+    tmp = tmp_path_factory.mktemp("trained")
+    result = sb3_ddpg_ext(
+        "train", "--hyperparams", str(entry(tmp, n_timesteps=300, policy_kwargs="dict(net_arch=[16])")),
+        "--log-folder", str(tmp / "logs"), "--no-progress-bar", "--n-eval-episodes", "1", "--save-freq", "100",
+        cwd=tmp,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    (run,) = (tmp / "logs" / "ddpg_ext").iterdir()
+    folder = RunFolder(run)
+    folder.update_info(status="running")
+    assert sorted(p.name for p in folder.checkpoint_dir.iterdir()) == ["latest", "step_100", "step_200"]
+    return run
+
+
+@pytest.fixture
+def run(trained, tmp_path) -> RunFolder:
+    copy = tmp_path / "run"
+    shutil.copytree(trained, copy, symlinks=True)
+    return RunFolder(copy)
+
+
+def resume(folder: RunFolder, *options: str):
+    return sb3_ddpg_ext("train", "--resume", str(folder.path), "--no-progress-bar", *options, cwd=folder.path.parent)
+
+
+def refused(folder: RunFolder, *fragments: str, options: tuple[str, ...] = ()) -> None:
+    before = snapshot(folder.path)
+    assert_refused(resume(folder, *options), *fragments)
+    assert snapshot(folder.path) == before
+
+
+def test_a_pointer_to_a_missing_checkpoint_is_refused(run):
+    (run.checkpoint_dir / "latest").write_text("step_900\n")
+    refused(run, "names step_900, which is missing or incomplete", "newest complete checkpoint is step_200")
+
+
+def test_a_deleted_newest_checkpoint_is_refused_and_the_older_one_kept(run):
+    shutil.rmtree(run.checkpoint_dir / "step_200")
+    refused(run, "names step_200, which is missing or incomplete", "step_100")
+    assert (run.checkpoint_dir / "step_100" / "model.zip").is_file()
+
+
+def test_no_pointer_with_checkpoints_and_a_recorded_checkpoint_that_is_gone(run):
+    (run.checkpoint_dir / "latest").unlink()
+    refused(run, "no latest pointer", "step_200")
+    shutil.rmtree(run.checkpoint_dir)
+    refused(run, "run.yml records the checkpoint", "checkpoints/ is gone")
+
+
+def test_paths_into_another_run_are_refused(run, tmp_path, trained):
+    other = RunFolder(tmp_path / "other")
+    shutil.copytree(trained, other.path, symlinks=True)
+    others = snapshot(other.path)
+    (run.checkpoint_dir / "latest").write_text("../../other/checkpoints/step_200\n")
+    refused(run, "not a checkpoint of this run")
+    # A symlinked checkpoint folder (a resume would prune the other run's checkpoints)
+    shutil.rmtree(run.checkpoint_dir)
+    run.checkpoint_dir.symlink_to(other.checkpoint_dir)
+    refused(run, "is a symbolic link")
+    # A symlinked checkpoint inside the run's own folder
+    run.checkpoint_dir.unlink()
+    run.checkpoint_dir.mkdir()
+    (run.checkpoint_dir / "step_200").symlink_to(other.checkpoint_dir / "step_200")
+    (run.checkpoint_dir / "latest").write_text("step_200\n")
+    refused(run, "is a symbolic link")
+    assert snapshot(other.path) == others
+
+
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        (("--seed", "5"), "--seed 5 differs from the run's seed 0"),
+        (("--n-timesteps", "999"), "--n-timesteps 999 differs from the run's n_timesteps 300"),
+        (("--env", "MountainCarContinuous-v0"), "--env MountainCarContinuous-v0 differs from the run's env_id"),
+        (("--preset", "td3"), "--preset td3 differs from the run's preset None"),
+        (("--hyperparams", "x.yml"), "--hyperparams cannot be given with --resume"),
+        (("--save-freq", "7"), "--save-freq 7 differs"),
+        (("--checkpoint-without-buffer",), "--checkpoint-without-buffer differs"),
+    ],
+)
+def test_options_that_differ_from_the_run_are_refused(run, options, fragment):
+    refused(run, fragment, options=options)
+
+
+def test_an_unreadable_checkpoint_is_refused_with_exit_2(run):
+    model = run.checkpoint_dir / "step_200" / "model.zip"
+    model.write_bytes(model.read_bytes()[:100])
+    refused(run, "the checkpoint cannot be read", "model.zip")
+    (run.checkpoint_dir / "step_200" / "rng.pt").unlink()
+    refused(run, "rng.pt is missing")
+
+
+def without_manifest(model: Path) -> None:
+    with zipfile.ZipFile(model) as archive:
+        members = {name: archive.read(name) for name in archive.namelist() if not name.startswith("manifest")}
+    with zipfile.ZipFile(model, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def test_a_checkpoint_without_a_manifest_needs_unsafe_pickle(run):
+    without_manifest(run.checkpoint_dir / "step_200" / "model.zip")
+    refused(run, "has no manifest", "--unsafe-pickle")
+    result = resume(run, "--unsafe-pickle")
+    assert result.returncode == 0, result.stderr
+    assert "from checkpoints/step_200 (step 200)" in result.stdout
+    assert run.status == "completed"
+
+
+def test_a_checkpoint_without_its_buffer_resumes_saying_it_is_not_exact(run):
+    checkpoint = run.checkpoint_dir / "step_200"
+    state = json.loads((checkpoint / "state.json").read_text())
+    state.update(replay_buffer=False)  # "exact" left true: the resume must not believe it
+    (checkpoint / "state.json").write_text(json.dumps(state))
+    (checkpoint / "replay_buffer.pkl").unlink()
+    result = resume(run, "--seed", "0")  # the run's own value: accepted
+    assert result.returncode == 0, result.stderr
+    assert "not exact (the replay buffer was left out)" in result.stdout
+    info = run.read_info()
+    assert info["status"] == "completed" and info["resumed_not_exact"] == ["the replay buffer was left out"]
+    assert info["resumed_from"] == "checkpoints/step_200"
+
+
+def test_a_changed_hyperparams_file_is_refused(run):
+    entries = yaml.safe_load(run.hyperparams_file.read_text())
+    entries["Pendulum-v1"]["batch_size"] = 32
+    run.hyperparams_file.write_text(yaml.safe_dump(entries))
+    refused(run, "hyperparams.yml", "changed since the run started")
+
+
+def test_a_python_tag_in_run_yml_is_refused(run):
+    text = run.run_file.read_text()
+    run.run_file.write_text(text + "extra: !!python/object/apply:os.system ['touch pwned']\n")
+    refused(run, "run.yml", "not a safe YAML file")
+    assert run.status is None  # (unreadable, as it was)
+    assert not (run.path.parent / "pwned").exists()
