@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_reliability import assert_refused, entry, sb3_ddpg_ext
 
 from sb3_ddpg_ext.run.folder import RunFolder
-from test_reliability import assert_refused, entry, sb3_ddpg_ext
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, int]]:

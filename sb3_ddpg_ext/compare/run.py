@@ -146,6 +146,9 @@ def check_cell_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
         for name, limit in (("hyperparams_yaml", MAX_FILE_BYTES), ("source", MAX_SOURCE)):
             if not isinstance(fields[name], str) or len(fields[name]) > limit:
                 raise ValueError(f"{name} must be a text of at most {limit} characters")
+        entries = safe_load_yaml(fields["hyperparams_yaml"])
+        if not isinstance(entries, dict) or not isinstance(entries.get(env_id), dict):
+            raise ValueError(f"hyperparams_yaml has no mapping for {env_id!r}")
     except (TypeError, ValueError) as error:
         raise CellError(f"the stored cell is refused: {error}") from None
     cell = attrs.get("cell")
