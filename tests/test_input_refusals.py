@@ -146,3 +146,19 @@ def test_numpy_integers_are_accepted_where_integers_are_meant():
 def test_bad_integers_are_refused_by_the_constructor(kwargs, error, message):
     with pytest.raises(error, match=message):
         DDPG("MlpPolicy", "Pendulum-v1", **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("value", "fragment"),
+    [("{g: abc}", "fails on its first step: TypeError"), ("{render_mode: 5}", "cannot be made from the entry")],
+)
+def test_env_kwargs_values_the_env_cannot_run_with(work, monkeypatch, value, fragment):
+    """Values the env's constructor takes and fails on later: refused before a run folder exists, not by the run."""
+    monkeypatch.chdir(work)
+    refused_and_nothing_written(work, compare("--override", f"env_kwargs={value}"), "key 'env_kwargs'", fragment)
+    (work / "entry.yml").write_text(f"Pendulum-v1:\n  n_timesteps: 100\n  policy: MlpPolicy\n  env_kwargs: {value}\n")
+    train = ["train", "--log-folder", "logs", "--no-progress-bar", "--hyperparams", "entry.yml"]
+    refused_and_nothing_written(work, train, "key 'env_kwargs'", fragment)
+    refused_and_nothing_written(
+        work, tune("--hyperparams", "entry.yml", "--output", "out"), "key 'env_kwargs'", fragment
+    )

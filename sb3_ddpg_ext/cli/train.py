@@ -16,7 +16,7 @@ from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
 from sb3_ddpg_ext.ddpg import DDPG
 from sb3_ddpg_ext.persistence.manifest import has_manifest
 from sb3_ddpg_ext.presets import PRESETS, list_presets
-from sb3_ddpg_ext.run.build import resolve_config
+from sb3_ddpg_ext.run.build import probe_env, resolve_config
 from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.resume import ResumePoint, check_hyperparams_unchanged, find_resume_point
 from sb3_ddpg_ext.run.training import train_and_save
@@ -175,6 +175,7 @@ def _train(args: argparse.Namespace) -> int:
         overrides = {"n_timesteps": args.n_timesteps} if args.n_timesteps is not None else None
         # Everything that can be refused is checked before the run folder exists: a refused start leaves nothing
         config = resolve_config(env_id, args.hyperparams, preset=args.preset, overrides=overrides)
+        probe_env(config)  # env_kwargs the env takes but cannot run with
         folder = RunFolder.create(Path(args.log_folder) / (args.preset or "ddpg_ext"), env_id)
         print(
             f"Training {config.algo_class.__name__} on {env_id} for {config.n_timesteps} steps "

@@ -125,18 +125,16 @@ def build_grid(
 
 
 def _check_env(config: Any, method: str) -> None:
-    """Make the method's env once (its ``env_kwargs`` and wrappers) and refuse an action space the algorithms cannot
-    act in (a ``Discrete`` one): refused before anything runs, not by every worker."""
+    """Make the method's env once and step it (:func:`sb3_ddpg_ext.run.build.probe_env`: its ``env_kwargs`` and
+    wrappers), and refuse an action space the algorithms cannot act in (a ``Discrete`` one): refused before anything
+    runs, not by every worker."""
     from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space
-    from sb3_ddpg_ext.run.build import make_env
+    from sb3_ddpg_ext.run.build import probe_env
 
-    env = make_env(config, n_envs=1, seed=0)
     try:
-        check_action_space(env.action_space)
+        check_action_space(probe_env(config))
     except UnsupportedActionSpaceError as error:
         raise GridError(f"{config.env_id}: {method} cannot run on this env: {error}") from None
-    finally:
-        env.close()
 
 
 @dataclass

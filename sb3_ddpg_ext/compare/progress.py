@@ -12,6 +12,7 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
+from sb3_ddpg_ext.common.validation import is_number
 from sb3_ddpg_ext.compare.grid import cell_state, cell_trials
 from sb3_ddpg_ext.compare.run import CellSpec
 
@@ -98,10 +99,16 @@ class GridProgress:
             trial = next(t for t in trials if t.state == TrialState.COMPLETE)
             attrs = trial.user_attrs
             return (
-                f"{count} done    {label}: final return {attrs.get('result_final_return', float('nan')):.1f}, "
-                f"{attrs.get('result_wall_time', 0):.0f} s, {attrs.get('result_steps_per_s', 0):.0f} steps/s"
+                f"{count} done    {label}: final return {_number(attrs.get('result_final_return'), '.1f')}, "
+                f"{_number(attrs.get('result_wall_time'), '.0f')} s, "
+                f"{_number(attrs.get('result_steps_per_s'), '.0f')} steps/s"
             )
         if state == "failed":
             error = next((t.user_attrs.get("error") for t in reversed(trials) if t.user_attrs.get("error")), None)
             return f"{count} failed  {label}" + (f": {error}" if error else " (its worker stopped)")
         return f"{count} {state:7} {label}"
+
+
+def _number(value: Any, spec: str) -> str:
+    """A stored result as a number, or ``?`` for what is not one (a shared database anyone may write to)."""
+    return format(float(value), spec) if is_number(value) else "?"

@@ -32,6 +32,7 @@ __all__ = [
     "make_callbacks",
     "make_env",
     "make_model",
+    "probe_env",
     "resolve_config",
 ]
 
@@ -118,6 +119,52 @@ def make_env(
     if config.frame_stack is not None:
         env = VecFrameStack(env, config.frame_stack)
     return env
+
+
+def probe_env(config: ZooConfig) -> spaces.Space:
+    """
+    Make the entry's env once (one env, seed 0), reset it and take one step, then close it: ``env_kwargs`` or
+    wrappers the env takes but cannot run with (``g: abc``, ``render_mode: 5``) are refused here, before a run folder
+    exists, rather than by the run's first step. The run's own envs are made afresh (this one's steps change nothing
+    of the run: the run's seeds are set after it).
+
+    :param config: the entry
+    :return: the env's action space
+    :raises HyperparamsError: naming ``env_kwargs`` (when the entry has some) and the env's error
+    """
+    import numpy as np
+
+    key = "env_kwargs" if config.env_kwargs else None
+    try:
+        env = make_env(config, n_envs=1, seed=0)
+    except HyperparamsError:
+        raise
+    except Exception as error:  # whatever the env's constructor raises for a value it cannot use
+        raise HyperparamsError(
+            f"{config.env_id} cannot be made from the entry: {type(error).__name__}: {error}",
+            config.file,
+            config.entry,
+            key,
+        ) from None
+    try:
+        space = env.action_space
+        env.reset()
+        if isinstance(space, spaces.Box):
+            action = np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
+        else:
+            space.seed(0)
+            action = space.sample()
+        env.step(np.array([action]))
+    except Exception as error:
+        raise HyperparamsError(
+            f"{config.env_id} made from the entry fails on its first step: {type(error).__name__}: {error}",
+            config.file,
+            config.entry,
+            key,
+        ) from None
+    finally:
+        env.close()
+    return space
 
 
 def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:

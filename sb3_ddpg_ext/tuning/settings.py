@@ -126,7 +126,7 @@ class TuneSettings:
         :raises HyperparamsError: for a bad entry, space or budget
         """
         from sb3_ddpg_ext.distributed.workers import plan_workers
-        from sb3_ddpg_ext.run.build import resolve_config
+        from sb3_ddpg_ext.run.build import probe_env, resolve_config
         from sb3_ddpg_ext.tuning.space_file import load_space
 
         if self.study_name is not None:
@@ -164,6 +164,7 @@ class TuneSettings:
                 file="command line",
             )
         config = resolve_config(self.env_id, self.hyperparams, overrides={"n_timesteps": self.n_timesteps})
+        probe_env(config)  # env_kwargs the env takes but cannot run with: refused before any trial
         space = load_space(self.space, config)
         if self.space is None and self.fit_space:
             from sb3_ddpg_ext.tuning.space import fit_to_budget
