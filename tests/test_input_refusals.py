@@ -140,7 +140,6 @@ def test_numpy_integers_are_accepted_where_integers_are_meant():
         ({"train_freq": (2, "minute")}, ValueError, "unit must be 'step' or 'episode'"),
         ({"seed": True}, TypeError, "seed must be a non-negative integer or None, got True"),
         ({"seed": -1}, ValueError, "seed must be at least 0"),
-        ({"buffer_size": 10**12}, ValueError, f"buffer_size must be at most {MAX_BUFFER_SIZE}"),
     ],
 )
 def test_bad_integers_are_refused_by_the_constructor(kwargs, error, message):

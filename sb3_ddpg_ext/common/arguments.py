@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, MAX_BUFFER_SIZE, TRAIN_IMPLS
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS
 from sb3_ddpg_ext.common.validation import (
     check_bool,
     check_choice,
@@ -48,7 +48,9 @@ def check_ddpg_arguments(values: Mapping[str, Any]) -> dict[str, Any]:
         "learning_rate": check_learning_rate("learning_rate", v["learning_rate"]),
         "actor_learning_rate": check_learning_rate("actor_learning_rate", v["actor_learning_rate"], allow_none=True),
         "critic_learning_rate": check_learning_rate("critic_learning_rate", v["critic_learning_rate"], allow_none=True),
-        "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1, maximum=MAX_BUFFER_SIZE),
+        # (no upper bound here: a loaded file's buffer is bounded by memory, persistence._bounds; files and spaces are
+        # bounded by the reader, MAX_BUFFER_SIZE)
+        "buffer_size": check_int("buffer_size", v["buffer_size"], minimum=1),
         "learning_starts": check_int("learning_starts", v["learning_starts"], minimum=0),
         "batch_size": check_int("batch_size", v["batch_size"], minimum=1),
         "tau": check_float("tau", v["tau"], low=0.0, high=1.0, low_open=True),

@@ -11,6 +11,6 @@ CRITIC_LOSSES = ("mse", "huber")
 TRAIN_IMPLS = ("fast", "reference")
 #: Values of ``noise_type`` in hyperparameter files and of :func:`sb3_ddpg_ext.noise.make_action_noise`.
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
-#: The largest ``buffer_size`` the constructor, the reader and the search space accept: a replay buffer is allocated
-#: whole, and a larger one (``buffer_size: 1e12`` asks for terabytes) cannot be a real run's.
+#: The largest ``buffer_size`` a hyperparameter file or a search space may ask for (the reader's bound): a replay
+#: buffer is allocated whole, and a larger one (``buffer_size: 1e12`` asks for terabytes) cannot be a real run's.
 MAX_BUFFER_SIZE = 100_000_000
