@@ -23,6 +23,7 @@ leaves each file whole or absent, and ``run.yml`` says whether the run finished.
 
 import datetime
 import glob
+import hashlib
 import os
 import sys
 from collections.abc import Mapping
@@ -36,6 +37,7 @@ from sb3_ddpg_ext.common.files import atomic_write_text, to_yaml_safe, versions
 __all__ = [
     "RUN_FILE",
     "RunFolder",
+    "hyperparams_digest",
     "next_run_dir",
 ]
 
@@ -60,6 +62,11 @@ def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
         if suffix.isdigit() and path[: -len(suffix) - 1].endswith(env_id):
             largest = max(largest, int(suffix))
     return Path(folder) / f"{env_id}_{largest + 1}"
+
+
+def hyperparams_digest(text: str) -> str:
+    """:return: the SHA-256 of a ``hyperparams.yml``'s text (recorded in ``run.yml`` as ``hyperparams_sha256``)"""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _now() -> str:
@@ -142,11 +149,18 @@ class RunFolder:
         """
         :return: ``run.yml``, read safely
         :raises FileNotFoundError: when the folder has none (not a run folder)
-        :raises ValueError: when it is not a mapping
+        :raises ValueError: when it is not a mapping, not safe YAML (a Python tag), too large or nested too deeply
         """
+        from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES, safe_load_yaml
+
         if not self.run_file.is_file():
             raise FileNotFoundError(f"{str(self.path)!r} is not a run folder: it has no {RUN_FILE}")
-        info = yaml.safe_load(self.run_file.read_text(encoding="utf-8"))
+        if self.run_file.stat().st_size > MAX_FILE_BYTES:
+            raise ValueError(f"{self.run_file} is larger than {MAX_FILE_BYTES} bytes")
+        try:
+            info = safe_load_yaml(self.run_file.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as error:
+            raise ValueError(f"{self.run_file}: {error}") from None
         if not isinstance(info, dict):
             raise ValueError(f"{self.run_file} is not a mapping")
         return info
@@ -192,12 +206,14 @@ class RunFolder:
         :param seed: the run's seed
         :param info: more to record, or values replacing the entry's (``n_timesteps``)
         """
-        self.write_hyperparams(config.to_yaml())
+        text = config.to_yaml()
+        self.write_hyperparams(text)
         described = {
             "env_id": config.env_id,
             "algorithm": f"{config.algo_class.__module__}.{config.algo_class.__qualname__}",
             "hyperparams_file": config.file,
             "entry": config.entry,
+            "hyperparams_sha256": hyperparams_digest(text),  # a resume refuses a changed hyperparams.yml
             "seed": seed,
             "n_timesteps": config.n_timesteps,
         }

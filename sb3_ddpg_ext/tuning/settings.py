@@ -126,9 +126,16 @@ class TuneSettings:
         :raises HyperparamsError: for a bad entry, space or budget
         """
         from sb3_ddpg_ext.distributed.workers import plan_workers
-        from sb3_ddpg_ext.run.build import resolve_config
+        from sb3_ddpg_ext.run.build import probe_env, resolve_config
         from sb3_ddpg_ext.tuning.space_file import load_space
 
+        if self.study_name is not None:
+            from sb3_ddpg_ext.distributed import StorageError, check_study_name
+
+            try:
+                check_study_name(self.study_name)
+            except StorageError as error:
+                raise TuningError(str(error), file="command line") from None
         try:  # booleans, too many workers for the cores, more threads than cores
             plan_workers(self.n_jobs, self.num_threads)
         except (TypeError, ValueError) as error:
@@ -157,6 +164,7 @@ class TuneSettings:
                 file="command line",
             )
         config = resolve_config(self.env_id, self.hyperparams, overrides={"n_timesteps": self.n_timesteps})
+        probe_env(config)  # env_kwargs the env takes but cannot run with: refused before any trial
         space = load_space(self.space, config)
         if self.space is None and self.fit_space:
             from sb3_ddpg_ext.tuning.space import fit_to_budget
