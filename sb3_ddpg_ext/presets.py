@@ -99,19 +99,13 @@ def _preset(name: str, algo: str, summary: str, reference: str, **hyperparams: A
     return Preset(name, algo, summary, reference, MappingProxyType(hyperparams))
 
 
-#: TD3's base settings (SB3's TD3 defaults, the TD3 paper's exploration noise), shared by the rungs of the ladder.
-_TD3_BASE: dict[str, Any] = dict(
-    learning_rate=1e-3,
-    buffer_size=1_000_000,
-    learning_starts=100,
-    batch_size=256,
-    tau=0.005,
-    gamma=0.99,
-    train_freq=1,
-    gradient_steps=1,
-    noise_type="normal",
-    noise_std=0.1,
+#: The constructor defaults SB3 2.x gives DDPG and TD3 (and our DDPG), shared by the presets that use them.
+_SB3_DEFAULTS: dict[str, Any] = dict(
+    learning_rate=1e-3, buffer_size=1_000_000, learning_starts=100, batch_size=256, tau=0.005, gamma=0.99
 )
+_ONE_STEP = dict(train_freq=1, gradient_steps=1)
+#: TD3's base settings (SB3's TD3 defaults, the TD3 paper's exploration noise), shared by the rungs of the ladder.
+_TD3_BASE: dict[str, Any] = dict(**_SB3_DEFAULTS, **_ONE_STEP, noise_type="normal", noise_std=0.1)
 _CDQ = {"policy_kwargs": {"net_arch": [400, 300], "n_critics": 2}}
 _DELAY = {"policy_delay": 2}
 _SMOOTH = {"target_policy_noise": 0.2, "target_noise_clip": 0.5}
@@ -134,14 +128,8 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 "ddpg_ext",
                 "SB3's DDPG defaults (no action noise)",
                 "stable_baselines3.DDPG's constructor defaults, SB3 2.x",
-                learning_rate=1e-3,
-                buffer_size=1_000_000,
-                learning_starts=100,
-                batch_size=256,
-                tau=0.005,
-                gamma=0.99,
-                train_freq=1,
-                gradient_steps=1,
+                **_SB3_DEFAULTS,
+                **_ONE_STEP,
                 policy_kwargs={"net_arch": [400, 300]},
             ),
             _preset(
@@ -170,12 +158,7 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 "SB3's TD3 defaults with Gaussian exploration noise of std 0.1",
                 "stable_baselines3.TD3's defaults; noise from Fujimoto et al. 2018, Addressing function "
                 "approximation error in actor-critic methods",
-                learning_rate=1e-3,
-                buffer_size=1_000_000,
-                learning_starts=100,
-                batch_size=256,
-                tau=0.005,
-                gamma=0.99,
+                **_SB3_DEFAULTS,
                 policy_delay=2,
                 target_policy_noise=0.2,
                 target_noise_clip=0.5,
@@ -202,14 +185,8 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 "sb3-ddpg",
                 "stable_baselines3.DDPG with its defaults (no action noise): the baseline",
                 "stable_baselines3.DDPG's constructor defaults, SB3 2.x (the same values as the 'ddpg' preset)",
-                learning_rate=1e-3,
-                buffer_size=1_000_000,
-                learning_starts=100,
-                batch_size=256,
-                tau=0.005,
-                gamma=0.99,
-                train_freq=1,
-                gradient_steps=1,
+                **_SB3_DEFAULTS,
+                **_ONE_STEP,
                 policy_kwargs={"net_arch": [400, 300]},
             ),
             *(
