@@ -110,6 +110,11 @@ NEEDED_RESULTS = ("final_return", "wall_time", "steps_per_s")
 NEEDED_EVALUATION = ("step", "mean_return")
 
 
+def _number(value: Any) -> float:
+    """A stored result as a float, NaN where it is missing (None) or not a number."""
+    return float(value) if is_number(value) else math.nan
+
+
 def _finite(name: str, value: Any) -> None:
     if not is_number(value) or not math.isfinite(float(value)):
         raise ValueError(f"{name} is not a finite number: {str(value)[:60]!r}")
@@ -293,8 +298,11 @@ def summarise(
                 row["threshold"] = threshold_row(runs, found[0], found[1], reps, seed)
             planned = (counts or {}).get(env_id, {}).get(method)
             row["cells"] = list(planned) if planned is not None else [len(runs), len(runs)]
-            biases = [r.results.get("final_bias", float("nan")) for r in runs]
+            biases = [_number(r.results.get("final_bias")) for r in runs]
             row["final_bias_mean"] = float(np.nanmean(biases)) if np.isfinite(biases).any() else float("nan")
+            # runs stored before the twin-critic diagnostics have one critic's bias only: that is their minimum's
+            lowest = [_number(r.results.get("final_min_critics_bias", r.results.get("final_bias"))) for r in runs]
+            row["final_min_bias_mean"] = float(np.nanmean(lowest)) if np.isfinite(lowest).any() else float("nan")
             finite = np.asarray([b for b in biases if math.isfinite(b)], dtype=float).reshape(-1, 1)
             row["final_bias"] = (
                 interval(finite, metrics.aggregate_mean, reps, seed) if len(finite) else (float("nan"),) * 3
@@ -344,7 +352,7 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
         header = ["method", "runs"]
         for _, title in METRICS:
             header += [f"{title} IQM", f"{title} mean"]
-        header.append("final Q bias (mean)")
+        header += ["final Q bias (mean)", "final bias of min Q (mean)"]
         rows = [part["table"][m] for m in part["methods"]]
         threshold = next((r["threshold"] for r in rows if "threshold" in r), None)
         if threshold is not None:
@@ -361,7 +369,7 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
             cells = [method, str(row["runs"])]
             for metric, _ in METRICS:
                 cells += [fmt_interval(*row[metric]["iqm"]), fmt_interval(*row[metric]["mean"])]
-            cells.append(_fmt(row["final_bias_mean"]))
+            cells += [_fmt(row["final_bias_mean"]), _fmt(row.get("final_min_bias_mean", math.nan))]
             if threshold is not None:
                 t = row.get("threshold")
                 cells += [fmt_interval(*t["steps"]), fmt_interval(*t["seconds"]), f"{t['reached']}/{t['runs']}"]

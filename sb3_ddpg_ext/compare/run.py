@@ -244,6 +244,8 @@ def run_cell(
         results = {
             "final_return": evaluations[-1]["mean_return"],
             "final_bias": evaluations[-1]["bias"],
+            # the bias of the critics' minimum, the value TD3's target uses (the one critic's bias with one critic)
+            "final_min_critics_bias": evaluations[-1].get("min_critics_bias", evaluations[-1]["bias"]),
             "wall_time": wall_time,
             "eval_time": eval_time,
             "train_time": train_time,
