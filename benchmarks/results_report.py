@@ -137,7 +137,7 @@ def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
 def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: str) -> list[str]:
     """Rewrite a grid's report from its study and :return: its rst section"""
     from sb3_ddpg_ext.compare.grid import open_study
-    from sb3_ddpg_ext.compare.report import collect_runs, write_report
+    from sb3_ddpg_ext.compare.report import cell_counts, write_report
 
     if not (grid / "study.db").is_file():
         raise SystemExit(f"error: {grid} holds no study.db (run the grid's command first)")
@@ -146,9 +146,11 @@ def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: st
     import json
 
     summary = json.loads(files["summary"].read_text(encoding="utf-8"))
-    n_runs = len(collect_runs(study))
     lines = _title(f"Grid ``{grid.name}``", "-")
-    planned = sum(row["cells"][1] for part in summary.values() for row in part["table"].values())
+    # every cell the study holds, also those of envs and methods with no completed run yet (not in the tables)
+    counts = cell_counts(study)
+    planned = sum(pair[1] for methods in counts.values() for pair in methods.values())
+    n_runs = sum(pair[0] for methods in counts.values() for pair in methods.values())
     lines += [
         f"From ``{grid.as_posix()}/study.db``: {n_runs} runs completed of {planned} planned.",
         "",
