@@ -311,7 +311,6 @@ def tune(
     :raises StorageError: for a storage that cannot be used (host and port in the message)
     """
     import optuna
-    import torch as th
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     config, space = settings.resolve(log=log or (lambda text: print(text, file=sys.stderr, flush=True)))
@@ -326,7 +325,6 @@ def tune(
     bar = _Progress(study, settings.n_trials) if progress else None
     if bar is not None:
         bar.start()
-    threads = th.get_num_threads()
     try:
         codes = run_workers(
             settings.n_jobs,
@@ -336,7 +334,6 @@ def tune(
             in_process=settings.n_jobs == 1,
         )
     finally:
-        th.set_num_threads(threads)
         if bar is not None:
             bar.stop.set()
             bar.join()
