@@ -104,6 +104,27 @@ def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _verdict(low: float, high: float, better: str, worse: str, level: str) -> str:
+    """The plain reading of a probability of improvement's CI: above 0.5, below it, or containing it."""
+    if low > 0.5:
+        return better
+    if high < 0.5:
+        return worse
+    return level
+
+
+def _pair(env_id: str, part: Mapping[str, Any], a: str, b: str, p_name: str, verdict: str) -> str:
+    """One finding: ``a`` against ``b`` on an env, their final-return IQMs, the difference and P(a > b)."""
+    x, y = part["table"][a], part["table"][b]
+    p = part["probability_of_improvement"][a][b]
+    diff = x["final_return"]["iqm"][0] - y["final_return"]["iqm"][0]
+    return (
+        f"* {env_id}, ``{a}`` against ``{b}``: final-return IQM {_ci(x['final_return']['iqm'])} "
+        f"against {_ci(y['final_return']['iqm'])} (difference {_fmt(diff)}), {p_name} "
+        f"{_ci(p)} over {x['runs']} and {y['runs']} seeds: {verdict}."
+    )
+
+
 def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
     """
     :return: for methods named ``...-const`` and ``...-sched`` (one variant with constant noise, one with the
@@ -117,20 +138,71 @@ def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
             sched = const[: -len("-const")] + "-sched"
             if sched not in names:
                 continue
-            a, b = part["table"][sched], part["table"][const]
-            p, low, high = part["probability_of_improvement"][sched][const]
-            diff = a["final_return"]["iqm"][0] - b["final_return"]["iqm"][0]
-            if low > 0.5:
-                verdict = "**the schedule helps**"
-            elif high < 0.5:
-                verdict = "**the schedule hurts**"
-            else:
-                verdict = "**no measurable effect of the schedule** (the CI of P contains 0.5)"
-            lines.append(
-                f"* {env_id}, ``{sched}`` against ``{const}``: final-return IQM {_ci(a['final_return']['iqm'])} "
-                f"against {_ci(b['final_return']['iqm'])} (difference {_fmt(diff)}), P(sched > const) "
-                f"{_ci((p, low, high))} over {a['runs']} and {b['runs']} seeds: {verdict}."
+            _, low, high = part["probability_of_improvement"][sched][const]
+            verdict = _verdict(
+                low,
+                high,
+                "**the schedule helps**",
+                "**the schedule hurts**",
+                "**no measurable effect of the schedule** (the CI of P contains 0.5)",
             )
+            lines.append(_pair(env_id, part, sched, const, "P(sched > const)", verdict))
+    return lines
+
+
+#: Our method and the baselines it is read against, in the suite
+OURS, BASELINES = "ddpg-ext", ("zoo-ddpg", "zoo-td3", "zoo-sac")
+
+
+def baseline_findings(summary: Mapping[str, Any]) -> list[str]:
+    """
+    :return: per env where our DDPG (``ddpg-ext``) ran: against each of SB3's methods that ran there, the IQM
+        difference of the final return and P(ours > SB3), and plainly whether ours is better (the CI of P above 0.5),
+        worse (below) or level with it (the CI contains 0.5); an env where ours did not run is said to be missing
+    """
+    lines: list[str] = []
+    for env_id, part in summary.items():
+        names = part["methods"]
+        if OURS not in names:
+            lines.append(f"* {env_id}: ``{OURS}`` has no completed cell here (its entry is not tuned yet).")
+            continue
+        for base in [b for b in BASELINES if b in names]:
+            _, low, high = part["probability_of_improvement"][OURS][base]
+            verdict = _verdict(
+                low, high, "**ours is better**", "**ours is worse**", "**level** (the CI of P contains 0.5)"
+            )
+            lines.append(_pair(env_id, part, OURS, base, "P(ours > SB3)", verdict))
+    return lines
+
+
+def tune_section(folder: Path) -> list[str]:
+    """
+    :param folder: a search's output (``benchmarks/results/tune_<ENV>``, from ``benchmarks/tune_suite.sh``)
+    :return: the rst of its held-out check and entry, read from the files ``sb3-ddpg-ext tune`` wrote there
+    """
+    import json
+
+    check, best = folder / "final_check.json", folder / "best_hyperparams.yml"
+    if not check.is_file() or not best.is_file():
+        return [f"* ``{folder.as_posix()}``: the search has not finished its held-out check yet.", ""]
+    held = json.loads(check.read_text(encoding="utf-8"))
+    held = held.get("held_out", held)
+    text = best.read_text(encoding="utf-8")
+    env_id = next(line[:-1] for line in text.splitlines() if line and not line.startswith(("#", " ")))
+    seeds = ", ".join(f"{s}: {_fmt(v)}" for s, v in held["returns"].items())
+    lines = _title(f"Tuned entry: {env_id}", "^")
+    lines += [
+        f"From ``{folder.as_posix()}/study.db`` (the search) and ``final_check.json`` (its held-out check). The best "
+        f"trial ({held['trial']}, search value {_fmt(held['search_value'])} over seeds "
+        f"{held['search_seeds']}) retrained on held-out seeds, {held['n_timesteps']} steps, final evaluation of "
+        f"{held['n_eval_episodes']} deterministic episodes: mean {_ci(held['mean'])}, IQM {_ci(held['iqm'])} "
+        f"(per seed: {seeds}). The entry, as written by the search (its comment holds the command):",
+        "",
+        ".. code-block:: yaml",
+        "",
+        *[f"    {line}" if line else "" for line in text.splitlines()],
+        "",
+    ]
     return lines
 
 
@@ -158,6 +230,8 @@ def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: st
     findings = schedule_findings(summary)
     if findings:
         lines += ["**Does scheduling the noise help?**", "", *findings, ""]
+    if any(base in part["methods"] for part in summary.values() for base in BASELINES):
+        lines += ["**Our DDPG against SB3's methods** (the Zoo's settings):", "", *baseline_findings(summary), ""]
     static.mkdir(parents=True, exist_ok=True)
     for name in ("learning_curves", "overestimation"):
         if name in files:
@@ -177,14 +251,28 @@ def main(argv: "list[str] | None" = None) -> int:
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications (2000)")
     parser.add_argument("--study-name", default="compare", help="the grids' study name (compare)")
     parser.add_argument("--intro", type=Path, default=None, help="an rst file inserted after the head (why, budgets)")
+    parser.add_argument(
+        "--tune", action="append", default=[], type=Path, help="a search's output folder (tune_<ENV>); repeatable"
+    )
     args = parser.parse_args(argv)
     docs = args.out.resolve().parent
     static = (args.static or docs / "_static" / "results").resolve()
-    shown = " ".join(f"--grid {g.as_posix()}" for g in args.grid) + f" --out {args.out.as_posix()}"
+    shown = " ".join(
+        [
+            *(f"--grid {g.as_posix()}" for g in args.grid),
+            *(f"--tune {t.as_posix()}" for t in args.tune),
+            *([f"--intro {args.intro.as_posix()}"] if args.intro is not None else []),
+            f"--out {args.out.as_posix()}",
+        ]
+    )
     lines = HEAD.format(suffix="", args=shown, reps=args.reps).splitlines()
     lines[3] = "=" * len(lines[2])  # the title's underline
     if args.intro is not None:
         lines += ["", args.intro.read_text(encoding="utf-8").rstrip(), ""]
+    if args.tune:
+        lines += ["", *_title("Tuned entries", "-")]
+        for folder in args.tune:
+            lines += tune_section(folder)
     for grid in args.grid:
         lines += ["", *grid_section(grid, static, docs, args.reps, args.study_name)]
     args.out.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")

@@ -1,20 +1,28 @@
 #!/bin/sh
-# Tuned entries for the suite's envs (issue 19): one search per env, 3 seeds per trial, then the best entry retrained
-# on 5 held-out seeds (1000..1004) and written with that result as "status: tuned" in
-# benchmarks/results/tune_<ENV>/best_hyperparams.yml (copy it into hyperparams/ddpg_ext.yml with its comment).
+# Tuned entries for the suite's envs (issue 19): one search per env, 3 seeds per trial (100, 101, 102: not the
+# suite's seeds 0..4), then the best entry retrained on 5 held-out seeds (1000..1004) and written with that result
+# as "status: tuned" in benchmarks/results/tune_<ENV>/best_hyperparams.yml (copy it into hyperparams/ddpg_ext.yml
+# and sb3_ddpg_ext/hyperparams/ddpg_ext.yml with its comment; python benchmarks/check_tuned.py then trains it with
+# `sb3-ddpg-ext train` on seeds 2000.. and checks the result against the held-out CI).
+# The space of an env is benchmarks/tune_spaces/<ENV>.yml where that file exists (a narrowed default space, the
+# file says why), else the package's default space fitted to the budget.
 # Resumable: each search's Optuna storage is benchmarks/results/tune_<ENV>/study.db; rerunning finishes the missing
-# trials and the missing held-out seeds only.
+# trials and the missing held-out seeds only (a larger TRIALS continues the search, and the check reruns for a new
+# best).
 # Usage: sh benchmarks/tune_suite.sh [N_JOBS]   (ENVS / STEPS / TRIALS override the lists, in the same order)
 cd "$(dirname "$0")/.." || exit 2
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 STEPS=${STEPS:-"20000 50000 20000 50000"}
-TRIALS=${TRIALS:-"30 30 30 30"}
+TRIALS=${TRIALS:-"12 20 20 20"}
 set -- "${1:-2}"
 i=1
 for ENV in $ENVS; do
   N=$(echo "$STEPS" | cut -d' ' -f$i)
   T=$(echo "$TRIALS" | cut -d' ' -f$i)
-  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" --seeds-per-trial 3 --final-seeds 5 \
-    --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
+  SPACE=""
+  [ -f "benchmarks/tune_spaces/$ENV.yml" ] && SPACE="--space benchmarks/tune_spaces/$ENV.yml"
+  # shellcheck disable=SC2086
+  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" $SPACE --seed 100 --seeds-per-trial 3 \
+    --final-seeds 5 --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
   i=$((i + 1))
 done

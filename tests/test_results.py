@@ -268,3 +268,104 @@ def test_results_page_is_regenerated_from_the_stored_grid_alone(tmp_path):
     for name in ("learning_curves", "overestimation"):
         png = docs / "_static" / "results" / f"ablation_{name}.png"
         assert png.read_bytes()[:4] == b"\x89PNG" and f"/_static/results/ablation_{name}.png" in rst
+
+
+def _summary_row(iqm: float) -> dict:
+    return {"final_return": {"iqm": [iqm, iqm - 10.0, iqm + 10.0]}, "runs": 5}
+
+
+def test_the_page_says_plainly_where_ours_wins_ties_or_loses():
+    poi = {
+        "ddpg-ext": {"zoo-ddpg": [0.8, 0.6, 0.95], "zoo-td3": [0.5, 0.3, 0.7], "zoo-sac": [0.2, 0.05, 0.4]},
+    }
+    summary = {
+        "Pendulum-v1": {
+            "methods": ["ddpg-ext", "zoo-ddpg", "zoo-td3", "zoo-sac"],
+            "table": {
+                m: _summary_row(-150.0 + i) for i, m in enumerate(["ddpg-ext", "zoo-ddpg", "zoo-td3", "zoo-sac"])
+            },
+            "probability_of_improvement": poi,
+        },
+        "MountainCarContinuous-v0": {"methods": ["zoo-ddpg"], "table": {"zoo-ddpg": _summary_row(0.0)}},
+    }
+    lines = _results_report().baseline_findings(summary)
+    text = "\n".join(lines)
+    assert re.search(r"``ddpg-ext`` against ``zoo-ddpg``: .*P\(ours > SB3\) 0.80 \[0.60, 0.95\].*ours is better", text)
+    assert re.search(r"``ddpg-ext`` against ``zoo-td3``: .*\*\*level\*\*", text)
+    assert re.search(r"``ddpg-ext`` against ``zoo-sac``: .*ours is worse", text)
+    assert "MountainCarContinuous-v0: ``ddpg-ext`` has no completed cell" in text
+    assert len(lines) == 4
+
+
+@pytest.mark.slow
+def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
+    report = _results_report()
+    assert "has not finished its held-out check" in "\n".join(report.tune_section(tmp_path / "nothing"))
+    space = tmp_path / "space.yml"
+    space.write_text(TINY_SPACE)
+    settings = TuneSettings(
+        "Pendulum-v1", n_trials=1, n_timesteps=300, space=str(space), output_dir=str(tmp_path / "tune"),
+        sampler="random", pruner="none", eval_freq=150, n_eval_episodes=1, device="cpu", seed=5,
+        seeds_per_trial=1, final_seeds=2,
+    )  # fmt: skip
+    held = tune(settings, progress=False).held_out
+    text = "\n".join(report.tune_section(tmp_path / "tune"))
+    assert "Tuned entry: Pendulum-v1\n^^^^" in text and ".. code-block:: yaml" in text
+    assert f"mean {report._ci(held['mean'])}" in text and "search value" in text and "[5]" in text
+    assert "    # status: tuned. Held-out check" in text and "    Pendulum-v1:" in text
+
+
+def _check_tuned():
+    spec = importlib.util.spec_from_file_location("check_tuned", REPO / "benchmarks" / "check_tuned.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _final_check(path: Path, low: float, high: float) -> Path:
+    held = {
+        "trial": 0, "seeds": [1000, 1001], "search_seeds": [0], "returns": {"1000": -1.0, "1001": -1.0},
+        "mean": [0.5 * (low + high), low, high], "iqm": [0.5 * (low + high), low, high], "n_timesteps": 300,
+        "n_eval_episodes": 1,
+    }  # fmt: skip
+    path.write_text(json.dumps(held))
+    return path
+
+
+def test_check_tuned_refuses_seeds_the_search_used_and_a_budget_that_differs(tmp_path, capsys):
+    entry = tmp_path / "tiny.yml"
+    entry.write_text(TINY_ENTRY.replace("n_timesteps: 1000", "n_timesteps: 300"))
+    check = _final_check(tmp_path / "final_check.json", -1e9, 1e9)
+    script = _check_tuned()
+    for seeds, message in ((["1001"], "were used by the search"), (["0"], "were used by the search")):
+        with pytest.raises(SystemExit) as exit_:
+            script.main(
+                ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--final-check", str(check), "--seeds", *seeds]
+            )
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
+    entry.write_text(TINY_ENTRY)  # 1000 steps: not the check's 300
+    with pytest.raises(SystemExit) as exit_:
+        script.main(["--env", "Pendulum-v1", "--hyperparams", str(entry), "--final-check", str(check)])
+    assert exit_.value.code == 2 and "the held-out check 300" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="holds no held-out check"):
+        script.main(["--env", "Pendulum-v1", "--final-check", str(_write(tmp_path / "x.json", "{}"))])
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.slow
+def test_check_tuned_trains_with_the_train_command_and_reads_its_ci(tmp_path, capsys):
+    entry = tmp_path / "tiny.yml"
+    entry.write_text(TINY_ENTRY.replace("n_timesteps: 1000", "n_timesteps: 300"))
+    script = _check_tuned()
+    wide = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2000", "--keep", str(tmp_path / "a")]
+    assert script.main([*wide, "--final-check", str(_final_check(tmp_path / "w.json", -1e9, 1e9))]) == 0
+    out = capsys.readouterr().out
+    assert "seed 2000: final return" in out and "inside the held-out mean's CI" in out
+    assert list((tmp_path / "a" / "seed_2000").glob("*/*/model.zip"))  # a real train run folder
+    narrow = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2001"]
+    assert script.main([*narrow, "--final-check", str(_final_check(tmp_path / "n.json", 1e8, 1e9))]) == 1
+    assert "OUTSIDE" in capsys.readouterr().out

@@ -51,6 +51,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.common.files import atomic_write_text
+from sb3_ddpg_ext.common.validation import check_bool, check_int
 
 __all__ = [
     "RestoreCallback",
@@ -168,13 +169,26 @@ def latest_checkpoint(directory: "str | os.PathLike[str]") -> Path | None:
 
 def read_state(path: "str | os.PathLike[str]") -> dict[str, Any]:
     """
+    Read a checkpoint's ``state.json`` strictly: the one reader of it (resume's checks and the run's logs use it).
+
     :param path: a checkpoint's folder
     :return: its ``state.json`` (step, what is exact)
-    :raises ValueError: for a checkpoint of another format
+    :raises ValueError: for a file that cannot be read, of another format, or whose ``num_timesteps``,
+        ``replay_buffer`` or ``exact`` is not what :func:`save_checkpoint` writes (the message names which)
     """
-    state = json.loads((Path(path) / "state.json").read_text())
-    if state.get("format") != FORMAT:
-        raise ValueError(f"{path}: unknown checkpoint format {state.get('format')!r}")
+    try:
+        state = json.loads((Path(path) / "state.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ValueError(f"state.json: {error}") from None
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        found = state.get("format") if isinstance(state, dict) else state
+        raise ValueError(f"unknown format {str(found)[:40]!r}")
+    try:
+        check_int("num_timesteps", state.get("num_timesteps"), minimum=0)
+        check_bool("replay_buffer", state.get("replay_buffer"))
+        check_bool("exact", state.get("exact", True))
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"state.json: {error}") from None
     return state
 
 

@@ -11,7 +11,6 @@ newest complete checkpoint found: resuming from it would retrain steps the run a
 call (point ``latest`` at it). A run that never wrote a checkpoint starts again from step 0, and says so.
 """
 
-import json
 import re
 import zipfile
 from dataclasses import dataclass, field
@@ -19,8 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.common.errors import HyperparamsError
-from sb3_ddpg_ext.common.validation import check_bool, check_int
-from sb3_ddpg_ext.persistence.checkpoint import FORMAT, LATEST
+from sb3_ddpg_ext.persistence.checkpoint import LATEST, read_state
 from sb3_ddpg_ext.persistence.manifest import has_manifest
 from sb3_ddpg_ext.run.folder import RunFolder, hyperparams_digest
 
@@ -105,20 +103,11 @@ def _hint(complete: list[Path]) -> str:
 
 
 def _read_state(checkpoint: Path) -> dict[str, Any]:
+    """:func:`~sb3_ddpg_ext.persistence.checkpoint.read_state`, its refusal as a :class:`ResumeError`"""
     try:
-        state = json.loads((checkpoint / "state.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError) as error:
-        raise ResumeError(f"the checkpoint cannot be read: state.json: {error}", file=checkpoint) from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        found = state.get("format") if isinstance(state, dict) else state
-        raise ResumeError(f"the checkpoint cannot be read: unknown format {str(found)[:40]!r}", file=checkpoint)
-    try:
-        check_int("num_timesteps", state.get("num_timesteps"), minimum=0)
-        check_bool("replay_buffer", state.get("replay_buffer"))
-        check_bool("exact", state.get("exact", True))
-    except (TypeError, ValueError) as error:
-        raise ResumeError(f"the checkpoint cannot be read: state.json: {error}", file=checkpoint) from None
-    return state
+        return read_state(checkpoint)
+    except ValueError as error:
+        raise ResumeError(f"the checkpoint cannot be read: {error}", file=checkpoint) from None
 
 
 def _check_files(checkpoint: Path, root: Path, state: dict[str, Any]) -> None:

@@ -1,0 +1,121 @@
+"""
+Does a tuned entry of ``hyperparams/ddpg_ext.yml`` reproduce its held-out result when a user trains it?
+
+The issue's test of a tuned entry (issue 19): ``sb3-ddpg-ext train --env ENV --seed S``, for seeds the search never
+saw, should land within the held-out check's CI. This script runs exactly that command line (the package's ``train``
+in a subprocess, the file's entry, one PyTorch thread) for ``--seeds`` (default 2000..2004: neither the search's
+seeds nor the held-out check's 1000..1004), evaluates each run at the end on the same number of deterministic
+episodes as the held-out check, and prints each seed's return, their mean and IQM with 95% stratified-bootstrap CIs
+(rliable, as everywhere in the package), the held-out check's, and whether the new mean lies inside the held-out
+mean's CI. The held-out check is read from the search's ``final_check.json`` (``sb3-ddpg-ext tune`` writes it beside
+``best_hyperparams.yml``)::
+
+    python benchmarks/check_tuned.py --env Pendulum-v1 \
+        --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
+
+Exit status: 0 when the mean is inside the held-out CI, 1 when it is not, 2 for a bad argument or a failed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _held_out(path: Path) -> dict:
+    """The stored final check (``mean``/``iqm`` as [point, low, high], ``returns``, ``n_eval_episodes``)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise SystemExit(f"error: cannot read the held-out check {path}: {error}") from None
+    held = data.get("held_out", data) if isinstance(data, dict) else None
+    if not isinstance(held, dict) or not {"mean", "iqm", "n_eval_episodes", "n_timesteps"} <= set(held):
+        raise SystemExit(f"error: {path} holds no held-out check (mean, iqm, n_eval_episodes, n_timesteps)")
+    return held
+
+
+def _train(env_id: str, hyperparams: Path, seed: int, n_eval_episodes: int, folder: Path) -> float:
+    """One ``sb3-ddpg-ext train`` run; :return: its final evaluation's mean return (from the run's ``run.yml``)."""
+    log_folder = folder / f"seed_{seed}"
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_ddpg_ext.cli",
+        "train",
+        "--env",
+        env_id,
+        "--hyperparams",
+        str(hyperparams),
+        "--seed",
+        str(seed),
+        "--n-eval-episodes",
+        str(n_eval_episodes),
+        "--log-folder",
+        str(log_folder),
+        "--no-progress-bar",
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"error: seed {seed}: {' '.join(command[1:])} exited {done.returncode}: {done.stderr[-2000:]}")
+    (run_yml,) = log_folder.glob("*/*/run.yml")
+    return float(yaml.safe_load(run_yml.read_text())["results"]["final_evaluation"]["mean_return"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--hyperparams", type=Path, default=ROOT / "hyperparams" / "ddpg_ext.yml")
+    parser.add_argument("--final-check", type=Path, required=True, help="the search's final_check.json")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[2000, 2001, 2002, 2003, 2004])
+    parser.add_argument("--keep", type=Path, default=None, help="keep the run folders here (default: a temp folder)")
+    args = parser.parse_args(argv)
+    held = _held_out(args.final_check)
+    used = set(int(s) for s in held.get("seeds", [])) | set(int(s) for s in held.get("search_seeds", []))
+    if used & set(args.seeds):
+        parser.error(f"seeds {sorted(used & set(args.seeds))} were used by the search or its held-out check")
+
+    from rliable import metrics
+
+    from sb3_ddpg_ext.compare.report import interval
+    from sb3_ddpg_ext.config import load_hyperparams_file
+
+    entry = load_hyperparams_file(args.hyperparams).get(args.env)
+    if entry is None:
+        parser.error(f"{args.hyperparams} has no {args.env} entry")
+    if int(float(entry["n_timesteps"])) != int(held["n_timesteps"]):
+        parser.error(f"the entry trains {entry['n_timesteps']} steps, the held-out check {held['n_timesteps']}")
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = args.keep or Path(tmp)
+        returns = []
+        for seed in args.seeds:
+            value = _train(args.env, args.hyperparams, seed, int(held["n_eval_episodes"]), folder)
+            print(f"seed {seed}: final return {value:.1f}", flush=True)
+            returns.append(value)
+    scores = np.asarray(returns, dtype=float).reshape(-1, 1)
+    mean, iqm = interval(scores, metrics.aggregate_mean), interval(scores, metrics.aggregate_iqm)
+
+    def ci(v: list | tuple) -> str:
+        return f"{v[0]:.1f} [{v[1]:.1f}, {v[2]:.1f}]"
+
+    print(f"train, seeds {args.seeds}: mean {ci(mean)}, IQM {ci(iqm)}")
+    print(f"held-out check, seeds {held.get('seeds')}: mean {ci(held['mean'])}, IQM {ci(held['iqm'])}")
+    inside = math.isfinite(mean[0]) and held["mean"][1] <= mean[0] <= held["mean"][2]
+    print(f"the train mean is {'inside' if inside else 'OUTSIDE'} the held-out mean's CI")
+    return 0 if inside else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
