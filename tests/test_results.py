@@ -369,3 +369,24 @@ def test_check_tuned_trains_with_the_train_command_and_reads_its_ci(tmp_path, ca
     narrow = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2001"]
     assert script.main([*narrow, "--final-check", str(_final_check(tmp_path / "n.json", 1e8, 1e9))]) == 1
     assert "OUTSIDE" in capsys.readouterr().out
+
+
+def test_a_command_naming_part_of_a_stored_grid_runs_only_its_cells(tmp_path):
+    entry, variants = tmp_path / "tiny.yml", tmp_path / "variants.yml"
+    entry.write_text(TINY_ENTRY)
+    variants.write_text(VARIANTS)
+    grid = tmp_path / "grid"
+    from sb3_ddpg_ext.compare import build_grid
+    from sb3_ddpg_ext.compare.grid import cell_state, cell_trials, open_study, plan_grid
+
+    both = ["ddpg-ext@ou-const", "ddpg-ext@ou-sched"]
+    cells = build_grid(["Pendulum-v1"], both, 1, 300, 150, 1, hyperparams=entry, variants=variants)
+    plan_grid(open_study(None, grid), cells)  # the whole grid planned (a command stopped before any run)
+    args = [
+        "compare", "--env", "Pendulum-v1", "--presets", "ddpg-ext@ou-sched", "--hyperparams", str(entry),
+        "--variants", str(variants), "--seeds", "1", "--n-timesteps", "300", "--eval-freq", "150",
+        "--n-eval-episodes", "1", "--bootstrap-reps", "100", "--n-jobs", "1", "--output", str(grid), "--no-progress",
+    ]  # fmt: skip
+    assert main(args) == 0
+    states = {key: cell_state(trials) for key, trials in cell_trials(open_study(None, grid)).items()}
+    assert states == {"ddpg-ext@ou-sched|Pendulum-v1|0": "done", "ddpg-ext@ou-const|Pendulum-v1|0": "waiting"}

@@ -13,7 +13,7 @@ from test_reliability import assert_refused, sb3_ddpg_ext
 from test_tuning import TINY_SPACE
 
 from sb3_ddpg_ext.compare import build_grid
-from sb3_ddpg_ext.compare.grid import open_study, plan_grid
+from sb3_ddpg_ext.compare.grid import open_study, plan_grid, work
 from sb3_ddpg_ext.distributed import STUDY_KIND_ATTR
 from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR
 
@@ -60,6 +60,13 @@ def test_hostile_stored_cells_remove_and_build_nothing(tmp_path, tiny_file):
         study.enqueue_trial({}, user_attrs=attrs)
     result = sb3_ddpg_ext(*compare_args(tiny_file, output, seeds=1, presets="ddpg-ext"), cwd=tmp_path)
     assert result.returncode == 0, result.stderr
+    assert (victim / "keep.txt").read_text() == "precious" and not (tmp_path / "pwned").exists()
+    # The command's workers take its own grid's cells only: the planted ones are left waiting, untouched
+    trials = optuna.load_study(study_name="compare", storage=f"sqlite:///{output / 'study.db'}").get_trials()
+    assert sum(t.state == TrialState.WAITING for t in trials) == len(hostile)
+    # A worker that takes any waiting cell (work() without a grid: another version, another machine's command)
+    # checks each by the command line's rules and refuses it before anything is removed or built
+    work(open_study(None, output), output, poll_interval=0.1)
     assert (victim / "keep.txt").read_text() == "precious" and not (tmp_path / "pwned").exists()
     trials = optuna.load_study(study_name="compare", storage=f"sqlite:///{output / 'study.db'}").get_trials()
     refused = [t for t in trials if str(t.user_attrs.get("error", "")).startswith("refused")]

@@ -220,6 +220,7 @@ def run_comparison(
                 grace_period=grace_period,
                 poll_interval=poll_interval,
                 save_models=save_models,
+                only=sorted(cell.key for cell in cells),
             )
     trials = cell_trials(study)
     states = {cell.key: cell_state(trials.get(cell.key, [])) for cell in cells}

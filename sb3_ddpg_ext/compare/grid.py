@@ -7,8 +7,9 @@ trial per (method, env, seed) cell.
   entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and
   a cell whose run failed is enqueued again. A cell that ran with other settings (another entry, budget or protocol)
   is an error: the study would mix two experiments.
-* **Workers** (:func:`work`): take WAITING trials (atomically: two workers never take the same), run them with a
-  heartbeat, and tell the study the result (results in the trial's user attributes, each evaluation as an
+* **Workers** (:func:`work`): take WAITING trials of their command's grid (atomically: two workers never take the
+  same; a command naming some of a stored grid's envs or methods leaves the others' waiting cells alone), run them
+  with a heartbeat, and tell the study the result (results in the trial's user attributes, each evaluation as an
   intermediate value). Before each take, :func:`optuna.storages.fail_stale_trials` marks FAILED the RUNNING trials
   whose worker stopped beating for the grace period (a SIGKILL, a lost machine), and the storage's retry callback
   queues their cell again. A worker with nothing to take waits while other trials run (one of them may turn out
@@ -22,7 +23,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Collection, Iterable
 from typing import Any
 
 import optuna
@@ -165,11 +166,18 @@ def _claim_lock(storage: Any) -> Any:
     return sqlite_lock(str(getattr(storage, "url", "")))
 
 
-def _take_waiting(study: optuna.Study) -> int | None:
-    """Set a WAITING trial RUNNING, one taker at a time; :return: its id (None: none waiting)"""
+def _ours(trial: FrozenTrial, only: "Collection[str] | None") -> bool:
+    """:return: whether the trial is a cell of this command's grid (``only``: its cell keys; None: any cell)"""
+    return only is None or trial.user_attrs.get("cell") in only
+
+
+def _take_waiting(study: optuna.Study, only: "Collection[str] | None" = None) -> int | None:
+    """Set a WAITING trial of the grid ``only`` RUNNING, one taker at a time; :return: its id (None: none waiting)"""
     storage: Any = study._storage  # RDBStorage (open_storage): it has the heartbeat
     with _claim_lock(storage):
         for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
+            if not _ours(trial, only):
+                continue
             try:
                 if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
                     storage.record_heartbeat(trial._trial_id)  # beating from the start: if it dies now, it goes stale
@@ -224,6 +232,7 @@ def work(
     poll_interval: float = POLL_INTERVAL,
     max_runs: int | None = None,
     save_models: bool = False,
+    only: "Collection[str] | None" = None,
 ) -> int:
     """
     Run WAITING trials of the study until none is waiting or running.
@@ -241,9 +250,10 @@ def work(
     completed = 0
     while max_runs is None or completed < max_runs:
         fail_stale(study)
-        trial_id = _take_waiting(study)
+        trial_id = _take_waiting(study, only)
         if trial_id is None:
-            if not study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            if not any(_ours(trial, only) for trial in running):
                 return completed
             time.sleep(poll_interval)
             continue
@@ -293,7 +303,9 @@ def worker_main(
     grace_period: int | None = None,
     poll_interval: float = POLL_INTERVAL,
     save_models: bool = False,
+    only: "Collection[str] | None" = None,
 ) -> None:
-    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: open the study and :func:`work`."""
+    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: open the study and :func:`work` (``only``: see
+    there)."""
     study = open_study(storage_url, output_dir, study_name, heartbeat_interval, grace_period)
-    work(study, output_dir, poll_interval=poll_interval, save_models=save_models)
+    work(study, output_dir, poll_interval=poll_interval, save_models=save_models, only=only)
