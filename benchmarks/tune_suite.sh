@@ -13,7 +13,7 @@
 cd "$(dirname "$0")/.." || exit 2
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 STEPS=${STEPS:-"20000 50000 20000 50000"}
-TRIALS=${TRIALS:-"12 20 20 20"}
+TRIALS=${TRIALS:-"12 12 20 20"}
 set -- "${1:-2}"
 i=1
 for ENV in $ENVS; do
@@ -21,8 +21,12 @@ for ENV in $ENVS; do
   T=$(echo "$TRIALS" | cut -d' ' -f$i)
   SPACE=""
   [ -f "benchmarks/tune_spaces/$ENV.yml" ] && SPACE="--space benchmarks/tune_spaces/$ENV.yml"
+  # A sparse reward: a seed's curve stays flat until its exploration reaches the goal, so the first seed's early
+  # evaluations say nothing of the trial; no pruning, one evaluation at the end
+  EXTRA=""
+  [ "$ENV" = MountainCarContinuous-v0 ] && EXTRA="--pruner none --eval-freq $N"
   # shellcheck disable=SC2086
-  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" $SPACE --seed 100 --seeds-per-trial 3 \
+  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" $SPACE $EXTRA --seed 100 --seeds-per-trial 3 \
     --final-seeds 5 --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
   i=$((i + 1))
 done
