@@ -118,10 +118,17 @@ def _pair(env_id: str, part: Mapping[str, Any], a: str, b: str, p_name: str, ver
     x, y = part["table"][a], part["table"][b]
     p = part["probability_of_improvement"][a][b]
     diff = x["final_return"]["iqm"][0] - y["final_return"]["iqm"][0]
+    reached = ""
+    if "threshold" in x and "threshold" in y:  # a bimodal task (solved or not) reads better as how many solved it
+        tx, ty = x["threshold"], y["threshold"]
+        reached = (
+            f"; runs that reached {tx['threshold']:g}: {tx['reached']}/{tx['runs']} "
+            f"against {ty['reached']}/{ty['runs']}"
+        )
     return (
         f"* {env_id}, ``{a}`` against ``{b}``: final-return IQM {_ci(x['final_return']['iqm'])} "
         f"against {_ci(y['final_return']['iqm'])} (difference {_fmt(diff)}), {p_name} "
-        f"{_ci(p)} over {x['runs']} and {y['runs']} seeds: {verdict}."
+        f"{_ci(p)} over {x['runs']} and {y['runs']} seeds{reached}: {verdict}."
     )
 
 

@@ -25,23 +25,31 @@ default:
   actor_learning_rate: !!float 1e-3
   critic_learning_rate: !!float 1e-3
 
-# status: tuned. 20k steps, [64, 64]: see docs/hyperparams.rst for the measured return and the command.
-# The Zoo's tuned values (gamma 0.98, buffer 200k, Gaussian noise 0.1, lr 1e-3) with learning starting after 1k
-# steps instead of 10k and a [64, 64] network instead of [400, 300]: about 2.5x faster on CPU.
+# status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 20000 steps each,
+# final evaluation of 5 deterministic episodes: mean return -158.71 [-198.39, -122.77], IQM -157.39 [-198.99, -112.68]
+# (95% stratified-bootstrap CIs); per seed: 1000: -180.4, 1001: -146.1, 1002: -95.9, 1003: -145.7, 1004: -225.4.
+# Not the search's value (-127.49, the mean over its seeds 100..102 of the best of 7 complete trials of 12).
+# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_Pendulum-v1/study.db):
+#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
+# Check it again: python benchmarks/check_tuned.py --env Pendulum-v1 --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
+# Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 Pendulum-v1:
   n_timesteps: 20000
   policy: 'MlpPolicy'
-  gamma: 0.98
+  gamma: 0.99
   buffer_size: 200000
-  learning_starts: 1000
-  noise_type: 'normal'
-  noise_std: 0.1
+  learning_starts: 2000
+  noise_type: 'ornstein-uhlenbeck'
+  noise_std: 0.1644372158806811
+  noise_theta: 0.372299617372156
+  noise_schedule: 'lin_1_0.3752056931124748'
   gradient_steps: 1
   train_freq: 1
-  batch_size: 256
-  actor_learning_rate: !!float 1e-3
-  critic_learning_rate: !!float 1e-3
-  policy_kwargs: "dict(net_arch=[64, 64])"
+  batch_size: 128
+  actor_learning_rate: 0.0029168374133365354
+  critic_learning_rate: 0.0005290757118877556
+  tau: 0.0036632064055873615
+  policy_kwargs: "dict(net_arch=[256, 256])"
 
 # status: untuned. The Zoo's tuned DDPG entry (OU noise 0.5, 300k steps), the noise decaying to a fifth.
 MountainCarContinuous-v0:
