@@ -214,7 +214,7 @@ def test_defaults_of_the_readme_command():
     assert not args.no_progress_bar and args.num_threads is None  # the default: one thread (see test_threads_*)
     config = read_hyperparams(args.env, args.hyperparams)
     assert config.file == str(DEFAULT_HYPERPARAMS) and config.n_timesteps == 20_000
-    assert config.model_kwargs["policy_kwargs"]["net_arch"] == [64, 64]
+    assert config.entry == "Pendulum-v1"
 
 
 def test_console_script_and_zoo_subcommand(tmp_path):

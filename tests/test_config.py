@@ -313,10 +313,24 @@ def test_default_file_pendulum_entry():
     config = read_hyperparams("Pendulum-v1")
     assert config.file == str(DEFAULT_HYPERPARAMS) and config.entry == "Pendulum-v1"
     assert config.algo_class is DDPG
-    assert config.n_timesteps == 20_000
-    assert config.noise_type == "normal" and config.noise_std == 0.1
-    assert config.model_kwargs["policy_kwargs"] == {"net_arch": [64, 64]}
-    assert config.model_kwargs["actor_learning_rate"] == 1e-3
+    raw = load_hyperparams_file(DEFAULT_HYPERPARAMS)["Pendulum-v1"]  # what the file says, read through the checks
+    assert config.n_timesteps == raw["n_timesteps"] == 20_000  # the README's main job: the suite's budget
+    assert config.noise_type == raw["noise_type"] and config.noise_std == raw["noise_std"]
+    assert config.model_kwargs["actor_learning_rate"] == raw["actor_learning_rate"]
+    arch = config.model_kwargs["policy_kwargs"]["net_arch"]
+    assert f"net_arch={arch}".replace(" ", "") in raw["policy_kwargs"].replace(" ", "")
+
+
+def test_every_tuned_entry_of_the_shipped_file_states_its_held_out_check():
+    """A ``status: tuned`` entry carries the held-out result and the commands (issue 19), not a search's value."""
+    text = DEFAULT_HYPERPARAMS.read_text()
+    blocks = text.split("\n\n")
+    tuned = [b for b in blocks if "# status: tuned" in b]
+    assert tuned, "the shipped file has no tuned entry"
+    for block in tuned:
+        env = next(line[:-1] for line in block.splitlines() if line.endswith(":") and not line.startswith((" ", "#")))
+        assert "Held-out check: retrained on seeds" in block and "mean return" in block, env
+        assert "sb3-ddpg-ext tune --env " + env in block and "check_tuned.py --env " + env in block, env
 
 
 def test_default_entry_is_used_for_other_envs(tmp_path):
