@@ -157,6 +157,31 @@ def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def noise_type_findings(summary: Mapping[str, Any]) -> list[str]:
+    """
+    :return: for methods named ``...ou-X`` and ``...gauss-X`` (the same schedule, Ornstein-Uhlenbeck against Gaussian
+        noise), per env: the IQM difference of the final return and P(OU > Gaussian), read as
+        :func:`schedule_findings` reads the schedule
+    """
+    lines: list[str] = []
+    for env_id, part in summary.items():
+        names = part["methods"]
+        for ou in [m for m in names if "ou-" in m]:
+            gauss = ou.replace("ou-", "gauss-", 1)
+            if gauss not in names:
+                continue
+            _, low, high = part["probability_of_improvement"][ou][gauss]
+            verdict = _verdict(
+                low,
+                high,
+                "**OU noise is better**",
+                "**Gaussian noise is better**",
+                "**no measurable difference in the final return** (the CI of P contains 0.5)",
+            )
+            lines.append(_pair(env_id, part, ou, gauss, "P(OU > Gaussian)", verdict))
+    return lines
+
+
 #: Our method and the baselines it is read against, in the suite
 OURS, BASELINES = "ddpg-ext", ("zoo-ddpg", "zoo-td3", "zoo-sac")
 
@@ -237,6 +262,9 @@ def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: st
     findings = schedule_findings(summary)
     if findings:
         lines += ["**Does scheduling the noise help?**", "", *findings, ""]
+    findings = noise_type_findings(summary)
+    if findings:
+        lines += ["**Ornstein-Uhlenbeck or Gaussian noise?**", "", *findings, ""]
     if any(base in part["methods"] for part in summary.values() for base in BASELINES):
         lines += ["**Our DDPG against SB3's methods** (the Zoo's settings):", "", *baseline_findings(summary), ""]
     static.mkdir(parents=True, exist_ok=True)

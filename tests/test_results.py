@@ -390,3 +390,17 @@ def test_a_command_naming_part_of_a_stored_grid_runs_only_its_cells(tmp_path):
     assert main(args) == 0
     states = {key: cell_state(trials) for key, trials in cell_trials(open_study(None, grid)).items()}
     assert states == {"ddpg-ext@ou-sched|Pendulum-v1|0": "done", "ddpg-ext@ou-const|Pendulum-v1|0": "waiting"}
+
+
+def test_the_page_reads_ou_against_gaussian_noise_with_the_runs_that_reached_the_threshold():
+    names = ["x@gauss-const", "x@ou-const", "x@ou-sched"]
+    table = {m: {**_summary_row(0.0), "threshold": {"threshold": 90.0, "reached": r, "runs": 10}} for m, r in
+             zip(names, [0, 6, 3])}  # fmt: skip
+    poi = {"x@ou-const": {"x@gauss-const": [0.45, 0.16, 0.74]}, "x@ou-sched": {"x@ou-const": [0.47, 0.2, 0.76]}}
+    summary = {"MountainCarContinuous-v0": {"methods": names, "table": table, "probability_of_improvement": poi}}
+    report = _results_report()
+    (line,) = report.noise_type_findings(summary)  # x@ou-sched has no gauss-sched to be read against
+    assert "``x@ou-const`` against ``x@gauss-const``" in line and "P(OU > Gaussian) 0.45 [0.16, 0.74]" in line
+    assert "runs that reached 90: 6/10 against 0/10" in line and "no measurable difference" in line
+    (line,) = report.schedule_findings(summary)
+    assert "runs that reached 90: 3/10 against 6/10" in line
