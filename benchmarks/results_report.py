@@ -235,6 +235,15 @@ def tune_section(folder: Path) -> list[str]:
         *[f"    {line}" if line else "" for line in text.splitlines()],
         "",
     ]
+    again = folder / "check_tuned.txt"  # benchmarks/check_tuned.py's output, kept beside the search
+    if again.is_file():
+        found = [line for line in again.read_text(encoding="utf-8").splitlines() if line.startswith(("train,", "the "))]
+        lines += [
+            f"Trained again with ``sb3-ddpg-ext train`` (``benchmarks/check_tuned.py``, ``{again.as_posix()}``): "
+            + "; ".join(found)
+            + ".",
+            "",
+        ]
     return lines
 
 

@@ -313,6 +313,11 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     assert "Tuned entry: Pendulum-v1\n^^^^" in text and ".. code-block:: yaml" in text
     assert f"mean {report._ci(held['mean'])}" in text and "search value" in text and "[5]" in text
     assert "    # status: tuned. Held-out check" in text and "    Pendulum-v1:" in text
+    assert "Trained again" not in text
+    (tmp_path / "tune" / "check_tuned.txt").write_text(
+        "# cmd\nseed 2000: final return -1.0\ntrain, seeds [2000]: mean -1.0\n"
+    )
+    assert "Trained again with ``sb3-ddpg-ext train``" in "\n".join(report.tune_section(tmp_path / "tune"))
 
 
 def _check_tuned():
