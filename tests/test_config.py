@@ -384,7 +384,8 @@ Pendulum-v1:
 
 
 def test_overrides_and_round_trip(tmp_path):
-    config = read_hyperparams("Pendulum-v1", overrides={"n_timesteps": 500, "noise_type": None, "noise_std": None})
+    no_noise = {key: None for key in ("noise_type", "noise_std", "noise_theta", "noise_schedule")}
+    config = read_hyperparams("Pendulum-v1", overrides={"n_timesteps": 500, **no_noise})
     assert config.n_timesteps == 500 and config.noise_type is None
     again = write_yaml(tmp_path, config.to_yaml())
     reread = read_hyperparams("Pendulum-v1", again)

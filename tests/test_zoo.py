@@ -116,8 +116,10 @@ def test_zoo_train_enjoy_and_continue(tmp_path, capsys):
     assert model.critic.optimizer.param_groups[0]["weight_decay"] == pytest.approx(1e-3)
     assert model.actor_learning_rate == LinearSchedule(3e-4)
     assert model.exploration.schedule == LinearSchedule(1, 0.1)
-    assert isinstance(model.action_noise, GaussianNoise)  # the Zoo built SB3's; ZooDDPG swapped in ours
-    np.testing.assert_allclose(model.action_noise.sigma, [0.1])
+    entry = load_hyperparams_file(DEFAULT_HYPERPARAMS)["Pendulum-v1"]  # the shipped entry's noise
+    ours = {"normal": GaussianNoise, "ornstein-uhlenbeck": OUNoise}[entry["noise_type"]]
+    assert isinstance(model.action_noise, ours)  # the Zoo built SB3's; ZooDDPG swapped in ours
+    np.testing.assert_allclose(model.action_noise.sigma, [entry["noise_std"]])
     evaluations = np.load(run / "evaluations.npz")
     assert evaluations["timesteps"].tolist() == [200]
 
