@@ -51,19 +51,32 @@ Pendulum-v1:
   tau: 0.0036632064055873615
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-# status: untuned. The Zoo's tuned DDPG entry (OU noise 0.5, 300k steps), the noise decaying to a fifth.
+# status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 50000 steps each,
+# final evaluation of 5 deterministic episodes: mean return 93.11 [92.95, 93.28], IQM 93.09 [92.91, 93.33]
+# (95% stratified-bootstrap CIs); per seed: 1000: 93.4, 1001: 93.0, 1002: 93.2, 1003: 92.9, 1004: 93.1.
+# Not the search's value (93.70, the mean over its seeds 100..102 of the best of 12 complete trials of 12).
+# OU noise of scale 0.76 decaying linearly to 28% of it: large enough to get over the hill in 50k steps (the Zoo's
+# DDPG entry takes 300k).
+# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_MountainCarContinuous-v0/study.db):
+#   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --space benchmarks/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
+# Check it again: python benchmarks/check_tuned.py --env MountainCarContinuous-v0 --final-check benchmarks/results/tune_MountainCarContinuous-v0/final_check.json
+# Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 MountainCarContinuous-v0:
-  n_timesteps: 300000
+  n_timesteps: 50000
   policy: 'MlpPolicy'
+  gamma: 0.99
+  learning_starts: 1000
   noise_type: 'ornstein-uhlenbeck'
-  noise_std: 0.5
-  noise_schedule: 'lin_1_0.2'
+  noise_std: 0.7556945141212557
+  noise_theta: 0.2084603678476493
+  noise_schedule: 'lin_1_0.27898380333790196'
   gradient_steps: 1
   train_freq: 1
   batch_size: 256
-  actor_learning_rate: !!float 1e-3
-  critic_learning_rate: !!float 1e-3
-  policy_kwargs: "dict(net_arch=[400, 300])"
+  actor_learning_rate: 0.001404603283768372
+  critic_learning_rate: 0.00020696687515605081
+  tau: 0.0418315468370557
+  policy_kwargs: "dict(net_arch=[64, 64])"
 
 # status: untuned. The Zoo's tuned DDPG entry for LunarLanderContinuous (Zoo benchmark: 230 +/- 92 on v2, 300k).
 LunarLanderContinuous-v3:
