@@ -198,6 +198,9 @@ def baseline_findings(summary: Mapping[str, Any]) -> list[str]:
         if OURS not in names:
             lines.append(f"* {env_id}: ``{OURS}`` has no completed cell here (its entry is not tuned yet).")
             continue
+        missing = [f"``{b}``" for b in BASELINES if b not in names]
+        if missing:
+            lines.append(f"* {env_id}: no completed cell yet of {', '.join(missing)}: no comparison yet.")
         for base in [b for b in BASELINES if b in names]:
             _, low, high = part["probability_of_improvement"][OURS][base]
             verdict = _verdict(

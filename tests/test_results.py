@@ -294,7 +294,10 @@ def test_the_page_says_plainly_where_ours_wins_ties_or_loses():
     assert re.search(r"``ddpg-ext`` against ``zoo-td3``: .*\*\*level\*\*", text)
     assert re.search(r"``ddpg-ext`` against ``zoo-sac``: .*ours is worse", text)
     assert "MountainCarContinuous-v0: ``ddpg-ext`` has no completed cell" in text
-    assert len(lines) == 4
+    assert len(lines) == 4  # every baseline ran on Pendulum-v1
+    summary["Pendulum-v1"]["methods"].remove("zoo-td3")
+    text = "\n".join(_results_report().baseline_findings(summary))
+    assert "Pendulum-v1: no completed cell yet of ``zoo-td3``" in text and "against ``zoo-td3``" not in text
 
 
 @pytest.mark.slow
