@@ -24,6 +24,7 @@ dimension                      default range                           entry key
 ``critic_weight_decay``        0, 1e-4, 1e-3, 1e-2                     ``critic_weight_decay``
 ``noise_type``                 normal, ornstein-uhlenbeck              ``noise_type``
 ``noise_std``                  0.05 .. 0.5                             ``noise_std``
+``noise_theta``                0.05 .. 1.0, log (OU noise only)        ``noise_theta``
 ``noise_schedule``             constant, linear, cosine                ``noise_schedule`` (``lin_1_F``, ``cos_1_F``...)
 ``noise_floor``                0 .. 0.5 (when the schedule decays)     the ``F`` of ``noise_schedule``
 ``n_sampled_goal``,            1 .. 5; final, episode, future          ``replay_buffer_kwargs`` (entries with HER only)
@@ -61,9 +62,9 @@ A dimension is ``{low, high[, log]}`` (numbers; integers for integer keys) or ``
 a default dimension adds one for the entry key of that name. Every bound and choice is checked against the entry
 when the space is loaded, so a value the constructor would refuse is an error before the search starts.
 
-OU's ``theta`` is not a dimension: an entry has no key for it (the Zoo's format has ``noise_type`` and
-``noise_std`` only), so a searched theta could not be written into the best entry; the OU noise keeps its default
-theta (0.15).
+OU's ``theta`` is searched too (``noise_theta``, 0.05 .. 1.0, log, sampled only when ``noise_type`` is
+``ornstein-uhlenbeck``), and written into the best entry under the package's key ``noise_theta``; a Gaussian trial
+sets it to None, since an entry's OU theta does not apply to Gaussian noise.
 """
 
 import ast
