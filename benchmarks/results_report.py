@@ -20,7 +20,7 @@ import argparse
 import math
 import shutil
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -132,29 +132,42 @@ def _pair(env_id: str, part: Mapping[str, Any], a: str, b: str, p_name: str, ver
     )
 
 
+def _findings(
+    summary: Mapping[str, Any], partner: Callable[[str], "str | None"], p_name: str, readings: Sequence[str]
+) -> list[str]:
+    """
+    :param partner: the method a method is read against (None: it is not read against any)
+    :param readings: what a CI of P above 0.5, below it, or containing it says (:func:`_verdict`)
+    :return: per env, one :func:`_pair` line for each method whose partner ran there too
+    """
+    lines: list[str] = []
+    for env_id, part in summary.items():
+        names = part["methods"]
+        for a in names:
+            b = partner(a)
+            if b is None or b not in names:
+                continue
+            _, low, high = part["probability_of_improvement"][a][b]
+            lines.append(_pair(env_id, part, a, b, p_name, _verdict(low, high, *readings)))
+    return lines
+
+
 def schedule_findings(summary: Mapping[str, Any]) -> list[str]:
     """
     :return: for methods named ``...-const`` and ``...-sched`` (one variant with constant noise, one with the
         schedule), per env: the IQM difference of the final return and P(sched > const), and plainly whether the
         schedule helps (the CI of P above 0.5), hurts (below) or makes no measurable difference
     """
-    lines: list[str] = []
-    for env_id, part in summary.items():
-        names = part["methods"]
-        for const in [m for m in names if m.endswith("-const")]:
-            sched = const[: -len("-const")] + "-sched"
-            if sched not in names:
-                continue
-            _, low, high = part["probability_of_improvement"][sched][const]
-            verdict = _verdict(
-                low,
-                high,
-                "**the schedule helps**",
-                "**the schedule hurts**",
-                "**no measurable effect of the schedule** (the CI of P contains 0.5)",
-            )
-            lines.append(_pair(env_id, part, sched, const, "P(sched > const)", verdict))
-    return lines
+    return _findings(
+        summary,
+        lambda m: m[: -len("-sched")] + "-const" if m.endswith("-sched") else None,
+        "P(sched > const)",
+        (
+            "**the schedule helps**",
+            "**the schedule hurts**",
+            "**no measurable effect of the schedule** (the CI of P contains 0.5)",
+        ),
+    )
 
 
 def noise_type_findings(summary: Mapping[str, Any]) -> list[str]:
@@ -163,23 +176,16 @@ def noise_type_findings(summary: Mapping[str, Any]) -> list[str]:
         noise), per env: the IQM difference of the final return and P(OU > Gaussian), read as
         :func:`schedule_findings` reads the schedule
     """
-    lines: list[str] = []
-    for env_id, part in summary.items():
-        names = part["methods"]
-        for ou in [m for m in names if "ou-" in m]:
-            gauss = ou.replace("ou-", "gauss-", 1)
-            if gauss not in names:
-                continue
-            _, low, high = part["probability_of_improvement"][ou][gauss]
-            verdict = _verdict(
-                low,
-                high,
-                "**OU noise is better**",
-                "**Gaussian noise is better**",
-                "**no measurable difference in the final return** (the CI of P contains 0.5)",
-            )
-            lines.append(_pair(env_id, part, ou, gauss, "P(OU > Gaussian)", verdict))
-    return lines
+    return _findings(
+        summary,
+        lambda m: m.replace("ou-", "gauss-", 1) if "ou-" in m else None,
+        "P(OU > Gaussian)",
+        (
+            "**OU noise is better**",
+            "**Gaussian noise is better**",
+            "**no measurable difference in the final return** (the CI of P contains 0.5)",
+        ),
+    )
 
 
 #: Our method and the baselines it is read against, in the suite

@@ -38,19 +38,24 @@ def _results_report():
     return module
 
 
+def _tiny_settings(tmp_path: Path, out: str, **changes) -> TuneSettings:
+    """A 300-step search of TINY_SPACE on Pendulum-v1 into ``tmp_path / out``, two held-out seeds."""
+    space = tmp_path / "space.yml"
+    space.write_text(TINY_SPACE)
+    fixed = dict(
+        n_timesteps=300, space=str(space), output_dir=str(tmp_path / out), sampler="random", pruner="none",
+        eval_freq=150, n_eval_episodes=1, device="cpu", final_seeds=2,
+    )  # fmt: skip
+    return TuneSettings("Pendulum-v1", **fixed, **changes)
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # tune: seeds per trial, final check, fitted space
 # ----------------------------------------------------------------------------------------------------------------
 
 
 def test_trials_aggregate_their_seeds_and_the_entry_records_the_held_out_check(tmp_path):
-    space = tmp_path / "space.yml"
-    space.write_text(TINY_SPACE)
-    settings = TuneSettings(
-        "Pendulum-v1", n_trials=2, n_timesteps=300, space=str(space), output_dir=str(tmp_path / "out"),
-        sampler="random", pruner="none", eval_freq=150, n_eval_episodes=1, device="cpu", seed=3,
-        seeds_per_trial=2, final_seeds=2,
-    )  # fmt: skip
+    settings = _tiny_settings(tmp_path, "out", n_trials=2, seed=3, seeds_per_trial=2)
     result = tune(settings, progress=False)
     study = optuna.load_study(study_name=settings.name, storage=open_storage(None, settings.output_dir))
     for trial in study.trials:
@@ -304,13 +309,7 @@ def test_the_page_says_plainly_where_ours_wins_ties_or_loses():
 def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     report = _results_report()
     assert "has not finished its held-out check" in "\n".join(report.tune_section(tmp_path / "nothing"))
-    space = tmp_path / "space.yml"
-    space.write_text(TINY_SPACE)
-    settings = TuneSettings(
-        "Pendulum-v1", n_trials=1, n_timesteps=300, space=str(space), output_dir=str(tmp_path / "tune"),
-        sampler="random", pruner="none", eval_freq=150, n_eval_episodes=1, device="cpu", seed=5,
-        seeds_per_trial=1, final_seeds=2,
-    )  # fmt: skip
+    settings = _tiny_settings(tmp_path, "tune", n_trials=1, seed=5, seeds_per_trial=1)
     held = tune(settings, progress=False).held_out
     text = "\n".join(report.tune_section(tmp_path / "tune"))
     assert "Tuned entry: Pendulum-v1\n^^^^" in text and ".. code-block:: yaml" in text
