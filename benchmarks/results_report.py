@@ -246,7 +246,9 @@ def tune_section(folder: Path) -> list[str]:
     ]
     again = folder / "check_tuned.txt"  # benchmarks/check_tuned.py's output, kept beside the search
     if again.is_file():
-        found = [line for line in again.read_text(encoding="utf-8").splitlines() if line.startswith(("train,", "the "))]
+        # its verdict lines: not the comments, the seeds' lines or the held-out check (the lines above say it)
+        text = again.read_text(encoding="utf-8").splitlines()
+        found = [line for line in text if line.strip() and not line.startswith(("#", "seed", "held-out check"))]
         lines += [
             f"Trained again with ``sb3-ddpg-ext train`` (``benchmarks/check_tuned.py``, ``{again.as_posix()}``): "
             + "; ".join(found)

@@ -90,7 +90,8 @@ def test_tiny_grid_report_matches_rliable_and_a_rerun_runs_only_new_seeds(tmp_pa
     run_yml = (output / "runs" / "td3" / "Pendulum-v1_seed1" / "run.yml").read_text()
     assert "status: completed" in run_yml
 
-    # The table's IQM and CI of the final return equal rliable's, computed here from the CSV (same reps and seed)
+    # The table's IQM and CI of the final return equal rliable's, computed here from the CSV (same reps and seed;
+    # rliable resamples with NumPy's global generator, so that is seeded too: sb3_ddpg_ext.compare.bootstrap)
     report = (output / "report.md").read_text()
     for method in ("ddpg-ext", "td3"):
         final = np.array(
@@ -98,6 +99,7 @@ def test_tiny_grid_report_matches_rliable_and_a_rerun_runs_only_new_seeds(tmp_pa
              if r["method"] == method and int(r["step"]) == 200]
         )  # fmt: skip
         for column, func in ((2, metrics.aggregate_iqm), (3, metrics.aggregate_mean)):
+            np.random.seed(0)
             point, ci = library.get_interval_estimates(
                 {"x": final}, lambda x, func=func: np.array([func(x)]), reps=300, random_state=np.random.RandomState(0)
             )
@@ -118,6 +120,25 @@ def test_tiny_grid_report_matches_rliable_and_a_rerun_runs_only_new_seeds(tmp_pa
 
 
 @pytest.mark.slow
+def test_intervals_are_the_same_for_the_same_scores_and_leave_numpy_s_generator_alone():
+    # rliable resamples with NumPy's global generator whatever random_state it is given: before interval_estimate,
+    # two calls on these scores gave upper bounds -99.76 and -100.14, and a regenerated page differed from the last
+    from sb3_ddpg_ext.compare.bootstrap import interval_estimate
+    from sb3_ddpg_ext.compare.report import interval
+
+    scores = np.array([[-73.5], [-156.1], [-167.4], [-124.1], [-122.2]])
+    first = [interval(scores, metrics.aggregate_mean) for _ in range(3)]
+    assert first[0] == first[1] == first[2] and first[0][1] < first[0][0] < first[0][2]
+    pair = (scores, scores + 30.0)
+    paired = [interval_estimate(pair, lambda a, b: np.array([np.mean(a) - np.mean(b)]), 500, 1) for _ in range(2)]
+    assert all(np.array_equal(a, b) for a, b in zip(*paired)) and paired[0][0][0] == pytest.approx(-30.0)
+    np.random.seed(7)
+    expected = np.random.rand()
+    np.random.seed(7)
+    interval(scores, metrics.aggregate_iqm)
+    assert np.random.rand() == expected  # the caller's draws go on as if no interval had been computed
+
+
 def test_sigkill_of_a_worker_then_rerun_finishes_the_grid_without_loss_or_double(tmp_path, tiny_file):
     output = tmp_path / "out"
     args = compare_args(

@@ -317,9 +317,14 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     assert "    # status: tuned. Held-out check" in text and "    Pendulum-v1:" in text
     assert "Trained again" not in text
     (tmp_path / "tune" / "check_tuned.txt").write_text(
-        "# cmd\nseed 2000: final return -1.0\ntrain, seeds [2000]: mean -1.0\n"
+        "# cmd\nseed 2000: final return -1.0\nseeds [2000]\ntrain: mean -1.0 [-1.0, -1.0]\n"
+        "held-out check, seeds [1]: x\n"
+        "difference of the means (train - held-out): 0.0 [0.0, 0.0]: contains 0: the entry REPRODUCES it\n"
     )
-    assert "Trained again with ``sb3-ddpg-ext train``" in "\n".join(report.tune_section(tmp_path / "tune"))
+    text = "\n".join(report.tune_section(tmp_path / "tune"))
+    assert "Trained again with ``sb3-ddpg-ext train``" in text and "contains 0: the entry REPRODUCES" in text
+    assert "seed 2000: final" not in text and "held-out check, seeds [1]" not in text and "# cmd" not in text
+    assert "seeds [2000]" not in text
 
 
 def _check_tuned():
@@ -329,11 +334,11 @@ def _check_tuned():
     return module
 
 
-def _final_check(path: Path, low: float, high: float) -> Path:
+def _final_check(path: Path, low: float, high: float, returns: tuple[float, ...] = (-1.0, -1.0)) -> Path:
     held = {
-        "trial": 0, "seeds": [1000, 1001], "search_seeds": [0], "returns": {"1000": -1.0, "1001": -1.0},
-        "mean": [0.5 * (low + high), low, high], "iqm": [0.5 * (low + high), low, high], "n_timesteps": 300,
-        "n_eval_episodes": 1,
+        "trial": 0, "seeds": [1000 + i for i in range(len(returns))], "search_seeds": [0],
+        "returns": {str(1000 + i): r for i, r in enumerate(returns)}, "mean": [0.5 * (low + high), low, high],
+        "iqm": [0.5 * (low + high), low, high], "n_timesteps": 300, "n_eval_episodes": 1,
     }  # fmt: skip
     path.write_text(json.dumps(held))
     return path
@@ -368,14 +373,44 @@ def test_check_tuned_trains_with_the_train_command_and_reads_its_ci(tmp_path, ca
     entry = tmp_path / "tiny.yml"
     entry.write_text(TINY_ENTRY.replace("n_timesteps: 1000", "n_timesteps: 300"))
     script = _check_tuned()
-    wide = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2000", "--keep", str(tmp_path / "a")]
-    assert script.main([*wide, "--final-check", str(_final_check(tmp_path / "w.json", -1e9, 1e9))]) == 0
+    args = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2000", "--keep", str(tmp_path / "a")]
+    far = _final_check(tmp_path / "far.json", -1e9, 1e9, returns=(1e6, 1e6))  # wide CI, far returns
+    assert script.main([*args, "--final-check", str(far)]) == 1
     out = capsys.readouterr().out
-    assert "seed 2000: final return" in out and "inside the held-out mean's CI" in out
+    assert "seed 2000: final return" in out and "does NOT reproduce" in out and "inside the held-out mean's CI" in out
     assert list((tmp_path / "a" / "seed_2000").glob("*/*/model.zip"))  # a real train run folder
-    narrow = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--seeds", "2001"]
-    assert script.main([*narrow, "--final-check", str(_final_check(tmp_path / "n.json", 1e8, 1e9))]) == 1
-    assert "OUTSIDE" in capsys.readouterr().out
+    # the same run read again against a held-out check whose returns are the run's own: it reproduces them
+    (value,) = [float(line.split()[-1]) for line in out.splitlines() if line.startswith("seed 2000: final return")]
+    same = _final_check(tmp_path / "same.json", 1e8, 1e9, returns=(value, value))
+    log = _write(tmp_path / "check_tuned.txt", out)
+    reread = ["--env", "Pendulum-v1", "--hyperparams", str(entry), "--final-check", str(same), "--reread", str(log)]
+    assert script.main(reread) == 0
+    out = capsys.readouterr().out
+    assert "REPRODUCES" in out and "OUTSIDE the held-out mean's CI" in out and "reread from" in out
+
+
+def test_check_tuned_verdict_is_the_difference_of_the_means_and_reread_trains_nothing(tmp_path, capsys):
+    script = _check_tuned()
+    # MountainCar's stored check: its mean 93.5 lies 0.2 above the held-out CI, the difference's CI contains 0
+    held = json.loads((REPO / "benchmarks/results/tune_MountainCarContinuous-v0/final_check.json").read_text())
+    same, lines = script.verdict([94.0, 93.2, 93.0, 93.0, 94.1], held)
+    assert same and "REPRODUCES" in lines[2] and "OUTSIDE" in lines[3]
+    same, lines = script.verdict([-99.9, 93.2, -99.9, 93.0, -99.9], held)  # three seeds of five fail
+    assert not same and "does NOT reproduce" in lines[2]
+    check = _final_check(tmp_path / "c.json", -2.0, 0.0, returns=(-1.0, -1.1, -0.9))
+    base = ["--env", "Pendulum-v1", "--hyperparams", str(tmp_path / "missing.yml"), "--final-check", str(check)]
+    log = _write(tmp_path / "log.txt", "# cmd\nseed 2000: final return -1.0\nseed 2001: final return -0.95\n")
+    assert script.main([*base, "--reread", str(log)]) == 0  # no entry read, nothing trained
+    assert "seeds [2000, 2001] (reread from" in capsys.readouterr().out
+    for text, message in (("nothing here\n", "has no 'seed S: final return V' line"), (None, "cannot read")):
+        path = _write(tmp_path / "bad.txt", text) if text else tmp_path / "absent.txt"
+        with pytest.raises(SystemExit) as exit_:
+            script.main([*base, "--reread", str(path)])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
+    log = _write(tmp_path / "used.txt", "seed 1001: final return -1.0\n")  # a held-out seed
+    with pytest.raises(SystemExit) as exit_:
+        script.main([*base, "--reread", str(log)])
+    assert exit_.value.code == 2 and "were used by the search" in capsys.readouterr().err
 
 
 def test_a_command_naming_part_of_a_stored_grid_runs_only_its_cells(tmp_path):

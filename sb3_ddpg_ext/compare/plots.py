@@ -8,7 +8,6 @@ evaluation episodes, in the return's units), mean across seeds with its band, on
 import io
 import math
 import os
-import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
+from sb3_ddpg_ext.compare.bootstrap import interval_estimate
 
 __all__ = ["curve_matrix", "plot_bias", "plot_learning_curves"]
 
@@ -41,20 +41,13 @@ def curve_matrix(runs: Sequence[Any], field: str) -> tuple[np.ndarray, np.ndarra
 
 
 def _band(matrix: np.ndarray, func: Callable[[np.ndarray], float], reps: int, seed: int) -> tuple[np.ndarray, ...]:
-    from rliable import library
-
     def per_step(scores: np.ndarray) -> np.ndarray:
         return np.array([func(scores[:, j]) for j in range(scores.shape[1])])
 
     if matrix.shape[0] < 2:
         point = per_step(matrix)
         return point, point, point
-    with warnings.catch_warnings():  # arch's notice that RandomState is deprecated (rliable passes one)
-        warnings.simplefilter("ignore", FutureWarning)
-        point, ci = library.get_interval_estimates(
-            {"x": matrix}, per_step, reps=reps, random_state=np.random.RandomState(seed)
-        )
-    return point["x"], ci["x"][0], ci["x"][1]
+    return interval_estimate(matrix, per_step, reps, seed)
 
 
 def _panels(

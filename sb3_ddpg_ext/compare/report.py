@@ -17,8 +17,8 @@ the steps it spans: the return averaged over training, in the return's units. **
 the last evaluation (at the end of training). **Env steps/s**: training steps over training time, evaluations
 excluded; **wall time**: the whole run, evaluations included.
 
-Each confidence interval is computed with a fresh ``numpy.random.RandomState(bootstrap_seed)``, so it is reproduced
-by calling ``rliable.library.get_interval_estimates`` with the same scores, reps and seed.
+Each confidence interval is rliable's stratified bootstrap seeded with ``bootstrap_seed``
+(:func:`sb3_ddpg_ext.compare.bootstrap.interval_estimate`), so the same stored grid gives the same page.
 """
 
 import csv
@@ -27,7 +27,6 @@ import json
 import math
 import os
 import sys
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import is_number
+from sb3_ddpg_ext.compare.bootstrap import interval_estimate
 from sb3_ddpg_ext.compare.grid import cell_trials
 from sb3_ddpg_ext.compare.run import CellError, check_cell_attrs
 from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
@@ -216,14 +216,8 @@ def interval(
     :param seed: the bootstrap's seed
     :return: point estimate, lower and upper bound of the 95% stratified-bootstrap CI
     """
-    from rliable import library
-
-    with warnings.catch_warnings():  # arch's notice that RandomState is deprecated (rliable passes one)
-        warnings.simplefilter("ignore", FutureWarning)
-        point, ci = library.get_interval_estimates(
-            {"x": scores}, lambda x: np.array([func(x)]), reps=reps, random_state=np.random.RandomState(seed)
-        )
-    return float(point["x"][0]), float(ci["x"][0][0]), float(ci["x"][1][0])
+    point, low, high = interval_estimate(scores, lambda x: np.array([func(x)]), reps, seed)
+    return float(point[0]), float(low[0]), float(high[0])
 
 
 def _fmt(value: float) -> str:
@@ -309,22 +303,15 @@ def summarise(
             )
             table[method] = row
         improvement: dict[str, dict[str, tuple[float, float, float]]] = {}
-        from rliable import library
-
         for x in names:
             for y in names:
                 if x == y:
                     continue
                 sx, sy = metric_scores(by_method[x], "final_return"), metric_scores(by_method[y], "final_return")
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", FutureWarning)
-                    point, ci = library.get_interval_estimates(
-                        {"p": [sx, sy]},
-                        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
-                        reps=reps,
-                        random_state=np.random.RandomState(seed),
-                    )
-                improvement.setdefault(x, {})[y] = (float(point["p"][0]), float(ci["p"][0][0]), float(ci["p"][1][0]))
+                point, low, high = interval_estimate(
+                    (sx, sy), lambda a, b: np.array([metrics.probability_of_improvement(a, b)]), reps, seed
+                )
+                improvement.setdefault(x, {})[y] = (float(point[0]), float(low[0]), float(high[0]))
         summary[env_id] = {"methods": names, "table": table, "probability_of_improvement": improvement}
     return summary
 
