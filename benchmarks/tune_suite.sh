@@ -13,7 +13,7 @@
 cd "$(dirname "$0")/.." || exit 2
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 STEPS=${STEPS:-"20000 50000 20000 50000"}
-TRIALS=${TRIALS:-"12 12 20 20"}
+TRIALS=${TRIALS:-"12 12 12 12"}
 set -- "${1:-2}"
 i=1
 for ENV in $ENVS; do

@@ -23,7 +23,9 @@ def load_and_check(name: str, **load_kwargs) -> DDPG:
     assert model.num_timesteps == int(expected["num_timesteps"])
     assert model.action_noise.scale == float(expected["noise_scale"])
     actions, _ = model.predict(expected["observations"], deterministic=True)
-    np.testing.assert_array_equal(actions, expected["actions"])
+    # the same weights give the same actions up to float32 rounding: PyTorch's CPU kernels differ between the machines
+    # CI lands on (AVX-512 and AMX on a Xeon, AVX2 on an EPYC), and a Xeon gave one action 2.4e-7 away from the EPYC's
+    np.testing.assert_allclose(actions, expected["actions"], rtol=1e-5, atol=1e-6)
     noise = np.stack([model.action_noise() for _ in range(len(expected["noise"]))])
     np.testing.assert_array_equal(noise, expected["noise"])
     return model
