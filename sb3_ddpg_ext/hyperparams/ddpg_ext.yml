@@ -149,13 +149,31 @@ Swimmer-v5:
   <<: *mujoco-defaults
   gamma: 0.9999
 
-# status: untuned. MuJoCo defaults with a shorter budget (an easy task) and the DDPG paper's learning rates.
+# status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 20000 steps each,
+# final evaluation of 5 deterministic episodes: mean return 1000.00 [1000.00, 1000.00], IQM 1000.00 [1000.00, 1000.00]
+# (95% stratified-bootstrap CIs); per seed: 1000: 1000.0, 1001: 1000.0, 1002: 1000.0, 1003: 1000.0, 1004: 1000.0.
+# Not the search's value (1000.00, the mean over its seeds 100..102 of the best of 9 complete trials of 12; three
+# trials scored 1000 on every seed, all three OU noise with a cosine schedule and [256, 256]).
+# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedPendulum-v5/study.db):
+#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
+# Check it again: python benchmarks/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
+# Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedPendulum-v5:
-  <<: *mujoco-defaults
-  n_timesteps: !!float 1e5
+  n_timesteps: 20000
+  policy: 'MlpPolicy'
+  gamma: 0.99
   learning_starts: 1000
-  actor_learning_rate: !!float 1e-4
-  critic_learning_rate: !!float 1e-3
+  noise_type: 'ornstein-uhlenbeck'
+  noise_std: 0.2489559545414426
+  noise_theta: 0.3423853215435185
+  noise_schedule: 'cos_1_0.388359775080587'
+  gradient_steps: 1
+  train_freq: 1
+  batch_size: 256
+  actor_learning_rate: 0.0005495489345134024
+  critic_learning_rate: 0.002318906664729225
+  critic_weight_decay: 0.0
+  tau: 0.01145122331084624
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # status: untuned. MuJoCo defaults with a shorter budget.
