@@ -32,6 +32,8 @@ default:
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_Pendulum-v1/study.db):
 #   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
 # Check it again: python benchmarks/check_tuned.py --env Pendulum-v1 --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
+# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean -128.7 [-156.1, -100.1], the difference from the
+# held-out mean 30.0 [-14.3, 73.2] (benchmarks/results/tune_Pendulum-v1/check_tuned.txt).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 Pendulum-v1:
   n_timesteps: 20000
@@ -60,6 +62,8 @@ Pendulum-v1:
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_MountainCarContinuous-v0/study.db):
 #   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --space benchmarks/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
 # Check it again: python benchmarks/check_tuned.py --env MountainCarContinuous-v0 --final-check benchmarks/results/tune_MountainCarContinuous-v0/final_check.json
+# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean 93.5 [93.0, 93.9], five of five solved, the
+# difference from the held-out mean 0.3 [-0.1, 0.8]; in the suite (seeds 0..4) seed 3 never found the flag (-99.9).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 MountainCarContinuous-v0:
   n_timesteps: 50000
@@ -157,6 +161,8 @@ Swimmer-v5:
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedPendulum-v5/study.db):
 #   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
 # Check it again: python benchmarks/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
+# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: four at 1000, seed 2004 at 50 (mean 810.0
+# [430.0, 1000.0]; the difference from the held-out mean -190.0 [-570.0, 0.0] reaches 0 only at its bound).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedPendulum-v5:
   n_timesteps: 20000
