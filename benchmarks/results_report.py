@@ -202,7 +202,10 @@ def baseline_findings(summary: Mapping[str, Any]) -> list[str]:
     for env_id, part in summary.items():
         names = part["methods"]
         if OURS not in names:
-            lines.append(f"* {env_id}: ``{OURS}`` has no completed cell here (its entry is not tuned yet).")
+            lines.append(
+                f"* {env_id}: ``{OURS}`` has no completed cell here yet (its cells run once its entry is tuned: "
+                "``TUNED`` in ``benchmarks/suite.sh``)."
+            )
             continue
         missing = [f"``{b}``" for b in BASELINES if b not in names]
         if missing:
