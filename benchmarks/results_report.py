@@ -252,9 +252,10 @@ def tune_section(folder: Path) -> list[str]:
         # its verdict lines: not the comments, the seeds' lines or the held-out check (the lines above say it)
         text = again.read_text(encoding="utf-8").splitlines()
         found = [line for line in text if line.strip() and not line.startswith(("#", "seed", "held-out check"))]
+        runs = [line[len("seed ") :].replace(": final return ", ": ") for line in text if line.startswith("seed ")]
         lines += [
             f"Trained again with ``sb3-ddpg-ext train`` (``benchmarks/check_tuned.py``, ``{again.as_posix()}``): "
-            + "; ".join(found)
+            + "; ".join(found + ([f"per seed: {', '.join(runs)}"] if runs else []))
             + ".",
             "",
         ]

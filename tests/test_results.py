@@ -324,7 +324,7 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     text = "\n".join(report.tune_section(tmp_path / "tune"))
     assert "Trained again with ``sb3-ddpg-ext train``" in text and "contains 0: the entry REPRODUCES" in text
     assert "seed 2000: final" not in text and "held-out check, seeds [1]" not in text and "# cmd" not in text
-    assert "seeds [2000]" not in text
+    assert "seeds [2000]" not in text and "per seed: 2000: -1.0." in text
 
 
 def _check_tuned():

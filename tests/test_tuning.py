@@ -206,8 +206,9 @@ def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
     process = subprocess.Popen([sys.executable, "-m", "sb3_ddpg_ext.cli", *args], cwd=tmp_path, env=env)
     settings = tiny(space_file, tmp_path)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
+        # a fail-safe, not a timing: a loaded 2-core machine (CI beside other jobs) took more than 120 s to get there
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and process.poll() is None:
             try:
                 trials = load(settings).get_trials(deepcopy=False) if (output / "study.db").exists() else []
             except Exception:  # the file exists, its tables or the study not yet
@@ -217,7 +218,7 @@ def test_resume_after_a_kill_continues_to_the_count(tmp_path, space_file):
                     break
             time.sleep(0.2)
         else:
-            pytest.fail("the first run did not get to its second trial")
+            pytest.fail(f"the first run did not get to its second trial (exit status {process.poll()})")
         process.send_signal(signal.SIGKILL)
         process.wait()
     finally:
