@@ -480,9 +480,11 @@ def test_a_killed_postgres_worker_is_retried_and_nothing_completed_is_lost(tmp_p
     postgres.append(name)
     args = [
         *tune_args(space_file, tmp_path / "out", "--storage", PG_URL, "--study-name", name),
-        "--n-trials", "5", "--n-timesteps", "600", "--eval-freq", "300",
+        "--n-trials", "5", "--n-timesteps", "3000", "--eval-freq", "1500",
         "--heartbeat-interval", "1", "--grace-period", "3", "--n-jobs", "1",  # the worker is the process killed
     ]  # fmt: skip
+    # 3000 steps: a trial lasts seconds, so the kill 1 s into it lands mid-trial (600 steps finished inside that second
+    # on a quiet Xeon, and the "killed" trial was COMPLETE)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     command = [sys.executable, "-m", "sb3_ddpg_ext.cli", *args]
     survivor = subprocess.Popen(command, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
