@@ -92,6 +92,13 @@ def verdict(returns: Sequence[float], held: dict) -> tuple[bool, list[str]]:
     return same, lines
 
 
+def _say(read: tuple[bool, list[str]], heading: str) -> int:
+    """Print the verdict's lines under ``heading``; :return: the exit status (0 reproduces, 1 does not)"""
+    same, lines = read
+    print("\n".join([heading, *lines]))
+    return 0 if same else 1
+
+
 def _train(env_id: str, hyperparams: Path, seed: int, n_eval_episodes: int, folder: Path) -> float:
     """One ``sb3-ddpg-ext train`` run; :return: its final evaluation's mean return (from the run's ``run.yml``)."""
     log_folder = folder / f"seed_{seed}"
@@ -147,10 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     if used & set(args.seeds):
         parser.error(f"seeds {sorted(used & set(args.seeds))} were used by the search or its held-out check")
     if args.reread is not None:  # nothing trains: the entry is not read
-        same, lines = verdict([float(value) for _, value in found], held)
-        print(f"seeds {args.seeds} (reread from {args.reread})")
-        print("\n".join(lines))
-        return 0 if same else 1
+        read = verdict([float(value) for _, value in found], held)
+        return _say(read, f"seeds {args.seeds} (reread from {args.reread})")
 
     from sb3_ddpg_ext.config import load_hyperparams_file
 
@@ -168,10 +173,7 @@ def main(argv: list[str] | None = None) -> int:
             value = _train(args.env, args.hyperparams, seed, int(held["n_eval_episodes"]), folder)
             print(f"seed {seed}: final return {value:.1f}", flush=True)
             returns.append(value)
-    same, lines = verdict(returns, held)
-    print(f"seeds {args.seeds}")
-    print("\n".join(lines))
-    return 0 if same else 1
+    return _say(verdict(returns, held), f"seeds {args.seeds}")
 
 
 if __name__ == "__main__":
