@@ -46,7 +46,7 @@ def _tiny_settings(tmp_path: Path, out: str, **changes) -> TuneSettings:
         n_timesteps=300, space=str(space), output_dir=str(tmp_path / out), sampler="random", pruner="none",
         eval_freq=150, n_eval_episodes=1, device="cpu", final_seeds=2,
     )  # fmt: skip
-    return TuneSettings("Pendulum-v1", **fixed, **changes)
+    return TuneSettings("Pendulum-v1", **{**fixed, **changes})
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -76,6 +76,61 @@ def test_trials_aggregate_their_seeds_and_the_entry_records_the_held_out_check(t
     assert again.held_out == held and len(study.trials) == 2
 
 
+def test_final_candidates_check_the_runners_up_and_write_the_best_held_out_entry(tmp_path, capsys):
+    settings = _tiny_settings(tmp_path, "out", n_trials=3, seeds_per_trial=1, final_candidates=2)
+    result = tune(settings, progress=False)
+    study = optuna.load_study(study_name=settings.name, storage=open_storage(None, settings.output_dir))
+    ranked = sorted((t for t in study.trials if t.value is not None), key=lambda t: (-t.value, t.number))[:2]
+    for trial in ranked:  # both candidates were retrained on both held-out seeds, the third trial was not
+        assert all(f"final_check:{trial.number}:{seed}" in study.user_attrs for seed in (1000, 1001))
+    assert sum(key.startswith("final_check:") for key in study.user_attrs) == 4
+    held = result.held_out
+    candidates = held["candidates"]
+    assert [c["trial"] for c in candidates] == [t.number for t in ranked]
+    assert held["trial"] == max(candidates, key=lambda c: c["mean"][0])["trial"] == result.best_number
+    assert result.best_value == pytest.approx(next(t.value for t in ranked if t.number == held["trial"]))
+    text = (tmp_path / "out" / "best_hyperparams.yml").read_text()
+    assert "# Chosen by the held-out mean among the 2 best trials" in text and "--final-candidates 2" in text
+    chosen = next(t for t in ranked if t.number == held["trial"])
+    entry = yaml.safe_load(text)["Pendulum-v1"]
+    numbers = {k: v for k, v in chosen.params.items() if isinstance(v, (int, float)) and k in entry}
+    assert "batch_size" in numbers and numbers == pytest.approx({k: entry[k] for k in numbers})  # the chosen one's
+    assert json.loads((tmp_path / "out" / "final_check.json").read_text())["candidates"] == json.loads(
+        json.dumps(candidates)
+    )
+
+
+def test_the_choice_among_candidates_puts_diverged_seeds_first_then_the_held_out_aggregate():
+    from sb3_ddpg_ext.tuning.final_check import choose
+
+    def result(trial, returns, diverged=0, mean=None):
+        point = sum(returns) / len(returns) if mean is None else mean
+        return {"trial": trial, "search_value": 10.0 - trial, "returns": returns, "diverged": diverged,
+                "mean": [point, point, point], "iqm": [point, point, point]}  # fmt: skip
+
+    settings = TuneSettings("Pendulum-v1", n_trials=3, n_timesteps=300, final_candidates=3)
+    only = result(0, [1.0])
+    assert choose([only], settings) is only  # one candidate: the result as it was, no choice recorded
+    picked = choose([result(0, [5.0, 5.0], diverged=1), result(1, [1.0, 2.0]), result(2, [3.0, 3.0])], settings)
+    assert picked["trial"] == 2 and [c["trial"] for c in picked["candidates"]] == [0, 1, 2]
+    nan = float("nan")
+    assert choose([result(0, [nan], mean=nan), result(1, [-5.0])], settings)["trial"] == 1
+    assert choose([result(0, [1.0]), None], settings) is None  # a candidate's check is not finished
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"final_candidates": 0}, "final_candidates"),
+        ({"final_candidates": 2, "final_seeds": 0}, "--final-seeds 0 runs none"),
+    ],
+)
+def test_bad_final_candidates_are_refused_before_a_trial(tmp_path, changes, message):
+    with pytest.raises(TuningError, match=message):
+        tune(_tiny_settings(tmp_path, "out", n_trials=1, **changes), progress=False)
+    assert not (tmp_path / "out" / "study.db").exists()
+
+
 def test_without_a_final_check_the_entry_says_searched(tmp_path):
     space = tmp_path / "space.yml"
     space.write_text(TINY_SPACE)
@@ -95,6 +150,7 @@ def test_without_a_final_check_the_entry_says_searched(tmp_path):
         (["--seeds-per-trial", "0"], "expected a positive integer"),
         (["--trial-aggregate", "median"], "invalid choice"),
         (["--seed", "999"], "reach the final check's held-out seeds"),
+        (["--final-candidates", "0"], "expected a positive integer"),
     ],
 )
 def test_bad_seed_options_exit_2_with_one_line(tmp_path, capsys, extra, message):

@@ -39,6 +39,7 @@ def _tune(args: argparse.Namespace) -> int:
         seeds_per_trial=args.seeds_per_trial,
         trial_aggregate=args.trial_aggregate,
         final_seeds=args.final_seeds,
+        final_candidates=args.final_candidates,
         fit_space=not args.no_fit_space,
     )
     print(f"Workers: {plan.message}", flush=True)
@@ -54,6 +55,13 @@ def _tune(args: argparse.Namespace) -> int:
             f"Held-out check on seeds {held['seeds'][0]}..{held['seeds'][-1]}: mean {mean[0]:.2f} "
             f"[{mean[1]:.2f}, {mean[2]:.2f}], IQM {iqm[0]:.2f} [{iqm[1]:.2f}, {iqm[2]:.2f}] (written as tuned)"
         )
+        for candidate in held.get("candidates", []):
+            point = candidate["mean"][0]
+            mark = "chosen" if candidate["trial"] == held["trial"] else "not chosen"
+            print(
+                f"  candidate trial {candidate['trial']}: search value {candidate['search_value']:.2f}, held-out "
+                f"mean {point:.2f}, {candidate['diverged']} diverged ({mark})"
+            )
     for name, path in result.files.items():
         print(f"  {name}: {path}")
     for message in result.messages:
@@ -130,6 +138,11 @@ def add_parser(sub: Any) -> None:
         "--final-seeds", type=non_negative_int, default=DEFAULT_FINAL_SEEDS,
         help=f"retrain the best entry on this many seeds the search never used ({FINAL_SEED_BASE}, ...) and write "
         "that held-out result in best_hyperparams.yml as tuned (default: %(default)s; 0: no check, 'searched')",
+    )  # fmt: skip
+    tune.add_argument(
+        "--final-candidates", type=positive_int, default=1,
+        help="give the final check to this many of the best trials and write the one with the best held-out result "
+        "(its choice noted in best_hyperparams.yml and final_check.json; default: 1, the best trial only)",
     )  # fmt: skip
     tune.add_argument(
         "--no-fit-space", action="store_true",

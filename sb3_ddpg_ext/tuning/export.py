@@ -74,12 +74,17 @@ def best_entry(
     complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE" and t.value is not None]
     if not complete:
         return None
-    best = max(complete, key=lambda t: t.value)
+    ranked = sorted(complete, key=lambda t: (-t.value, t.number))
+    best = ranked[0]
+    if held_out is not None:  # the trial the final check chose (the best, or a runner-up: --final-candidates)
+        best = next((t for t in ranked if t.number == held_out.get("trial")), best)
+    rank = ranked.index(best) + 1
     entry = config.with_overrides(space.to_overrides(best.params, config.hyperparams))
     seeds = best.user_attrs.get("seeds") or ([settings.seed] if settings is not None else [])
     how = settings.trial_aggregate if settings is not None else "mean"
+    place = "the best" if rank == 1 else f"number {rank} by search value"
     search = (
-        f"search value {best.value:.2f} ({how} of the final returns of seeds {seeds}) of trial {best.number}, the best "
+        f"search value {best.value:.2f} ({how} of the final returns of seeds {seeds}) of trial {best.number}, {place} "
         f"of {len(complete)} complete trials of the study {study.study_name!r}"
     )
     command = settings.command() if settings is not None else "sb3-ddpg-ext tune ..."
@@ -94,6 +99,14 @@ def best_entry(
             "  per seed: " + ", ".join(f"{s}: {v:.1f}" for s, v in held_out["returns"].items()),
             f"Not the search's value: {search}.",
         ]
+        candidates = held_out.get("candidates") or []
+        if candidates:
+            lines += [
+                f"Chosen by {held_out['chosen_by']}; each candidate's held-out mean:",
+                "  " + ", ".join(f"trial {c['trial']}: {_ci(c['mean'])}" for c in candidates),
+                "The choice used these seeds, so this result is the best of several too (biased upwards, less than",
+                "the search's value); benchmarks/check_tuned.py retrains it on fresh seeds.",
+            ]
     else:
         lines = [
             "status: searched (no held-out check: --final-seeds 0); the value below is the best of a search, biased "

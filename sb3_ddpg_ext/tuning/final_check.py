@@ -8,7 +8,14 @@ selection biases upwards).
 
 Each seed's result is stored in the study as it finishes (user attribute ``final_check:<trial>:<seed>``), so an
 interrupted check resumes with the missing seeds, and a search that is rerun after its count is made only finishes
-the check. The seeds are shared out among the ``n_jobs`` workers (seed ``i`` to worker ``i % n_jobs``).
+the check. The runs are shared out among the ``n_jobs`` workers (run ``i`` to worker ``i % n_jobs``).
+
+With ``final_candidates`` K above 1, the K best trials of the search each take the check, and the entry written is
+the one with the best held-out result (fewest diverged seeds, then the higher ``trial_aggregate`` of the held-out
+returns, then the search value). A search whose best trial rode on three lucky seeds then gives way to a runner-up
+that holds on seeds it never saw. The chosen result is itself the best of K, so it is biased upwards, less than the
+search's value is; the result says so (``candidates``, ``chosen_by``), and only a retraining on fresh seeds
+(``benchmarks/check_tuned.py``) is free of selection.
 """
 
 import math
@@ -19,21 +26,29 @@ from sb3_ddpg_ext.config import ZooConfig
 from sb3_ddpg_ext.tuning.settings import TuneSettings, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
-__all__ = ["ATTR", "best_trial", "final_check", "held_out_result"]
+__all__ = ["ATTR", "best_trial", "candidate_trials", "choose", "final_check", "held_out_result"]
 
 #: The study's user attribute of one held-out seed's result: ``final_check:<trial number>:<seed>``
 ATTR = "final_check:{}:{}"
 
 
+def candidate_trials(study: Any, k: int = 1) -> list[Any]:
+    """:return: the ``k`` best complete trials by search value, best first (ties: the earlier trial first)"""
+    complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE" and t.value is not None]
+    return sorted(complete, key=lambda t: (-t.value, t.number))[:k]
+
+
 def best_trial(study: Any) -> Any:
     """:return: the best complete trial, or None"""
-    complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE" and t.value is not None]
-    return max(complete, key=lambda t: t.value) if complete else None
+    ranked = candidate_trials(study, 1)
+    return ranked[0] if ranked else None
 
 
-def _seed_worker(worker: int, settings: TuneSettings, trial_number: int, seeds: list[int], n_workers: int) -> None:
-    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the seeds."""
-    _check_seeds(settings, trial_number, [s for i, s in enumerate(seeds) if i % n_workers == worker], worker)
+def _seed_worker(worker: int, settings: TuneSettings, runs: list[tuple[int, int]], n_workers: int) -> None:
+    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the (trial, seed) runs."""
+    mine = [run for i, run in enumerate(runs) if i % n_workers == worker]
+    for trial_number in dict.fromkeys(number for number, _ in mine):
+        _check_seeds(settings, trial_number, [seed for number, seed in mine if number == trial_number], worker)
 
 
 def _check_seeds(settings: TuneSettings, trial_number: int, seeds: list[int], worker: int = 0) -> None:
@@ -62,21 +77,22 @@ def _check_seeds(settings: TuneSettings, trial_number: int, seeds: list[int], wo
 
 def final_check(study: Any, settings: TuneSettings, config: ZooConfig, space: SearchSpace) -> "dict[str, Any] | None":
     """
-    Run the missing seeds of the best trial's final check and return its result.
+    Run the missing seeds of the final check of the ``final_candidates`` best trials and return the chosen one's
+    result (:func:`choose`).
 
     :param study: the study (its count made)
     :param settings: the search
     :param config: the entry the search started from
     :param space: the search space
-    :return: :func:`held_out_result`, or None (no complete trial, or ``final_seeds`` 0)
+    :return: :func:`held_out_result` of the chosen trial, or None (no complete trial, or ``final_seeds`` 0)
     """
     from sb3_ddpg_ext.distributed import run_workers
 
-    best = best_trial(study)
-    if best is None or settings.final_seeds == 0:
+    ranked = candidate_trials(study, settings.final_candidates)
+    if not ranked or settings.final_seeds == 0:
         return None
-    seeds = settings.held_out_seeds
-    missing = [s for s in seeds if ATTR.format(best.number, s) not in study.user_attrs]
+    attrs = study.user_attrs
+    missing = [(t.number, s) for t in ranked for s in settings.held_out_seeds if ATTR.format(t.number, s) not in attrs]
     if missing:
         n_workers = min(settings.n_jobs, len(missing))
         run_workers(
@@ -84,11 +100,42 @@ def final_check(study: Any, settings: TuneSettings, config: ZooConfig, space: Se
             _seed_worker,
             num_threads=settings.num_threads,
             settings=settings,
-            trial_number=best.number,
-            seeds=missing,
+            runs=missing,
             n_workers=n_workers,
         )
-    return held_out_result(study, settings, best)
+    return choose([held_out_result(study, settings, t) for t in ranked], settings)
+
+
+def choose(results: "list[dict[str, Any] | None]", settings: TuneSettings) -> "dict[str, Any] | None":
+    """
+    :param results: the candidates' :func:`held_out_result`, best search value first
+    :param settings: the search (its ``trial_aggregate`` ranks the held-out results)
+    :return: the chosen result: fewest diverged seeds, then the higher held-out aggregate, then the earlier
+        candidate; with more than one candidate it also holds ``candidates`` (each one's trial, search value,
+        per-seed returns, mean, IQM, diverged) and ``chosen_by``; None while a candidate's check is incomplete
+    """
+    if not results or any(result is None for result in results):
+        return None
+    checked = [result for result in results if result is not None]
+    if len(checked) == 1:
+        return checked[0]
+    aggregate = settings.trial_aggregate
+    ranked = sorted(
+        range(len(checked)),
+        key=lambda i: (checked[i]["diverged"], -_finite_or_low(checked[i][aggregate][0]), i),
+    )
+    chosen = dict(checked[ranked[0]])
+    keys = ("trial", "search_value", "returns", "mean", "iqm", "diverged")
+    chosen["candidates"] = [{key: result[key] for key in keys} for result in checked]
+    chosen["chosen_by"] = (
+        f"the held-out {aggregate} among the {len(checked)} best trials of the search (fewest diverged seeds first)"
+    )
+    return chosen
+
+
+def _finite_or_low(value: float) -> float:
+    """A held-out point for ranking: NaN (every seed diverged) ranks below any number."""
+    return value if math.isfinite(value) else -math.inf
 
 
 def held_out_result(study: Any, settings: TuneSettings, best: Any) -> "dict[str, Any] | None":

@@ -72,6 +72,8 @@ class TuneSettings:
     :param trial_aggregate: ``"mean"`` or ``"iqm"`` (interquartile mean) of the seeds' final returns
     :param final_seeds: seeds the best entry is retrained on before it is written as tuned
         (:data:`FINAL_SEED_BASE` ``+ i``, seeds the search never used); 0: no check, the entry is written as searched
+    :param final_candidates: how many of the best trials take the final check; the entry written is the one with
+        the best held-out result (:func:`sb3_ddpg_ext.tuning.final_check.choose`); 1: the best trial only
     :param fit_space: fit the default space's budget-bound dimensions to ``n_timesteps`` (see
         :func:`sb3_ddpg_ext.tuning.space.fit_to_budget`); a space file's dimensions are never changed
     """
@@ -98,6 +100,7 @@ class TuneSettings:
     seeds_per_trial: int = DEFAULT_SEEDS_PER_TRIAL
     trial_aggregate: str = "mean"
     final_seeds: int = DEFAULT_FINAL_SEEDS
+    final_candidates: int = 1
     fit_space: bool = True
 
     @property
@@ -147,8 +150,15 @@ class TuneSettings:
         try:
             check_int("seeds_per_trial", self.seeds_per_trial, minimum=1)
             check_int("final_seeds", self.final_seeds, minimum=0)
+            check_int("final_candidates", self.final_candidates, minimum=1)
         except (TypeError, ValueError) as error:
             raise TuningError(str(error)) from None
+        if self.final_candidates > 1 and self.final_seeds == 0:
+            raise TuningError(
+                f"--final-candidates {self.final_candidates} chooses among trials by their final check, and "
+                "--final-seeds 0 runs none: give --final-seeds N",
+                file="command line",
+            )
         if self.trial_aggregate not in AGGREGATES:
             raise TuningError(f"unknown trial aggregate {self.trial_aggregate!r}: expected one of {AGGREGATES}")
         if self.seed + self.seeds_per_trial > FINAL_SEED_BASE and self.final_seeds > 0:
@@ -195,6 +205,7 @@ class TuneSettings:
             ("--seeds-per-trial", self.seeds_per_trial, DEFAULT_SEEDS_PER_TRIAL),
             ("--trial-aggregate", self.trial_aggregate, "mean"),
             ("--final-seeds", self.final_seeds, DEFAULT_FINAL_SEEDS),
+            ("--final-candidates", self.final_candidates, 1),
         ]
         for flag, value, default in options:
             if value is not None and value != default:

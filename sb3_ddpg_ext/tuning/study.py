@@ -276,7 +276,8 @@ class TuneResult:
     :param study_name: the study
     :param n_counted: trials counted towards ``n_trials``
     :param states: trials per state (``COMPLETE``, ``PRUNED``, ``FAIL``, ...)
-    :param best_value: the best trial's mean return (None without a complete trial)
+    :param best_value: the written trial's search value (None without a complete trial): the best trial's, or with
+        ``final_candidates`` above 1 the chosen candidate's
     :param best_number: its number
     :param best_params: its parameters
     :param files: what was written (``best``, ``csv``, plots by name)
@@ -368,6 +369,8 @@ def summarize(
         states[trial.state.name] = states.get(trial.state.name, 0) + 1
     complete = [t for t in trials if t.state.name == "COMPLETE" and t.value is not None]
     best = max(complete, key=lambda t: t.value) if complete else None
+    if held_out is not None:  # the trial the final check chose (--final-candidates: maybe not the search's best)
+        best = next((t for t in complete if t.number == held_out["trial"]), best)
     result = TuneResult(
         study_name=study.study_name,
         n_counted=sum(1 for t in trials if counts(t)),
