@@ -234,11 +234,19 @@ def tune_section(folder: Path) -> list[str]:
     text = best.read_text(encoding="utf-8")
     env_id = next(line[:-1] for line in text.splitlines() if line and not line.startswith(("#", " ")))
     seeds = ", ".join(f"{s}: {_fmt(v)}" for s, v in held["returns"].items())
+    trial = f"trial {held['trial']}, search value {_fmt(held['search_value'])} over seeds {held['search_seeds']}"
+    if held.get("candidates"):  # tune --final-candidates: the check chose among the best trials
+        others = "; ".join(f"trial {c['trial']}: {_ci(c['mean'])}" for c in held["candidates"])
+        which = (
+            f"Chosen by {held['chosen_by']} (held-out mean of each: {others}; the choice used these seeds, so the "
+            f"chosen result is biased upwards): {trial},"
+        )
+    else:
+        which = f"The best trial ({trial})"
     lines = _title(f"Tuned entry: {env_id}", "^")
     lines += [
-        f"From ``{folder.as_posix()}/study.db`` (the search) and ``final_check.json`` (its held-out check). The best "
-        f"trial ({held['trial']}, search value {_fmt(held['search_value'])} over seeds "
-        f"{held['search_seeds']}) retrained on held-out seeds, {held['n_timesteps']} steps, final evaluation of "
+        f"From ``{folder.as_posix()}/study.db`` (the search) and ``final_check.json`` (its held-out check). {which}"
+        f" retrained on held-out seeds, {held['n_timesteps']} steps, final evaluation of "
         f"{held['n_eval_episodes']} deterministic episodes: mean {_ci(held['mean'])}, IQM {_ci(held['iqm'])} "
         f"(per seed: {seeds}). The entry, as written by the search (its comment holds the command):",
         "",

@@ -381,6 +381,12 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     assert "Trained again with ``sb3-ddpg-ext train``" in text and "contains 0: the entry REPRODUCES" in text
     assert "seed 2000: final" not in text and "held-out check, seeds [1]" not in text and "# cmd" not in text
     assert "seeds [2000]" not in text and "per seed: 2000: -1.0." in text
+    check = tmp_path / "tune" / "final_check.json"
+    chosen = dict(held, candidates=[dict(held, trial=7, mean=[-9.0, -9.5, -8.5]), held], chosen_by="the held-out mean")
+    check.write_text(json.dumps(chosen))
+    text = "\n".join(report.tune_section(tmp_path / "tune"))
+    assert "The best trial" not in text and "Chosen by the held-out mean (held-out mean of each: trial 7: " in text
+    assert f"trial {held['trial']}: {report._ci(held['mean'])}; the choice used these seeds" in text
 
 
 def _check_tuned():
