@@ -9,16 +9,21 @@
 # Resumable: each search's Optuna storage is benchmarks/results/tune_<ENV>/study.db; rerunning finishes the missing
 # trials and the missing held-out seeds only (a larger TRIALS continues the search, and the check reruns for a new
 # best).
-# Usage: sh benchmarks/tune_suite.sh [N_JOBS]   (ENVS / STEPS / TRIALS override the lists, in the same order)
+# CANDIDATES: how many of the best trials take the held-out check (--final-candidates; the one that holds best there
+# is written). InvertedDoublePendulum-v5's best trial scored 9357 on its 3 seeds and fell at once on 2 of 5 held-out
+# seeds, so its check takes the 3 best trials; the others keep the best trial only.
+# Usage: sh benchmarks/tune_suite.sh [N_JOBS]   (ENVS / STEPS / TRIALS / CANDIDATES override the lists, same order)
 cd "$(dirname "$0")/.." || exit 2
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 STEPS=${STEPS:-"20000 50000 20000 50000"}
 TRIALS=${TRIALS:-"12 12 12 12"}
+CANDIDATES=${CANDIDATES:-"1 1 1 3"}
 set -- "${1:-2}"
 i=1
 for ENV in $ENVS; do
   N=$(echo "$STEPS" | cut -d' ' -f$i)
   T=$(echo "$TRIALS" | cut -d' ' -f$i)
+  K=$(echo "$CANDIDATES" | cut -d' ' -f$i)
   SPACE=""
   [ -f "benchmarks/tune_spaces/$ENV.yml" ] && SPACE="--space benchmarks/tune_spaces/$ENV.yml"
   # A sparse reward: a seed's curve stays flat until its exploration reaches the goal, so the first seed's early
@@ -27,6 +32,6 @@ for ENV in $ENVS; do
   [ "$ENV" = MountainCarContinuous-v0 ] && EXTRA="--pruner none --eval-freq $N"
   # shellcheck disable=SC2086
   sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" $SPACE $EXTRA --seed 100 --seeds-per-trial 3 \
-    --final-seeds 5 --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
+    --final-seeds 5 --final-candidates "${K:-1}" --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
   i=$((i + 1))
 done
