@@ -4,6 +4,8 @@
 # as "status: tuned" in benchmarks/results/tune_<ENV>/best_hyperparams.yml (copy it into hyperparams/ddpg_ext.yml
 # and sb3_ddpg_ext/hyperparams/ddpg_ext.yml with its comment; python benchmarks/check_tuned.py then trains it with
 # `sb3-ddpg-ext train` on seeds 2000.. and checks the result against the held-out CI).
+# Each search starts from the env's entry of benchmarks/tune_suite_base.yml (the entries before the searches tuned
+# them: a stored study resumes only from the entry it was made for).
 # The space of an env is benchmarks/tune_spaces/<ENV>.yml where that file exists (a narrowed default space, the
 # file says why), else the package's default space fitted to the budget.
 # Resumable: each search's Optuna storage is benchmarks/results/tune_<ENV>/study.db; rerunning finishes the missing
@@ -31,7 +33,8 @@ for ENV in $ENVS; do
   EXTRA=""
   [ "$ENV" = MountainCarContinuous-v0 ] && EXTRA="--pruner none --eval-freq $N"
   # shellcheck disable=SC2086
-  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" $SPACE $EXTRA --seed 100 --seeds-per-trial 3 \
+  sb3-ddpg-ext tune --env "$ENV" --n-trials "$T" --n-timesteps "$N" --hyperparams benchmarks/tune_suite_base.yml \
+    $SPACE $EXTRA --seed 100 --seeds-per-trial 3 \
     --final-seeds 5 --final-candidates "${K:-1}" --n-jobs "$1" --no-progress-bar --output "benchmarks/results/tune_$ENV" || exit $?
   i=$((i + 1))
 done

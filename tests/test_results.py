@@ -91,6 +91,8 @@ def test_final_candidates_check_the_runners_up_and_write_the_best_held_out_entry
     assert result.best_value == pytest.approx(next(t.value for t in ranked if t.number == held["trial"]))
     text = (tmp_path / "out" / "best_hyperparams.yml").read_text()
     assert "# Chosen by the held-out mean among the 2 best trials" in text and "--final-candidates 2" in text
+    ranked_first = held["trial"] == ranked[0].number
+    assert ("the best of 3 complete" if ranked_first else "the 2nd best of 3 complete") in text
     chosen = next(t for t in ranked if t.number == held["trial"])
     entry = yaml.safe_load(text)["Pendulum-v1"]
     numbers = {k: v for k, v in chosen.params.items() if isinstance(v, (int, float)) and k in entry}

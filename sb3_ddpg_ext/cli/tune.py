@@ -47,7 +47,9 @@ def _tune(args: argparse.Namespace) -> int:
     states = ", ".join(f"{n} {state.lower()}" for state, n in sorted(result.states.items()))
     print(f"Study {result.study_name!r}: {result.n_counted}/{args.n_trials} trials counted ({states})")
     if result.best_value is not None:
-        print(f"Best: trial {result.best_number}, search value {result.best_value:.2f}, {result.best_params}")
+        chosen = result.held_out is not None and "candidates" in result.held_out
+        label = "Chosen by the held-out check" if chosen else "Best"
+        print(f"{label}: trial {result.best_number}, search value {result.best_value:.2f}, {result.best_params}")
     if result.held_out is not None:
         held = result.held_out
         mean, iqm = held["mean"], held["iqm"]

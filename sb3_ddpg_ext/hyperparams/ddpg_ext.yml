@@ -26,14 +26,14 @@ default:
   critic_learning_rate: !!float 1e-3
 
 # status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 20000 steps each,
-# final evaluation of 5 deterministic episodes: mean return -158.71 [-198.39, -122.77], IQM -157.39 [-198.99, -112.68]
+# final evaluation of 5 deterministic episodes: mean return -158.71 [-193.71, -122.77], IQM -157.39 [-210.40, -112.52]
 # (95% stratified-bootstrap CIs); per seed: 1000: -180.4, 1001: -146.1, 1002: -95.9, 1003: -145.7, 1004: -225.4.
 # Not the search's value (-127.49, the mean over its seeds 100..102 of the best of 7 complete trials of 12).
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_Pendulum-v1/study.db):
-#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
+#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
 # Check it again: python benchmarks/check_tuned.py --env Pendulum-v1 --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
-# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean -128.7 [-156.1, -100.1], the difference from the
-# held-out mean 30.0 [-14.3, 73.2] (benchmarks/results/tune_Pendulum-v1/check_tuned.txt).
+# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean -128.7 [-154.2, -100.1], the difference from the
+# held-out mean 30.0 [-18.2, 78.0] (benchmarks/results/tune_Pendulum-v1/check_tuned.txt).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 Pendulum-v1:
   n_timesteps: 20000
@@ -54,13 +54,13 @@ Pendulum-v1:
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 50000 steps each,
-# final evaluation of 5 deterministic episodes: mean return 93.11 [92.95, 93.28], IQM 93.09 [92.91, 93.33]
+# final evaluation of 5 deterministic episodes: mean return 93.11 [92.95, 93.27], IQM 93.09 [92.91, 93.31]
 # (95% stratified-bootstrap CIs); per seed: 1000: 93.4, 1001: 93.0, 1002: 93.2, 1003: 92.9, 1004: 93.1.
 # Not the search's value (93.70, the mean over its seeds 100..102 of the best of 12 complete trials of 12).
 # OU noise of scale 0.76 decaying linearly to 28% of it: large enough to get over the hill in 50k steps (the Zoo's
 # DDPG entry takes 300k).
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_MountainCarContinuous-v0/study.db):
-#   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --space benchmarks/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
+#   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
 # Check it again: python benchmarks/check_tuned.py --env MountainCarContinuous-v0 --final-check benchmarks/results/tune_MountainCarContinuous-v0/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean 93.5 [93.0, 93.9], five of five solved, the
 # difference from the held-out mean 0.3 [-0.1, 0.8]; in the suite (seeds 0..4) seed 3 never found the flag (-99.9).
@@ -159,7 +159,7 @@ Swimmer-v5:
 # Not the search's value (1000.00, the mean over its seeds 100..102 of the best of 9 complete trials of 12; three
 # trials scored 1000 on every seed, all three OU noise with a cosine schedule and [256, 256]).
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedPendulum-v5/study.db):
-#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
+#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
 # Check it again: python benchmarks/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: four at 1000, seed 2004 at 50 (mean 810.0
 # [430.0, 1000.0]; the difference from the held-out mean -190.0 [-570.0, 0.0] reaches 0 only at its bound).
@@ -182,10 +182,32 @@ InvertedPendulum-v5:
   tau: 0.01145122331084624
   policy_kwargs: "dict(net_arch=[256, 256])"
 
-# status: untuned. MuJoCo defaults with a shorter budget.
+# status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 50000 steps each,
+# final evaluation of 5 deterministic episodes: mean return 9256.80 [9243.67, 9270.32], IQM 9255.50 [9240.78, 9274.89]
+# (95% stratified-bootstrap CIs); per seed: 1000: 9239.4, 1001: 9268.4, 1002: 9256.6, 1003: 9241.5, 1004: 9278.2.
+# Chosen by that check among the 3 best trials of the search (--final-candidates 3), so the check is the best of
+# three and biased upwards: trial 9 (search value 9357.54, Gaussian 0.24 decaying, [64, 64]) fell at once on seeds
+# 1002 and 1003 (held-out mean 5619.30 [1883.55, 9355.50]), trial 5 (9314.06) reached 4756 on seed 1001 (8419.93
+# [6581.04, 9353.88]); this one, trial 3 (search value 9257.47, the 3rd of 10 complete trials), held on all five.
+# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedDoublePendulum-v5/study.db):
+#   sb3-ddpg-ext tune --env InvertedDoublePendulum-v5 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedDoublePendulum-v5.yml --seed 100 --final-candidates 3
+# Check it again: python benchmarks/check_tuned.py --env InvertedDoublePendulum-v5 --final-check benchmarks/results/tune_InvertedDoublePendulum-v5/final_check.json
+# Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedDoublePendulum-v5:
-  <<: *mujoco-defaults
-  n_timesteps: !!float 3e5
+  n_timesteps: 50000
+  policy: 'MlpPolicy'
+  learning_starts: 5000
+  noise_type: 'normal'
+  noise_std: 0.11871360094519155
+  train_freq: 1
+  gradient_steps: 1
+  batch_size: 256
+  actor_learning_rate: 0.0001022539217584995
+  critic_learning_rate: 0.0017553326737686109
+  critic_weight_decay: 0.0
+  policy_kwargs: "dict(net_arch=[256, 256])"
+  tau: 0.018679217507599658
+  gamma: 0.98
 
 # status: untuned. MuJoCo defaults with a shorter budget and a small critic weight decay.
 Reacher-v5:

@@ -53,6 +53,12 @@ def _ci(values: Any) -> str:
     return f"{point:.2f} [{low:.2f}, {high:.2f}]"
 
 
+def _ordinal(n: int) -> str:
+    """:return: ``2nd``, ``3rd``, ``11th``, ``22nd``, ..."""
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
 def best_entry(
     study: Any,
     config: ZooConfig,
@@ -82,7 +88,7 @@ def best_entry(
     entry = config.with_overrides(space.to_overrides(best.params, config.hyperparams))
     seeds = best.user_attrs.get("seeds") or ([settings.seed] if settings is not None else [])
     how = settings.trial_aggregate if settings is not None else "mean"
-    place = "the best" if rank == 1 else f"number {rank} by search value"
+    place = "the best" if rank == 1 else f"the {_ordinal(rank)} best"
     search = (
         f"search value {best.value:.2f} ({how} of the final returns of seeds {seeds}) of trial {best.number}, {place} "
         f"of {len(complete)} complete trials of the study {study.study_name!r}"

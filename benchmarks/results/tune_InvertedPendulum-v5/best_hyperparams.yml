@@ -4,7 +4,7 @@
 #   per seed: 1000: 1000.0, 1001: 1000.0, 1002: 1000.0, 1003: 1000.0, 1004: 1000.0
 # Not the search's value: search value 1000.00 (mean of the final returns of seeds [100, 101, 102]) of trial 4, the best of 9 complete trials of the study 'ddpg_ext-InvertedPendulum-v5'.
 # Search command:
-#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
+#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
 # Train it with
 #   sb3-ddpg-ext train --env InvertedPendulum-v5 --hyperparams best_hyperparams.yml --seed 1000
 InvertedPendulum-v5:

@@ -1,10 +1,10 @@
 # status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used,
 # 20000 steps each, final evaluation of 5 deterministic episode(s):
-#   mean return -158.71 [-198.39, -122.77], IQM -157.39 [-198.99, -112.68] (95% stratified-bootstrap CIs, 5 finite seeds, 0 diverged)
+#   mean return -158.71 [-193.71, -122.77], IQM -157.39 [-210.40, -112.52] (95% stratified-bootstrap CIs, 5 finite seeds, 0 diverged)
 #   per seed: 1000: -180.4, 1001: -146.1, 1002: -95.9, 1003: -145.7, 1004: -225.4
 # Not the search's value: search value -127.49 (mean of the final returns of seeds [100, 101, 102]) of trial 2, the best of 7 complete trials of the study 'ddpg_ext-Pendulum-v1'.
 # Search command:
-#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
+#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
 # Train it with
 #   sb3-ddpg-ext train --env Pendulum-v1 --hyperparams best_hyperparams.yml --seed 1000
 Pendulum-v1:

@@ -1,0 +1,60 @@
+# The entries the suite's searches (benchmarks/tune_suite.sh) started from: each env's entry of
+# hyperparams/ddpg_ext.yml before its search replaced it with the tuned one. A stored study resumes only from the
+# entry it was made for (its user attribute holds it), so the searches read these frozen copies and rerunning
+# tune_suite.sh still finishes a stored search (missing trials or held-out seeds) after its entry was tuned.
+# Each search's --n-timesteps sets n_timesteps.
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: 'MlpPolicy'
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 1000
+  noise_type: 'normal'
+  noise_std: 0.1
+  gradient_steps: 1
+  train_freq: 1
+  batch_size: 256
+  actor_learning_rate: 0.001
+  critic_learning_rate: 0.001
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+MountainCarContinuous-v0:
+  n_timesteps: 50000
+  policy: 'MlpPolicy'
+  noise_type: 'ornstein-uhlenbeck'
+  noise_std: 0.5
+  noise_schedule: 'lin_1_0.2'
+  gradient_steps: 1
+  train_freq: 1
+  batch_size: 256
+  actor_learning_rate: 0.001
+  critic_learning_rate: 0.001
+  policy_kwargs: "dict(net_arch=[400, 300])"
+
+InvertedPendulum-v5:
+  n_timesteps: 20000
+  policy: 'MlpPolicy'
+  learning_starts: 1000
+  noise_type: 'normal'
+  noise_std: 0.1
+  train_freq: 1
+  gradient_steps: 1
+  batch_size: 256
+  actor_learning_rate: 0.0001
+  critic_learning_rate: 0.001
+  critic_weight_decay: 0.0
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+InvertedDoublePendulum-v5:
+  n_timesteps: 50000
+  policy: 'MlpPolicy'
+  learning_starts: 10000
+  noise_type: 'normal'
+  noise_std: 0.1
+  train_freq: 1
+  gradient_steps: 1
+  batch_size: 256
+  actor_learning_rate: 0.001
+  critic_learning_rate: 0.001
+  critic_weight_decay: 0.0
+  policy_kwargs: "dict(net_arch=[400, 300])"
