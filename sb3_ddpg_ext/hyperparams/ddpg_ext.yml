@@ -192,6 +192,8 @@ InvertedPendulum-v5:
 # Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedDoublePendulum-v5/study.db):
 #   sb3-ddpg-ext tune --env InvertedDoublePendulum-v5 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedDoublePendulum-v5.yml --seed 100 --final-candidates 3
 # Check it again: python benchmarks/check_tuned.py --env InvertedDoublePendulum-v5 --final-check benchmarks/results/tune_InvertedDoublePendulum-v5/final_check.json
+# Trained again with `sb3-ddpg-ext train` on seeds 2000..2004 (free of the choice): mean 9258.4 [9248.6, 9271.2],
+# the difference from the held-out mean 1.6 [-15.1, 19.8] (benchmarks/results/tune_InvertedDoublePendulum-v5/check_tuned.txt).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedDoublePendulum-v5:
   n_timesteps: 50000
