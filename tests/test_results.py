@@ -153,6 +153,7 @@ def test_without_a_final_check_the_entry_says_searched(tmp_path):
         (["--trial-aggregate", "median"], "invalid choice"),
         (["--seed", "999"], "reach the final check's held-out seeds"),
         (["--final-candidates", "0"], "expected a positive integer"),
+        (["--final-candidates", "2", "--final-seeds", "0"], "--final-seeds 0 runs none"),
     ],
 )
 def test_bad_seed_options_exit_2_with_one_line(tmp_path, capsys, extra, message):

@@ -74,16 +74,16 @@ def best_entry(
     :param held_out: the best trial's final check (:func:`sb3_ddpg_ext.tuning.final_check.held_out_result`): the
         entry is then written ``status: tuned`` with that result; without it, ``status: searched`` with the search's
         value (selected as the best of many, so biased upwards)
-    :return: the best complete trial and its entry as Zoo-format YAML (with a comment saying where it comes from), or
-        None without a complete trial
+    :return: the written trial (:func:`~sb3_ddpg_ext.tuning.final_check.written_trial`: the best complete trial, or
+        the candidate the final check chose) and its entry as Zoo-format YAML (with a comment saying where it comes
+        from), or None without a complete trial
     """
-    complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE" and t.value is not None]
-    if not complete:
+    from sb3_ddpg_ext.tuning.final_check import candidate_trials, written_trial
+
+    ranked = candidate_trials(study, None)
+    if not ranked:
         return None
-    ranked = sorted(complete, key=lambda t: (-t.value, t.number))
-    best = ranked[0]
-    if held_out is not None:  # the trial the final check chose (the best, or a runner-up: --final-candidates)
-        best = next((t for t in ranked if t.number == held_out.get("trial")), best)
+    best = written_trial(ranked, held_out)
     rank = ranked.index(best) + 1
     entry = config.with_overrides(space.to_overrides(best.params, config.hyperparams))
     seeds = best.user_attrs.get("seeds") or ([settings.seed] if settings is not None else [])
@@ -91,7 +91,7 @@ def best_entry(
     place = "the best" if rank == 1 else f"the {_ordinal(rank)} best"
     search = (
         f"search value {best.value:.2f} ({how} of the final returns of seeds {seeds}) of trial {best.number}, {place} "
-        f"of {len(complete)} complete trials of the study {study.study_name!r}"
+        f"of {len(ranked)} complete trials of the study {study.study_name!r}"
     )
     command = settings.command() if settings is not None else "sb3-ddpg-ext tune ..."
     if held_out is not None and held_out.get("trial") == best.number:

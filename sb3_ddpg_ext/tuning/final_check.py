@@ -20,22 +20,39 @@ search's value is; the result says so (``candidates``, ``chosen_by``), and only 
 
 import math
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 from sb3_ddpg_ext.config import ZooConfig
 from sb3_ddpg_ext.tuning.settings import TuneSettings, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
-__all__ = ["ATTR", "best_trial", "candidate_trials", "choose", "final_check", "held_out_result"]
+__all__ = ["ATTR", "best_trial", "candidate_trials", "choose", "final_check", "held_out_result", "written_trial"]
 
 #: The study's user attribute of one held-out seed's result: ``final_check:<trial number>:<seed>``
 ATTR = "final_check:{}:{}"
 
 
-def candidate_trials(study: Any, k: int = 1) -> list[Any]:
-    """:return: the ``k`` best complete trials by search value, best first (ties: the earlier trial first)"""
+def candidate_trials(study: Any, k: "int | None" = 1) -> list[Any]:
+    """
+    :return: the ``k`` best complete trials by search value, best first (ties: the earlier trial first); None: all
+        complete trials, ranked
+    """
     complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE" and t.value is not None]
     return sorted(complete, key=lambda t: (-t.value, t.number))[:k]
+
+
+def written_trial(ranked: list[Any], held_out: "Mapping[str, Any] | None") -> Any:
+    """
+    :param ranked: the complete trials, best first (:func:`candidate_trials` with ``k=None``)
+    :param held_out: the final check's result (:func:`choose`), or None
+    :return: the trial whose entry is written: the one the final check chose (the best, or with ``final_candidates``
+        above 1 maybe a runner-up), else the best; None without a complete trial
+    """
+    best = ranked[0] if ranked else None
+    if held_out is not None:
+        best = next((t for t in ranked if t.number == held_out.get("trial")), best)
+    return best
 
 
 def best_trial(study: Any) -> Any:

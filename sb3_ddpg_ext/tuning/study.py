@@ -367,10 +367,9 @@ def summarize(
     states: dict[str, int] = {}
     for trial in trials:
         states[trial.state.name] = states.get(trial.state.name, 0) + 1
-    complete = [t for t in trials if t.state.name == "COMPLETE" and t.value is not None]
-    best = max(complete, key=lambda t: t.value) if complete else None
-    if held_out is not None:  # the trial the final check chose (--final-candidates: maybe not the search's best)
-        best = next((t for t in complete if t.number == held_out["trial"]), best)
+    from sb3_ddpg_ext.tuning.final_check import candidate_trials, written_trial
+
+    best = written_trial(candidate_trials(study, None), held_out)
     result = TuneResult(
         study_name=study.study_name,
         n_counted=sum(1 for t in trials if counts(t)),
