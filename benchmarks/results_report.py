@@ -219,6 +219,46 @@ def baseline_findings(summary: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+#: The DDPG-to-TD3 ladder: its first rung (DDPG with TD3's settings) and the rungs that each add one change, or all
+LADDER_BASE, LADDER_RUNGS = "ladder-ddpg", ("ladder-cdq", "ladder-delay", "ladder-smooth", "ladder-td3")
+
+
+def _bias(row: Mapping[str, Any]) -> "str | None":
+    """A method's final critic bias Q - G as the table shows it (IQM with CI, else the mean), None if not measured."""
+    if "final_bias" in row:
+        return _ci(row["final_bias"])
+    if "final_bias_mean" in row:
+        return _fmt(row["final_bias_mean"])
+    return None
+
+
+def ladder_findings(summary: Mapping[str, Any]) -> list[str]:
+    """
+    :return: per env where the ladder's first rung (``ladder-ddpg``) ran: each other rung that ran there against it,
+        the IQM difference of the final return and P(rung > ladder-ddpg), read as :func:`schedule_findings` reads the
+        schedule, with the final critic bias of both (TD3's changes are meant to lower it)
+    """
+    lines: list[str] = []
+    for env_id, part in summary.items():
+        names = part["methods"]
+        if LADDER_BASE not in names:
+            continue
+        for rung in [r for r in LADDER_RUNGS if r in names]:
+            _, low, high = part["probability_of_improvement"][rung][LADDER_BASE]
+            verdict = _verdict(
+                low,
+                high,
+                "**the change helps**",
+                "**the change hurts**",
+                "**no measurable effect** (the CI of P contains 0.5)",
+            )
+            biases = _bias(part["table"][rung]), _bias(part["table"][LADDER_BASE])
+            if None not in biases:
+                verdict += f"; final Q bias {biases[0]} against {biases[1]}"
+            lines.append(_pair(env_id, part, rung, LADDER_BASE, f"P(rung > {LADDER_BASE})", verdict))
+    return lines
+
+
 def tune_section(folder: Path) -> list[str]:
     """
     :param folder: a search's output (``benchmarks/results/tune_<ENV>``, from ``benchmarks/tune_suite.sh``)
@@ -299,6 +339,14 @@ def grid_section(grid: Path, static: Path, docs: Path, reps: int, study_name: st
         lines += ["**Ornstein-Uhlenbeck or Gaussian noise?**", "", *findings, ""]
     if any(base in part["methods"] for part in summary.values() for base in BASELINES):
         lines += ["**Our DDPG against SB3's methods** (the Zoo's settings):", "", *baseline_findings(summary), ""]
+    findings = ladder_findings(summary)
+    if findings:
+        lines += [
+            "**The DDPG-to-TD3 ladder**: each of TD3's changes against DDPG with TD3's settings:",
+            "",
+            *findings,
+            "",
+        ]
     static.mkdir(parents=True, exist_ok=True)
     for name in ("learning_curves", "overestimation"):
         if name in files:

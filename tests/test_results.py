@@ -364,6 +364,26 @@ def test_the_page_says_plainly_where_ours_wins_ties_or_loses():
     assert "Pendulum-v1: no completed cell yet of ``zoo-td3``" in text and "against ``zoo-td3``" not in text
 
 
+def test_the_page_reads_each_rung_of_the_ladder_against_ddpg_with_td3s_settings():
+    names = ["ladder-ddpg", "ladder-cdq", "ladder-td3", "zoo-td3"]
+    table = {
+        m: {**_summary_row(-150.0), "final_bias": [b, b - 1.0, b + 1.0]} for m, b in zip(names, [9.0, 2.0, 1.0, 3.0])
+    }
+    table["ladder-td3"].pop("final_bias")
+    table["ladder-td3"]["final_bias_mean"] = 1.5  # an older summary: the mean only
+    poi = {"ladder-cdq": {"ladder-ddpg": [0.8, 0.6, 0.95]}, "ladder-td3": {"ladder-ddpg": [0.3, 0.1, 0.45]}}
+    summary = {
+        "Pendulum-v1": {"methods": names, "table": table, "probability_of_improvement": poi},
+        "InvertedPendulum-v5": {"methods": ["ladder-cdq"], "table": {"ladder-cdq": _summary_row(1000.0)}},
+    }
+    lines = _results_report().ladder_findings(summary)
+    assert len(lines) == 2  # one per rung beside ladder-ddpg; none where ladder-ddpg did not run; zoo-td3 is no rung
+    cdq, td3 = lines
+    assert "``ladder-cdq`` against ``ladder-ddpg``" in cdq and "P(rung > ladder-ddpg) 0.80 [0.60, 0.95]" in cdq
+    assert "**the change helps**; final Q bias 2.00 [1.00, 3.00] against 9.00 [8.00, 10.00]" in cdq
+    assert "**the change hurts**; final Q bias 1.50 against 9.00" in td3
+
+
 @pytest.mark.slow
 def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
     report = _results_report()
