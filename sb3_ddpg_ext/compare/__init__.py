@@ -200,8 +200,8 @@ def run_comparison(
     plan = plan_grid(study, cells) if run else {"enqueued": [], "done": [], "in_progress": []}
     if progress and run:
         print(
-            f"{len(cells)} runs: {len(plan['done'])} done, {len(plan['in_progress'])} in progress, "
-            f"{len(plan['enqueued'])} enqueued; {n_jobs} worker(s) here; study {study_name!r} in "
+            f"{len(cells)} runs: {len(plan['done'])} done, {len(plan['in_progress'])} running or queued earlier, "
+            f"{len(plan['enqueued'])} enqueued now; {n_jobs} worker(s) here; study {study_name!r} in "
             f"{storage or output / 'study.db'}",
             flush=True,
         )
