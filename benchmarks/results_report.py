@@ -91,7 +91,7 @@ def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
         if threshold is not None:
             t = row["threshold"]
             cells += [_ci(t["steps"]), _ci(t["seconds"]), f"{t['reached']}/{t['runs']}"]
-        cells.append(_ci(row["final_bias"]) if "final_bias" in row else _fmt(row["final_bias_mean"]))
+        cells.append(_bias(row) or _fmt(math.nan))
         rows.append(cells)
     lines = _title(env_id, "^")
     if threshold is not None:
@@ -132,12 +132,27 @@ def _pair(env_id: str, part: Mapping[str, Any], a: str, b: str, p_name: str, ver
     )
 
 
+def _bias(row: Mapping[str, Any]) -> "str | None":
+    """A method's final critic bias Q - G as the table shows it (the mean with its CI, else the mean alone), None if
+    not measured."""
+    if "final_bias" in row:
+        return _ci(row["final_bias"])
+    if "final_bias_mean" in row:
+        return _fmt(row["final_bias_mean"])
+    return None
+
+
 def _findings(
-    summary: Mapping[str, Any], partner: Callable[[str], "str | None"], p_name: str, readings: Sequence[str]
+    summary: Mapping[str, Any],
+    partner: Callable[[str], "str | None"],
+    p_name: str,
+    readings: Sequence[str],
+    with_bias: bool = False,
 ) -> list[str]:
     """
     :param partner: the method a method is read against (None: it is not read against any)
     :param readings: what a CI of P above 0.5, below it, or containing it says (:func:`_verdict`)
+    :param with_bias: add the final critic bias of both methods where both have one
     :return: per env, one :func:`_pair` line for each method whose partner ran there too
     """
     lines: list[str] = []
@@ -148,7 +163,11 @@ def _findings(
             if b is None or b not in names:
                 continue
             _, low, high = part["probability_of_improvement"][a][b]
-            lines.append(_pair(env_id, part, a, b, p_name, _verdict(low, high, *readings)))
+            verdict = _verdict(low, high, *readings)
+            biases = _bias(part["table"][a]), _bias(part["table"][b])
+            if with_bias and None not in biases:
+                verdict += f"; final Q bias {biases[0]} against {biases[1]}"
+            lines.append(_pair(env_id, part, a, b, p_name, verdict))
     return lines
 
 
@@ -223,40 +242,23 @@ def baseline_findings(summary: Mapping[str, Any]) -> list[str]:
 LADDER_BASE, LADDER_RUNGS = "ladder-ddpg", ("ladder-cdq", "ladder-delay", "ladder-smooth", "ladder-td3")
 
 
-def _bias(row: Mapping[str, Any]) -> "str | None":
-    """A method's final critic bias Q - G as the table shows it (IQM with CI, else the mean), None if not measured."""
-    if "final_bias" in row:
-        return _ci(row["final_bias"])
-    if "final_bias_mean" in row:
-        return _fmt(row["final_bias_mean"])
-    return None
-
-
 def ladder_findings(summary: Mapping[str, Any]) -> list[str]:
     """
     :return: per env where the ladder's first rung (``ladder-ddpg``) ran: each other rung that ran there against it,
         the IQM difference of the final return and P(rung > ladder-ddpg), read as :func:`schedule_findings` reads the
         schedule, with the final critic bias of both (TD3's changes are meant to lower it)
     """
-    lines: list[str] = []
-    for env_id, part in summary.items():
-        names = part["methods"]
-        if LADDER_BASE not in names:
-            continue
-        for rung in [r for r in LADDER_RUNGS if r in names]:
-            _, low, high = part["probability_of_improvement"][rung][LADDER_BASE]
-            verdict = _verdict(
-                low,
-                high,
-                "**the change helps**",
-                "**the change hurts**",
-                "**no measurable effect** (the CI of P contains 0.5)",
-            )
-            biases = _bias(part["table"][rung]), _bias(part["table"][LADDER_BASE])
-            if None not in biases:
-                verdict += f"; final Q bias {biases[0]} against {biases[1]}"
-            lines.append(_pair(env_id, part, rung, LADDER_BASE, f"P(rung > {LADDER_BASE})", verdict))
-    return lines
+    return _findings(
+        summary,
+        lambda m: LADDER_BASE if m in LADDER_RUNGS else None,
+        f"P(rung > {LADDER_BASE})",
+        (
+            "**the change helps**",
+            "**the change hurts**",
+            "**no measurable effect** (the CI of P contains 0.5)",
+        ),
+        with_bias=True,
+    )
 
 
 def tune_section(folder: Path) -> list[str]:
