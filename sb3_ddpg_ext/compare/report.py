@@ -41,7 +41,22 @@ from sb3_ddpg_ext.common.validation import is_number
 from sb3_ddpg_ext.compare.bootstrap import interval_estimate
 from sb3_ddpg_ext.compare.grid import cell_trials
 from sb3_ddpg_ext.compare.run import CellError, check_cell_attrs
-from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
+from sb3_ddpg_ext.compare.thresholds import (
+    SUCCESS_MARGIN,
+    margin_of,
+    success_rate_threshold_of,
+    threshold_of,
+    time_to_threshold,
+)
+from sb3_ddpg_ext.compare.verdicts import (
+    DEFAULT_LAST_K,
+    Verdict,
+    compare_continuous,
+    compare_success,
+    final_score,
+    holm,
+    wilson,
+)
 
 __all__ = [
     "EVALUATION_COLUMNS",
@@ -62,6 +77,7 @@ EVALUATION_COLUMNS = (
     "step",
     "mean_return",
     "std_return",
+    "success_rate",
     "bias",
     "normalised_bias",
     "mean_q",
@@ -227,7 +243,10 @@ def _fmt(value: float) -> str:
 
 
 def fmt_interval(point: float, low: float, high: float) -> str:
-    """:return: ``point [low, high]`` as the table writes it"""
+    """:return: ``point [low, high]`` as the table writes it; ``point (no spread)`` for an interval of no width
+    (every run gave the same value, or one run), which is not certainty and is never printed as ``[x, x]``"""
+    if math.isfinite(point) and low == high:
+        return f"{_fmt(point)} (no spread)"
     return f"{_fmt(point)} [{_fmt(low)}, {_fmt(high)}]"
 
 
@@ -260,6 +279,8 @@ def summarise(
     seed: int = 0,
     thresholds: Mapping[str, float] | None = None,
     counts: Mapping[str, Mapping[str, Sequence[int]]] | None = None,
+    last_k: int = DEFAULT_LAST_K,
+    margins: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """
     :param records: the completed runs
@@ -268,8 +289,13 @@ def summarise(
     :param seed: the bootstrap's seed
     :param thresholds: thresholds by env replacing the defaults (:mod:`sb3_ddpg_ext.compare.thresholds`)
     :param counts: :func:`cell_counts` (the cells completed and planned, per env and method)
-    :return: per env and method, each metric's IQM and mean with CIs, the time to the env's threshold and the
-        cells; per env, probabilities of improvement
+    :param last_k: evaluations averaged into a run's final score
+        (:data:`~sb3_ddpg_ext.compare.verdicts.DEFAULT_LAST_K`)
+    :param margins: equivalence margins by env replacing the defaults
+        (:func:`~sb3_ddpg_ext.compare.thresholds.margin_of`)
+    :return: per env and method, each metric's IQM and mean with CIs, the final score, the success rates, the time to
+        the env's threshold and the cells; per env, probabilities of improvement and the verdicts of every pair of
+        methods (:func:`env_verdicts`, Holm-corrected over the whole summary)
     """
     from rliable import metrics
 
@@ -277,6 +303,8 @@ def summarise(
     for env_id, by_method in _by_env(records).items():
         names = [m for m in (methods or sorted(by_method)) if m in by_method]
         names += [m for m in sorted(by_method) if m not in names]
+        score_key = score_key_of([r for runs in by_method.values() for r in runs])
+        success_at = success_threshold_of(env_id, score_key, thresholds)
         table: dict[str, Any] = {}
         for method in names:
             runs = by_method[method]
@@ -301,6 +329,14 @@ def summarise(
             row["final_bias"] = (
                 interval(finite, metrics.aggregate_mean, reps, seed) if len(finite) else (float("nan"),) * 3
             )
+            row["final_score"] = {
+                "last_k": last_k,
+                "key": score_key,
+                "iqm": interval(final_scores(runs, last_k, score_key), metrics.aggregate_iqm, reps, seed),
+                "mean": interval(final_scores(runs, last_k, score_key), metrics.aggregate_mean, reps, seed),
+            }
+            if success_at is not None:
+                row["success"] = success_row(runs, success_at[0], success_at[1], last_k, score_key)
             table[method] = row
         improvement: dict[str, dict[str, tuple[float, float, float]]] = {}
         for x in names:
@@ -312,8 +348,145 @@ def summarise(
                     (sx, sy), lambda a, b: np.array([metrics.probability_of_improvement(a, b)]), reps, seed
                 )
                 improvement.setdefault(x, {})[y] = (float(point[0]), float(low[0]), float(high[0]))
-        summary[env_id] = {"methods": names, "table": table, "probability_of_improvement": improvement}
+        margin = margin_of(env_id, margins) if score_key == "mean_return" else SUCCESS_MARGIN
+        verdicts = env_verdicts(by_method, names, success_at, margin, last_k, score_key, reps, seed)
+        summary[env_id] = {
+            "methods": names,
+            "table": table,
+            "probability_of_improvement": improvement,
+            "score": score_key,
+            "margin": margin,
+            "verdicts": verdicts,
+        }
+    everything = [v for part in summary.values() for v in part["verdicts"]]
+    for verdict, survives in zip(
+        everything, holm([v["p_value"] if v["word"] in ("better", "worse") else math.nan for v in everything])
+    ):
+        verdict["holm"] = survives
     return summary
+
+
+#: The names of the two success questions: the final score at or above the threshold; any evaluation at or above it
+SOLVED, REACHED = "solved at the end", "reached the threshold"
+
+
+def score_key_of(runs: Sequence[RunRecord]) -> str:
+    """:return: ``success_rate`` where every evaluation of every run has one (a goal-conditioned env), else
+    ``mean_return``"""
+    rated = runs and all(
+        e.get("success_rate") is not None and is_number(e.get("success_rate")) for r in runs for e in r.evaluations
+    )
+    return "success_rate" if rated else "mean_return"
+
+
+def success_threshold_of(
+    env_id: str, score_key: str, thresholds: Mapping[str, float] | None = None
+) -> tuple[float, str] | None:
+    """:return: the score at or above which a run counts as solving the env, and its source (None: no threshold)"""
+    if score_key == "success_rate":
+        return success_rate_threshold_of(env_id, thresholds)
+    return threshold_of(env_id, thresholds)
+
+
+def final_scores(runs: Sequence[RunRecord], last_k: int, key: str = "mean_return") -> np.ndarray:
+    """:return: the runs' final scores (:func:`~sb3_ddpg_ext.compare.verdicts.final_score`) as a (runs, 1) matrix,
+    in seed order"""
+    ordered = sorted(runs, key=lambda r: r.seed)
+    return np.asarray([final_score(r.evaluations, last_k, key) for r in ordered], dtype=float).reshape(-1, 1)
+
+
+def _reached(run: RunRecord, threshold: float, key: str) -> tuple[float, float] | None:
+    """The env steps and training seconds to the first evaluation whose ``key`` is at or above ``threshold``"""
+    if key == "mean_return":
+        return time_to_threshold(run.evaluations, threshold)
+    renamed = [{**e, "mean_return": e[key]} for e in run.evaluations]
+    return time_to_threshold(renamed, threshold)
+
+
+def success_row(
+    runs: Sequence[RunRecord], threshold: float, source: str, last_k: int, key: str = "mean_return"
+) -> dict[str, Any]:
+    """
+    :return: the success cells of one method on one env: ``final`` (runs whose final score is at or above the
+        threshold) and ``ever`` (runs with an evaluation at or above it), each as ``[k, n, rate, low, high]`` (Wilson
+        95%), the threshold and its source, and the seeds that ended solved
+    """
+    scores = {r.seed: final_score(r.evaluations, last_k, key) for r in runs}
+    final = sorted(seed for seed, value in scores.items() if math.isfinite(value) and value >= threshold)
+    ever = sum(_reached(r, threshold, key) is not None for r in runs)
+    n = len(runs)
+    return {
+        "threshold": threshold,
+        "source": source,
+        "final": [len(final), n, *wilson(len(final), n)],
+        "ever": [ever, n, *wilson(ever, n)],
+        "solved_seeds": final,
+    }
+
+
+def env_verdicts(
+    by_method: Mapping[str, Sequence[RunRecord]],
+    names: Sequence[str],
+    success_at: tuple[float, str] | None,
+    margin: float | None,
+    last_k: int,
+    key: str = "mean_return",
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """
+    :return: for every pair of methods (in the order of ``names``, the first of the pair first), the verdicts of
+        :mod:`sb3_ddpg_ext.compare.verdicts`: success (with a threshold), final score, area under the curve, and
+        with a threshold that some run reached, the env steps and training seconds to it (a run that never reached
+        it counts as its whole budget)
+    """
+    out: list[dict[str, Any]] = []
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            ra, rb = by_method[a], by_method[b]
+            found: list[Verdict] = []
+            if success_at is not None:
+                rows = [success_row(r, success_at[0], success_at[1], last_k, key) for r in (ra, rb)]
+                for which, metric in (("final", SOLVED), ("ever", REACHED)):
+                    sa, sb = rows[0][which], rows[1][which]
+                    found.append(compare_success(a, b, sa[0], sa[1], sb[0], sb[1], SUCCESS_MARGIN, metric))
+            score = (
+                {r.seed: final_score(r.evaluations, last_k, key) for r in ra},
+                {r.seed: final_score(r.evaluations, last_k, key) for r in rb},
+            )
+            found.append(compare_continuous("final score", a, b, *score, margin=margin, reps=reps, seed=seed))
+            auc = {r.seed: r.auc for r in ra}, {r.seed: r.auc for r in rb}
+            if key == "mean_return":
+                found.append(
+                    compare_continuous("area under the curve", a, b, *auc, margin=margin, reps=reps, seed=seed)
+                )
+            if success_at is not None:
+                times = [{r.seed: _reached(r, success_at[0], key) for r in runs} for runs in (ra, rb)]
+                if any(t is not None for side in times for t in side.values()):
+                    steps = [
+                        {
+                            s: (t[0] if t is not None else float(r.results.get("n_timesteps") or math.nan))
+                            for s, t, r in ((r.seed, side[r.seed], r) for r in runs)
+                        }
+                        for side, runs in zip(times, (ra, rb))
+                    ]
+                    found.append(
+                        compare_continuous("env steps to the threshold", a, b, *steps, False, reps=reps, seed=seed)
+                    )
+                    seconds = [
+                        {
+                            s: (t[1] if t is not None else _number(r.results.get("train_time")))
+                            for s, t, r in ((r.seed, side[r.seed], r) for r in runs)
+                        }
+                        for side, runs in zip(times, (ra, rb))
+                    ]
+                    found.append(
+                        compare_continuous(
+                            "training seconds to the threshold", a, b, *seconds, False, reps=reps, seed=seed
+                        )
+                    )
+            out += [verdict.as_dict() for verdict in found]
+    return out
 
 
 def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
@@ -363,6 +536,8 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
             cells.append(f"{row['cells'][0]}/{row['cells'][1]}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+        lines += success_lines(part)
+        lines += verdict_lines(part)
         names = part["methods"]
         if len(names) > 1:
             lines += [
@@ -379,6 +554,77 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
     return "\n".join(lines)
 
 
+def fmt_rate(cell: Sequence[float]) -> str:
+    """:return: ``k/n = rate [low, high]`` of a :func:`success_row` cell"""
+    k, n, rate, low, high = cell
+    return f"{int(k)}/{int(n)} = {rate:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def fmt_difference(verdict: Mapping[str, Any]) -> str:
+    """:return: a verdict's difference and interval, "no spread over N seeds" for a degenerate one"""
+    point, low, high = verdict["difference"]
+    if verdict.get("degenerate"):
+        return f"{_fmt(point)} (no spread over {verdict['n_pairs'] or min(verdict['n_a'], verdict['n_b'])} seeds)"
+    return fmt_interval(point, low, high)
+
+
+def fmt_p(p: float) -> str:
+    """:return: a p-value as the tables write it"""
+    if not math.isfinite(p):
+        return "—"
+    return f"{p:.2g}" if p >= 0.001 else "<0.001"
+
+
+def success_lines(part: Mapping[str, Any]) -> list[str]:
+    """:return: the Markdown table of each method's success rates on one env (none without a threshold)"""
+    rows = [(m, part["table"][m]["success"]) for m in part["methods"] if "success" in part["table"][m]]
+    if not rows:
+        return []
+    first = rows[0][1]
+    what = "success rate" if part.get("score") == "success_rate" else "final score"
+    lines = [
+        f"Success: runs whose {what} (mean of the last {part['table'][rows[0][0]]['final_score']['last_k']} "
+        f"evaluations) is at or above {first['threshold']:g} ({first['source']}), and runs that ever reached it, "
+        "each with its Wilson 95% interval:",
+        "",
+        "| method | final score IQM | solved at the end | ever reached | seeds solved |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for method, row in rows:
+        score = part["table"][method]["final_score"]["iqm"]
+        seeds = ", ".join(str(s) for s in row["solved_seeds"]) or "none"
+        lines.append(
+            f"| {method} | {fmt_interval(*score)} | {fmt_rate(row['final'])} | {fmt_rate(row['ever'])} | {seeds} |"
+        )
+    return [*lines, ""]
+
+
+def verdict_lines(part: Mapping[str, Any]) -> list[str]:
+    """:return: the Markdown table of every pair's verdicts on one env (:mod:`sb3_ddpg_ext.compare.verdicts`)"""
+    verdicts = part.get("verdicts") or []
+    if not verdicts:
+        return []
+    margin = part.get("margin")
+    lines = [
+        "Verdicts (A against B; difference A - B, paired by seed where the seeds are shared; better/worse only where "
+        "the 95% interval excludes 0 and the exact test rejects at 0.05; equivalent only inside the margin"
+        + (f" ±{margin:g}" if margin is not None else ", none for this env")
+        + "; Holm: the verdict survives Holm's correction over every verdict of the report):",
+        "",
+        "| A | B | question | difference [95% CI] | test | p | verdict | unpaired | Holm |",
+        "|---|---|---|---:|---|---:|---|---|---|",
+    ]
+    for v in verdicts:
+        holm_cell = (
+            "—" if v.get("holm") is None or v["word"] not in ("better", "worse") else ("yes" if v["holm"] else "no")
+        )
+        lines.append(
+            f"| {v['a']} | {v['b']} | {v['metric']} | {fmt_difference(v)} | {v['test'] or '—'} | {fmt_p(v['p_value'])} "
+            f"| {v['phrase']} | {v['unpaired_word'] or '—'} | {holm_cell} |"
+        )
+    return [*lines, ""]
+
+
 def write_report(
     study: optuna.Study,
     output_dir: "str | os.PathLike[str]",
@@ -387,6 +633,8 @@ def write_report(
     bootstrap_seed: int = 0,
     plots: bool = True,
     thresholds: Mapping[str, float] | None = None,
+    last_k: int = DEFAULT_LAST_K,
+    margins: Mapping[str, float] | None = None,
 ) -> dict[str, Path]:
     """
     Write the report's files (see the module's documentation) from the study's completed runs.
@@ -398,6 +646,8 @@ def write_report(
     :param bootstrap_seed: the bootstrap's seed
     :param plots: also draw the PNG plots
     :param thresholds: thresholds by env replacing the defaults (:mod:`sb3_ddpg_ext.compare.thresholds`)
+    :param last_k: evaluations averaged into a run's final score
+    :param margins: equivalence margins by env replacing the defaults
     :return: the files written, by name
     """
     output = Path(output_dir)
@@ -431,6 +681,8 @@ def write_report(
         "n_timesteps",
         "steps_to_threshold",
         "train_s_to_threshold",
+        "final_score",
+        "solved",
     )
     run_rows = []
     for r in records:
@@ -446,10 +698,12 @@ def write_report(
                 "auc": r.auc,
                 "steps_to_threshold": "" if reached is None else reached[0],
                 "train_s_to_threshold": "" if reached is None else reached[1],
+                "final_score": final_score(r.evaluations, last_k),
+                "solved": "" if found is None else int(final_score(r.evaluations, last_k) >= found[0]),
             }
         )
     _write_csv(files["runs"], run_columns, run_rows)
-    summary = summarise(records, methods, reps, bootstrap_seed, thresholds, cell_counts(study))
+    summary = summarise(records, methods, reps, bootstrap_seed, thresholds, cell_counts(study), last_k, margins)
     atomic_write_text(output / "summary.json", json.dumps(summary, indent=1))
     files["summary"] = output / "summary.json"
     atomic_write_text(files["report"], markdown(summary, reps, bootstrap_seed) + "\n")

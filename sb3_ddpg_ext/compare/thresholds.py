@@ -16,7 +16,41 @@ excluded; runs recorded before it existed have none).
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["FALLBACK_THRESHOLDS", "parse_threshold", "threshold_of", "time_to_threshold"]
+__all__ = [
+    "FALLBACK_THRESHOLDS",
+    "MARGINS",
+    "RANDOM_RETURNS",
+    "SUCCESS_MARGIN",
+    "SUCCESS_RATE_THRESHOLD",
+    "margin_of",
+    "parse_threshold",
+    "success_rate_threshold_of",
+    "threshold_of",
+    "time_to_threshold",
+]
+
+#: The mean return of uniformly random actions over 20 episodes (env seeds 0..19, action space seeded 0;
+#: measured with Gymnasium 1.4): the bottom of the range an equivalence margin is a fraction of
+RANDOM_RETURNS: dict[str, float] = {
+    "Pendulum-v1": -1245.9,
+    "MountainCarContinuous-v0": -33.1,
+    "InvertedPendulum-v5": 4.5,
+    "InvertedDoublePendulum-v5": 52.4,
+}
+#: The fraction of the range from a random policy's return to the threshold within which two final scores count as
+#: equivalent: 2% (Pendulum-v1 about ±21, MountainCarContinuous-v0 ±2.5, InvertedPendulum-v5 ±19,
+#: InvertedDoublePendulum-v5 ±181). Smaller than the differences a user would choose by (on MountainCar 2.5 points is
+#: the action cost of a slightly wasteful solved run; on InvertedDoublePendulum 181 is 2% of a score whose ceiling is
+#: about 9,360) and larger than the evaluation noise of one seed's last three evaluations.
+MARGIN_FRACTION = 0.02
+#: Equivalence margins set by hand, by env (none yet: every default comes from the rule above)
+MARGINS: dict[str, float] = {}
+#: The equivalence margin of a difference of two success rates: 10 percentage points
+SUCCESS_MARGIN = 0.1
+#: The success rate of the evaluation episodes at or above which a goal-conditioned run (an ``is_success`` key, such
+#: as the Fetch tasks) counts as solving its task: 0.9, nine episodes in ten reach the goal, the level the HER and
+#: Fetch papers' curves plateau at on FetchReach and the one a user deploying a policy would ask for
+SUCCESS_RATE_THRESHOLD = 0.9
 
 #: Thresholds of envs that Gymnasium registers without a ``reward_threshold``: value and source
 FALLBACK_THRESHOLDS: dict[str, tuple[float, str]] = {
@@ -74,3 +108,29 @@ def parse_threshold(text: str) -> tuple[str, float]:
     if not math.isfinite(number):
         raise ValueError(f"the threshold of {env_id.strip()!r} must be finite, got {value!r}")
     return env_id.strip(), number
+
+
+def margin_of(env_id: str, overrides: "Mapping[str, float] | None" = None) -> float | None:
+    """
+    :param env_id: the env
+    :param overrides: margins given on the command line (``compare --margin ENV=VALUE``), by env
+    :return: the equivalence margin of a final score on the env: the override, else :data:`MARGINS`, else
+        :data:`MARGIN_FRACTION` of the distance from :data:`RANDOM_RETURNS` to the env's threshold; None where
+        neither is known (no "equivalent" verdict is then given)
+    """
+    if overrides and env_id in overrides:
+        return float(overrides[env_id])
+    if env_id in MARGINS:
+        return MARGINS[env_id]
+    found = threshold_of(env_id)
+    if found is None or env_id not in RANDOM_RETURNS:
+        return None
+    return round(MARGIN_FRACTION * abs(found[0] - RANDOM_RETURNS[env_id]), 1)
+
+
+def success_rate_threshold_of(env_id: str, overrides: "Mapping[str, float] | None" = None) -> tuple[float, str]:
+    """:return: the success rate at or above which a run of a goal-conditioned env counts as solved, and its source
+    (``--threshold`` where given: a rate in [0, 1])"""
+    if overrides and env_id in overrides:
+        return float(overrides[env_id]), "--threshold"
+    return SUCCESS_RATE_THRESHOLD, "success rate of the evaluation episodes (is_success)"
