@@ -14,6 +14,7 @@ from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positiv
 from sb3_ddpg_ext.compare import GridError, build_grid, list_methods, run_comparison
 from sb3_ddpg_ext.compare.methods import is_method
 from sb3_ddpg_ext.compare.thresholds import parse_threshold
+from sb3_ddpg_ext.compare.verdicts import DEFAULT_LAST_K
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
 from sb3_ddpg_ext.distributed.workers import plan_workers
 
@@ -46,7 +47,22 @@ def _threshold(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _margin(text: str) -> tuple[str, float]:
+    env_id, value = _threshold(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"the margin of {env_id!r} must be positive, got {value:g}")
+    return env_id, value
+
+
 def _compare(args: argparse.Namespace) -> int:
+    for flag, given in (("--threshold", args.threshold), ("--margin", args.margin)):
+        stray = sorted({env_id for env_id, _ in given} - set(args.env))
+        if stray:  # a typo would otherwise be ignored silently
+            print(
+                f"error: {flag} names {', '.join(stray)}, which is not in --env ({', '.join(args.env)})",
+                file=sys.stderr,
+            )
+            return 2
     try:
         cells = build_grid(
             args.env,
@@ -77,6 +93,8 @@ def _compare(args: argparse.Namespace) -> int:
             run=not args.report_only,
             save_models=args.save_models,
             thresholds=dict(args.threshold) or None,
+            last_k=args.final_evals,
+            margins=dict(args.margin) or None,
         )
     except GridError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -155,6 +173,15 @@ def add_parser(sub: Any) -> None:
         "--threshold", type=_threshold, action="append", default=[], metavar="ENV=VALUE",
         help="return threshold of the time-to-threshold column (default: gymnasium's reward_threshold, Pendulum-v1 "
         "-200); repeatable",
+    )  # fmt: skip
+    parser.add_argument(
+        "--final-evals", type=positive_int, default=DEFAULT_LAST_K, metavar="K",
+        help=f"a run's final score is the mean of its last K evaluations (default: {DEFAULT_LAST_K}; see docs/compare)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--margin", type=_margin, action="append", default=[], metavar="ENV=M",
+        help="equivalence margin of the final score on ENV, in its units (default: 2%% of the distance from a random "
+        "policy's return to the threshold, where both are known; see docs/compare); repeatable",
     )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar nor run lines")
     parser.set_defaults(func=_compare)

@@ -24,12 +24,14 @@ from sb3_ddpg_ext.compare.grid import (
     cell_state,
     cell_trials,
     open_study,
+    open_study_readonly,
     plan_grid,
     worker_main,
 )
-from sb3_ddpg_ext.compare.methods import is_method, list_methods, load_variants, resolve_method
+from sb3_ddpg_ext.compare.methods import is_method, list_methods, load_variants, resolve_method, zoo_entry_note
 from sb3_ddpg_ext.compare.report import DEFAULT_REPS, write_report
 from sb3_ddpg_ext.compare.run import CellSpec, algo_key
+from sb3_ddpg_ext.compare.verdicts import DEFAULT_LAST_K
 
 __all__ = ["CompareResult", "GridError", "build_grid", "list_methods", "resolve_method", "run_comparison"]
 
@@ -107,6 +109,8 @@ def build_grid(
                 method, env_id, hyperparams, n_timesteps=budget, overrides=overrides, variants=variant_entries
             )
             _check_env(config, method)
+            note = zoo_entry_note(method, env_id)  # a Zoo entry not the env's own: said in the cell's source
+            source = f"{config.file} (entry {config.entry})" + ("" if note is None else f"; {note}")
             for seed in seed_list:
                 cells.append(
                     CellSpec(
@@ -115,7 +119,7 @@ def build_grid(
                         seed=int(seed),
                         algo=algo_key(config),
                         hyperparams_yaml=config.to_yaml(),
-                        source=f"{config.file} (entry {config.entry})",
+                        source=source,
                         n_timesteps=budget,
                         eval_freq=freq,
                         n_eval_episodes=n_eval_episodes,
@@ -126,15 +130,18 @@ def build_grid(
 
 def _check_env(config: Any, method: str) -> None:
     """Make the method's env once and step it (:func:`sb3_ddpg_ext.run.build.probe_env`: its ``env_kwargs`` and
-    wrappers), and refuse an action space the algorithms cannot act in (a ``Discrete`` one): refused before anything
-    runs, not by every worker."""
+    wrappers), and refuse an action space the algorithms cannot act in (a ``Discrete`` one), HER on an env that is not
+    a goal env and a goal env without ``is_success`` (:func:`sb3_ddpg_ext.run.goals.check_goal_task`): refused before
+    anything runs, not by every worker."""
     from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space
     from sb3_ddpg_ext.run.build import probe_env
+    from sb3_ddpg_ext.run.goals import check_goal_task
 
     try:
         check_action_space(probe_env(config))
     except UnsupportedActionSpaceError as error:
         raise GridError(f"{config.env_id}: {method} cannot run on this env: {error}") from None
+    check_goal_task(config)
 
 
 @dataclass
@@ -168,6 +175,8 @@ def run_comparison(
     run: bool = True,
     save_models: bool = False,
     thresholds: Mapping[str, float] | None = None,
+    last_k: int = DEFAULT_LAST_K,
+    margins: Mapping[str, float] | None = None,
 ) -> CompareResult:
     """
     Enqueue the grid's missing cells, run them with ``n_jobs`` workers here (others may join from other machines
@@ -190,12 +199,17 @@ def run_comparison(
     :param save_models: keep each run's final model (``model.zip``) in its run folder
     :param thresholds: return thresholds by env for the time-to-threshold column, replacing
         :data:`sb3_ddpg_ext.compare.report.THRESHOLDS`
+    :param last_k: evaluations averaged into a run's final score (:mod:`sb3_ddpg_ext.compare.verdicts`)
+    :param margins: equivalence margins by env (:func:`sb3_ddpg_ext.compare.thresholds.margin_of`)
     :return: what it did
     """
     from sb3_ddpg_ext.distributed import run_workers
 
     output = Path(output_dir)
-    study = open_study(storage, output, study_name, heartbeat_interval, grace_period)  # refused: nothing written
+    if not run:  # a report reads the storage and writes nothing into it
+        study = open_study_readonly(storage, output, study_name)
+    else:
+        study = open_study(storage, output, study_name, heartbeat_interval, grace_period)  # refused: nothing written
     output.mkdir(parents=True, exist_ok=True)
     plan = plan_grid(study, cells) if run else {"enqueued": [], "done": [], "in_progress": []}
     if progress and run:
@@ -205,6 +219,10 @@ def run_comparison(
             f"{storage or output / 'study.db'}",
             flush=True,
         )
+    for method, env_id in dict.fromkeys((cell.method, cell.env_id) for cell in cells):
+        note = zoo_entry_note(method, env_id)  # which Zoo entry a zoo-* method took, where not the env's own
+        if note is not None:
+            print(note, flush=True)
     if run and n_jobs > 0:
         from sb3_ddpg_ext.compare.progress import GridProgress
 
@@ -225,5 +243,7 @@ def run_comparison(
     trials = cell_trials(study)
     states = {cell.key: cell_state(trials.get(cell.key, [])) for cell in cells}
     methods = list(dict.fromkeys(cell.method for cell in cells))
-    files = write_report(study, output, methods, reps, bootstrap_seed, thresholds=thresholds)
+    files = write_report(
+        study, output, methods, reps, bootstrap_seed, thresholds=thresholds, last_k=last_k, margins=margins
+    )
     return CompareResult(plan, states, files)

@@ -32,7 +32,17 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_ddpg_ext.compare.run import CellError, CellSpec, run_cell
 from sb3_ddpg_ext.distributed import StorageError, check_study_name, claim_study, open_storage, sqlite_lock
 
-__all__ = ["CELL_STATES", "GridError", "cell_state", "cell_trials", "open_study", "plan_grid", "work", "worker_main"]
+__all__ = [
+    "CELL_STATES",
+    "GridError",
+    "cell_state",
+    "cell_trials",
+    "open_study",
+    "open_study_readonly",
+    "plan_grid",
+    "work",
+    "worker_main",
+]
 
 DEFAULT_STUDY = "compare"
 #: Seconds a worker waits between two looks at the study when it has nothing to take.
@@ -70,6 +80,78 @@ def open_study(
     reason = claim_study(study, "compare", _not_a_comparison)
     if reason is not None:
         raise GridError(f"study {study_name!r} is not a comparison: {reason}; use another --study-name or --storage")
+    return study
+
+
+def open_study_readonly(
+    storage_url: str | None, output_dir: "str | os.PathLike[str]", study_name: str = DEFAULT_STUDY
+) -> optuna.Study:
+    """
+    The comparison's study for a report, opened so that nothing is written into the storage: a report of a committed
+    grid leaves its ``study.db`` byte for byte as it was, and another application's database is refused, not given
+    Optuna's tables.
+
+    An SQLite file (the embedded ``OUTPUT/study.db`` or a ``sqlite:///`` URL) must exist, be SQLite and hold Optuna's
+    tables; it is copied to a temporary file (with SQLite's backup API, consistent even while workers write) and the
+    copy is read. A server database is opened with ``skip_table_creation``. The study must exist and be a
+    comparison (it is not marked as one: that would write).
+
+    :raises GridError: naming what is wrong (missing file, not SQLite, no Optuna tables, a schema this Optuna does
+        not know, no such study, another command's study)
+    """
+    import sqlite3
+    import tempfile
+
+    from sb3_ddpg_ext.distributed.storage import STUDY_KIND_ATTR
+    from sb3_ddpg_ext.distributed.storage import storage_url as full_storage_url
+
+    try:
+        check_study_name(study_name)
+        url = full_storage_url(storage_url, output_dir)
+    except StorageError as error:
+        raise GridError(str(error)) from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if url.startswith("sqlite"):
+        path = url.split(":///", 1)[1] if ":///" in url else ""
+        if not path or not os.path.isfile(path):
+            raise GridError(f"no study to report: {path or url} does not exist (run the grid first)")
+        with open(path, "rb") as file:
+            if file.read(16) != b"SQLite format 3\x00":
+                raise GridError(f"{path} is not an SQLite database")
+        tmp = tempfile.mkdtemp(prefix="sb3-ddpg-ext-report-")
+        copy = os.path.join(tmp, "study.db")
+        try:
+            source = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            try:
+                tables = {row[0] for row in source.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+                if not {"studies", "trials", "version_info"} <= tables:
+                    raise GridError(f"{path} is an SQLite database but not an Optuna storage (no Optuna tables)")
+                target = sqlite3.connect(copy)
+                with target:
+                    source.backup(target)
+                target.close()
+            finally:
+                source.close()
+        except sqlite3.Error as error:
+            raise GridError(f"cannot read {path}: {error}") from None
+        url = f"sqlite:///{copy}"
+    try:
+        storage = optuna.storages.RDBStorage(url, skip_table_creation=True)
+        study = optuna.load_study(storage=storage, study_name=study_name)
+    except KeyError:
+        raise GridError(f"the storage holds no study {study_name!r}") from None
+    except RuntimeError as error:  # Optuna's schema check: a storage of another Optuna version
+        raise GridError(f"cannot read the storage: {str(error).splitlines()[0]}") from None
+    except Exception as error:  # sqlalchemy's errors: a server that does not answer, a broken file
+        raise GridError(
+            f"cannot read the storage: {type(error).__name__}: {str(error).splitlines()[0][:200]}"
+        ) from None
+    made_by = study.user_attrs.get(STUDY_KIND_ATTR)
+    if made_by is not None and made_by != "compare":
+        raise GridError(f"study {study_name!r} is not a comparison: it was made by sb3-ddpg-ext {str(made_by)[:40]}")
+    reason = None if made_by is not None else _not_a_comparison(study)
+    if reason is not None:
+        raise GridError(f"study {study_name!r} is not a comparison: {reason}")
     return study
 
 
