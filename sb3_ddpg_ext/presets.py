@@ -14,7 +14,20 @@ name            algorithm           settings
 ``sac``         SB3 ``SAC``         SB3's SAC defaults (lr 3e-4, [256, 256], automatic entropy coefficient)
 ``sb3-ddpg``    SB3 ``DDPG``        ``stable_baselines3.DDPG`` itself with its defaults (the ``ddpg`` preset's
                                     settings on SB3's implementation): the baseline our DDPG is compared to
+``tqc``         sb3-contrib         sb3-contrib's TQC defaults (Kuznetsov et al. 2020): lr 3e-4, buffer 1e6,
+                ``TQC``             batch 256, tau 0.005, gamma 0.99, learning starts at 100 steps, [256, 256],
+                                    2 critics of 25 quantiles, the top 2 of each dropped from the target,
+                                    automatic entropy coefficient
+``crossq``      sb3-contrib         sb3-contrib's CrossQ defaults (Bhatt et al. 2024): lr 1e-3, buffer 1e6,
+                ``CrossQ``          batch 256, gamma 0.99, learning starts at 100 steps, no target networks,
+                                    batch renormalisation, actor [256, 256], 2 critics [1024, 1024], actor and
+                                    entropy coefficient updated every 3 critic steps, Adam betas (0.5, 0.999)
 ==============  ==================  ==========================================================================
+
+The sb3-contrib presets need ``sb3-contrib`` (the ``compare`` extra). CrossQ has no ``MultiInputPolicy``: it cannot
+run on the Dict observations of a goal env (Fetch); TQC can, with HER. CrossQ's [1024, 1024] critics are costly on a
+CPU (about 6.6 env steps/s on one EPYC thread, DESIGN.md): ``--override 'policy_kwargs=dict(net_arch=[256, 256])'``
+or the ``zoo-crossq`` method (the Zoo's smaller entries) where that matters.
 
 **The ladder from DDPG to TD3** (Fujimoto et al. 2018, the ablation of its section 6.1): each rung is our DDPG with
 TD3's base settings (those of the ``td3`` preset: lr 1e-3, buffer 1e6, batch 256, tau 0.005, gamma 0.99, learning
@@ -81,7 +94,7 @@ class Preset:
     A named configuration.
 
     :param name: the preset's name
-    :param algo: the algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``)
+    :param algo: the algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``, ``"tqc"``, ``"crossq"``)
     :param summary: one line on what it is
     :param reference: where the settings come from
     :param hyperparams: the settings, as keys of a YAML entry (``noise_type``/``noise_std``, strings for
@@ -189,6 +202,37 @@ PRESETS: Mapping[str, Preset] = MappingProxyType(
                 **_ONE_STEP,
                 policy_kwargs={"net_arch": [400, 300]},
             ),
+            _preset(
+                "tqc",
+                "tqc",
+                "sb3-contrib's TQC defaults",
+                "sb3_contrib.TQC's defaults (Kuznetsov et al. 2020, Controlling overestimation bias with truncated "
+                "mixture of continuous distributional quantile critics)",
+                learning_rate=3e-4,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                tau=0.005,
+                gamma=0.99,
+                ent_coef="auto",
+                top_quantiles_to_drop_per_net=2,
+                policy_kwargs={"net_arch": [256, 256], "n_quantiles": 25, "n_critics": 2},
+            ),
+            _preset(
+                "crossq",
+                "crossq",
+                "sb3-contrib's CrossQ defaults (critics [1024, 1024])",
+                "sb3_contrib.CrossQ's defaults (Bhatt et al. 2024, CrossQ: batch normalization in deep reinforcement "
+                "learning for greater sample efficiency and simplicity)",
+                learning_rate=1e-3,
+                buffer_size=1_000_000,
+                learning_starts=100,
+                batch_size=256,
+                gamma=0.99,
+                ent_coef="auto",
+                policy_delay=3,
+                policy_kwargs={"net_arch": {"pi": [256, 256], "qf": [1024, 1024]}, "n_critics": 2},
+            ),
             *(
                 _preset(
                     name,
@@ -240,8 +284,8 @@ def get_preset(
     """
     The algorithm class and constructor arguments of a preset: ``algo_class(env=env, **kwargs)`` builds it.
 
-    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``, the
-        ladder's ``"ladder-..."``)
+    :param name: one of :data:`PRESETS` (``"ddpg"``, ``"ddpg-paper"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``,
+        ``"tqc"``, ``"crossq"``, the ladder's ``"ladder-..."``)
     :param action_space: the env's action space, needed by the presets with action noise (the noise is sized to it)
     :param policy: the policy (``"MultiInputPolicy"`` for Dict observations)
     :param n_envs: number of envs the noise is for

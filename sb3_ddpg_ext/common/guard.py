@@ -87,12 +87,18 @@ LOGGED_LOSSES = ("train/actor_loss", "train/critic_loss")
 def check_model(model: Any) -> None:
     """
     The check any algorithm's model passes after ``learn`` and before each evaluation of a trial: its policy's
-    weights (:func:`check_weights`) and the last losses its logger holds.
+    weights (:func:`check_weights`), its floating-point buffers (the running statistics of CrossQ's batch
+    renormalisation, which are not parameters) and the last losses its logger holds.
 
     :param model: an SB3 algorithm (``policy``, ``num_timesteps``; ``_n_updates`` and ``logger`` where it has them)
-    :raises NonFiniteError: naming the first weight tensor or loss that is not finite
+    :raises NonFiniteError: naming the first weight tensor, buffer or loss that is not finite
     """
     n_updates, num_timesteps = int(getattr(model, "_n_updates", 0)), int(model.num_timesteps)
     check_weights(model.policy, n_updates, num_timesteps)
+    with th.no_grad():
+        for name, buffer in model.policy.named_buffers():
+            if buffer.is_floating_point() and not bool(th.isfinite(buffer).all()):
+                bad = buffer[~th.isfinite(buffer)].flatten()[0].item()
+                raise NonFiniteError(f"the statistics {name}", bad, n_updates, num_timesteps)
     logged = getattr(getattr(model, "_logger", None), "name_to_value", None) or {}
     check_update({key: float(logged[key]) for key in LOGGED_LOSSES if key in logged}, n_updates, num_timesteps)

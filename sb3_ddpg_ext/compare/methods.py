@@ -4,13 +4,24 @@ What a comparison compares: methods, each one way of getting a checked entry for
 =====================  ===========================================================================================
 ``ddpg-ext``           our DDPG with the env's entry of ``--hyperparams`` (default: ``hyperparams/ddpg_ext.yml``)
 preset names           :data:`sb3_ddpg_ext.presets.PRESETS` (``ddpg``, ``ddpg-paper``, ``td3``, ``sac``, ``ladder-*``,
-                       ``sb3-ddpg``) applied to the env's entry of ``--hyperparams``: the preset's algorithm settings,
-                       the entry's env setup (:func:`sb3_ddpg_ext.presets.apply_preset`)
-``zoo-ddpg``,          SB3's DDPG, TD3 or SAC with the env's entry of the RL Zoo's own tuned file
-``zoo-td3``,           (``rl_zoo3/hyperparams/<algo>.yml`` of the installed ``rl_zoo3``); an env without an entry
-``zoo-sac``            takes the entry of the same env's nearest other version (the Zoo tunes MuJoCo on v4:
-                       ``HalfCheetah-v5`` takes ``HalfCheetah-v4``), else the file's ``default``
+                       ``sb3-ddpg``, ``tqc``, ``crossq``) applied to the env's entry of ``--hyperparams``: the
+                       preset's algorithm settings, the entry's env setup (policy, HER, normalisation:
+                       :func:`sb3_ddpg_ext.presets.apply_preset`)
+``zoo-ddpg``,          SB3's DDPG, TD3 or SAC, or sb3-contrib's TQC or CrossQ, with the env's entry of the RL
+``zoo-td3``,           Zoo's own tuned file (``rl_zoo3/hyperparams/<algo>.yml`` of the installed ``rl_zoo3``):
+``zoo-sac``,           the entry of the env's Zoo id (:data:`ZOO_ENV_IDS`: the Fetch tasks); else the env's entry;
+``zoo-tqc``,           else the entry of the same env's nearest other version (the Zoo tunes MuJoCo on v4:
+``zoo-crossq``         ``HalfCheetah-v5`` takes ``HalfCheetah-v4``); else the file's ``default``, except for the
+                       envs of :data:`ZOO_ENV_IDS`, which are refused where the Zoo has no entry for them
 =====================  ===========================================================================================
+
+**The Fetch tasks' Zoo ids.** The Zoo's files name the Fetch tasks by their ``-v1`` ids (mujoco-py), which
+gymnasium-robotics still registers but cannot make without mujoco-py; it serves the same tasks (observations, sparse
+reward, 50-step episodes, ``is_success``) as ``-v4`` on the MuJoCo bindings (v2), with reset fixes (v3, v4). A ``zoo-*``
+method on a ``-v4`` id takes the Zoo's ``-v1`` entry, explicitly (:data:`ZOO_ENV_IDS`), and says so
+(:func:`zoo_entry_note`, printed by ``compare`` and recorded in each cell's ``source``). Where the Zoo's file has no
+entry for the task (``ddpg.yml``, ``td3.yml`` and ``crossq.yml`` have none; ``sac.yml`` only FetchReach), the method
+is refused: the file's ``default`` entry is an ``MlpPolicy`` without HER, which cannot even read a goal env.
 
 **Variants**: ``METHOD@VARIANT`` (``ddpg-ext@ou-sched``) is the method with the keys of the entry ``VARIANT`` of a
 variants file (``compare --variants FILE``: Zoo-format YAML read by the safe reader,
@@ -27,6 +38,7 @@ import os
 import re
 from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, parse_entry
@@ -36,13 +48,16 @@ from sb3_ddpg_ext.run.build import resolve_config
 
 __all__ = [
     "OWN_METHOD",
+    "ZOO_ENV_IDS",
     "ZOO_METHODS",
     "is_method",
     "list_methods",
     "load_variants",
     "resolve_method",
     "split_method",
+    "zoo_entry",
     "zoo_entry_name",
+    "zoo_entry_note",
     "zoo_hyperparams_path",
 ]
 
@@ -51,7 +66,22 @@ _VARIANT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 #: Our DDPG with the env's entry of the hyperparameter file.
 OWN_METHOD = "ddpg-ext"
 #: Methods reading the RL Zoo's file: method -> (Zoo file, algorithm key of our reader).
-ZOO_METHODS = {"zoo-ddpg": ("ddpg", "sb3-ddpg"), "zoo-td3": ("td3", "td3"), "zoo-sac": ("sac", "sac")}
+ZOO_METHODS = {
+    "zoo-ddpg": ("ddpg", "sb3-ddpg"),
+    "zoo-td3": ("td3", "td3"),
+    "zoo-sac": ("sac", "sac"),
+    "zoo-tqc": ("tqc", "tqc"),
+    "zoo-crossq": ("crossq", "crossq"),
+}
+#: The Zoo's ids of envs it tuned under another version's id (see the module's documentation): env -> Zoo id. Every
+#: ``zoo-*`` method reads the Zoo id's entry for these envs, and none other.
+ZOO_ENV_IDS: Mapping[str, str] = MappingProxyType(
+    {
+        f"Fetch{task}{dense}-v4": f"Fetch{task}{dense}-v1"
+        for task in ("Reach", "Push", "Slide", "PickAndPlace")
+        for dense in ("", "Dense")
+    }
+)
 
 
 def list_methods() -> list[str]:
@@ -86,7 +116,7 @@ def load_variants(path: "str | os.PathLike[str]") -> dict[str, dict[str, Any]]:
 
 def zoo_hyperparams_path(algo: str) -> Path:
     """
-    :param algo: the Zoo's algorithm key (``ddpg``, ``td3``, ``sac``)
+    :param algo: the Zoo's algorithm key (``ddpg``, ``td3``, ``sac``, ``tqc``, ``crossq``)
     :return: the installed ``rl_zoo3/hyperparams/<algo>.yml``
     :raises HyperparamsError: when rl_zoo3 is not installed
     """
@@ -101,15 +131,21 @@ def _version(env_id: str) -> tuple[str, int] | None:
     return None if match is None else (match.group(1), int(match.group(2)))
 
 
-def zoo_entry_name(entries: Mapping[str, Any], env_id: str) -> str | None:
+def zoo_entry(entries: Mapping[str, Any], env_id: str) -> tuple[str | None, str]:
     """
     :param entries: a Zoo file's entries
     :param env_id: the env
-    :return: the env's entry, else the entry of its nearest other version (the newer on a tie), else ``default``,
-        else None
+    :return: the entry's name and why it was taken (``"zoo id"``: the env's Zoo id of :data:`ZOO_ENV_IDS`; ``"env"``;
+        ``"nearest version"``: of the same env, the newer on a tie; ``"default"``), or ``(None, why not)``: an env of
+        :data:`ZOO_ENV_IDS` whose Zoo id has no entry (never the ``default``), or a file without ``default``
     """
+    if env_id in ZOO_ENV_IDS:
+        zoo_id = ZOO_ENV_IDS[env_id]
+        if zoo_id in entries:
+            return zoo_id, "zoo id"
+        return None, f"no entry for {zoo_id!r} (the Zoo's id of {env_id}), and its 'default' entry is not for it"
     if env_id in entries:
-        return env_id
+        return env_id, "env"
     parsed = _version(env_id)
     if parsed is not None:
         name, version = parsed
@@ -117,8 +153,37 @@ def zoo_entry_name(entries: Mapping[str, Any], env_id: str) -> str | None:
             (abs(v - version), -v, key) for key in entries if (p := _version(key)) and p[0] == name for v in [p[1]]
         ]
         if others:
-            return min(others)[2]
-    return "default" if "default" in entries else None
+            return min(others)[2], "nearest version"
+    if "default" in entries:
+        return "default", "default"
+    return None, f"no entry for {env_id!r} and no 'default' entry"
+
+
+def zoo_entry_name(entries: Mapping[str, Any], env_id: str) -> str | None:
+    """:return: the name of :func:`zoo_entry` (None: refused)"""
+    return zoo_entry(entries, env_id)[0]
+
+
+def zoo_entry_note(method: str, env_id: str) -> str | None:
+    """
+    :param method: a method (``METHOD@VARIANT`` too)
+    :param env_id: the env
+    :return: for a ``zoo-*`` method that does not take the env's own entry of the Zoo's file, the line that says
+        which it takes and why (None otherwise, and where the method is refused: :func:`resolve_method` says why)
+    """
+    base, _ = split_method(method)
+    if base not in ZOO_METHODS:
+        return None
+    zoo_algo = ZOO_METHODS[base][0]
+    entry, why = zoo_entry(load_hyperparams_file(zoo_hyperparams_path(zoo_algo)), env_id)
+    if entry is None or why == "env":
+        return None
+    reason = {
+        "zoo id": f"the Zoo's id of {env_id}, mapped by sb3_ddpg_ext.compare.methods.ZOO_ENV_IDS",
+        "nearest version": f"the Zoo has no {env_id} entry: the nearest version it tuned",
+        "default": f"the Zoo has no entry for {env_id} nor another version of it",
+    }[why]
+    return f"{method} on {env_id}: rl_zoo3's {zoo_algo}.yml entry {entry!r} ({reason})"
 
 
 def resolve_method(
@@ -159,9 +224,9 @@ def resolve_method(
         path = zoo_hyperparams_path(zoo_algo)
         ensure_env_registered(env_id)
         entries = load_hyperparams_file(path)
-        entry = zoo_entry_name(entries, env_id)
+        entry, why = zoo_entry(entries, env_id)
         if entry is None:
-            raise HyperparamsError(f"no entry for {env_id!r} and no 'default' entry", file=path)
+            raise HyperparamsError(f"{method} cannot run on {env_id}: {why}", file=path)
         config = parse_entry(entries[entry], env_id, algo=algo, file=path, entry=entry)
         return config.with_overrides(changes) if changes else config
     raise HyperparamsError(f"unknown method {method!r}: expected one of {', '.join(list_methods())}")

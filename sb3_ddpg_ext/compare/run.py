@@ -33,8 +33,8 @@ __all__ = ["ALGO_KEYS", "CellError", "CellSpec", "algo_key", "check_cell_attrs",
 EVALUATIONS_FILE = "evaluations.json"
 
 
-#: The algorithm keys a cell may name (a study names no class to import).
-ALGO_KEYS = ("ddpg_ext", "sb3-ddpg", "td3", "sac")
+#: The algorithm keys a cell may name (a study names no class to import): ours, SB3's, sb3-contrib's.
+ALGO_KEYS = ("ddpg_ext", "sb3-ddpg", "td3", "sac", "tqc", "crossq")
 #: Longest env id and source text a stored cell may hold.
 MAX_ENV_ID, MAX_SOURCE = 128, 4096
 
@@ -48,7 +48,9 @@ def algo_key(config: ZooConfig) -> str:
     for key in ALGO_KEYS:  # the reader's own table of keys (sb3_ddpg_ext.config.entry.algorithm_class)
         if config.algo_class is algorithm_class(key):
             return key
-    raise HyperparamsError(f"a comparison runs DDPG, TD3 or SAC, not {config.algo_class.__name__}", config.file)
+    raise HyperparamsError(
+        f"a comparison runs DDPG, TD3, SAC, TQC or CrossQ, not {config.algo_class.__name__}", config.file
+    )
 
 
 @dataclass(frozen=True)
@@ -192,8 +194,10 @@ def run_cell(
     :param output_dir: the comparison's output folder
     :param on_evaluation: called after each evaluation (the worker reports it to the study)
     :param save_model: keep the final model in the run folder (``model.zip``; our DDPG's holds its manifest, SB3's
-        algorithms' are SB3's zip), with ``vecnormalize.pkl`` when the env is normalised
-    :return: the results: ``final_return``, ``wall_time`` (seconds, evaluations included), ``eval_time``,
+        and sb3-contrib's algorithms' are SB3's zip, loaded by unpickling only), with ``vecnormalize.pkl`` when the
+        env is normalised
+    :return: the results: ``final_return``, ``final_success_rate`` (the last evaluation's ``success_rate``: None
+        for an env that reports no ``is_success``), ``wall_time`` (seconds, evaluations included), ``eval_time``,
         ``train_time``, ``steps_per_s`` (env steps per second of training, evaluations excluded), ``n_timesteps``,
         ``evaluations`` (list of :class:`~sb3_ddpg_ext.diagnostics.EvaluationResult` as dicts, each with
         ``train_wall_time``: seconds of training up to it since ``learn`` started, evaluations excluded)
@@ -243,6 +247,7 @@ def run_cell(
         train_time = max(wall_time - eval_time, 1e-9)
         results = {
             "final_return": evaluations[-1]["mean_return"],
+            "final_success_rate": evaluations[-1].get("success_rate"),
             "final_bias": evaluations[-1]["bias"],
             # the bias of the critics' minimum, the value TD3's target uses (the one critic's bias with one critic)
             "final_min_critics_bias": evaluations[-1].get("min_critics_bias", evaluations[-1]["bias"]),

@@ -136,7 +136,8 @@ class ZooConfig:
 
 def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
     """
-    :param algo: an algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``) or a class
+    :param algo: an algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``; sb3-contrib's ``"tqc"``,
+        ``"crossq"``) or a class
     :return: the algorithm class
     :raises ValueError: for an unknown key
     """
@@ -148,9 +149,15 @@ def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
         import stable_baselines3
 
         return getattr(stable_baselines3, algo.removeprefix("sb3-").removeprefix("sb3_").upper())
+    if algo in ("tqc", "crossq"):
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise HyperparamsError(f"the algorithm {algo!r} is sb3-contrib's: pip install sb3-contrib") from None
+        return getattr(sb3_contrib, {"tqc": "TQC", "crossq": "CrossQ"}[algo])
     raise ValueError(
-        f"unknown algorithm {algo!r}: expected 'ddpg_ext', 'td3', 'sac', 'sb3-ddpg' (stable_baselines3.DDPG) "
-        "or an algorithm class"
+        f"unknown algorithm {algo!r}: expected 'ddpg_ext', 'td3', 'sac', 'sb3-ddpg' (stable_baselines3.DDPG), "
+        "'tqc', 'crossq' (sb3-contrib) or an algorithm class"
     )
 
 

@@ -9,6 +9,8 @@ from sb3_ddpg_ext.diagnostics.callbacks import (
     OverestimationCallback,
     QStatsCallback,
     critic_q_values,
+    critic_value,
+    eval_mode,
     evaluate_with_q,
 )
 from sb3_ddpg_ext.diagnostics.estimators import (
@@ -24,8 +26,10 @@ __all__ = [
     "OverestimationEstimate",
     "QStatsCallback",
     "critic_q_values",
+    "critic_value",
     "default_tail",
     "discounted_returns",
+    "eval_mode",
     "evaluate_with_q",
     "overestimation_bias",
 ]

@@ -7,7 +7,7 @@ import io
 import math
 import os
 import pickle
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -52,7 +52,9 @@ class TrainResult:
     eval_seed: int
 
 
-def evaluate(run: BuiltRun, n_eval_episodes: int, fresh: bool = False) -> tuple[float, float]:
+def evaluate(
+    run: BuiltRun, n_eval_episodes: int, fresh: bool = False, callback: Callable[..., Any] | None = None
+) -> tuple[float, float]:
     """
     Evaluate a run's model with deterministic actions on its evaluation env (normalisation statistics synced from
     the training env first).
@@ -61,6 +63,8 @@ def evaluate(run: BuiltRun, n_eval_episodes: int, fresh: bool = False) -> tuple[
     :param n_eval_episodes: number of episodes, at least 1
     :param fresh: on a new evaluation env seeded ``seeds.eval_env``, not on the run's (which periodic evaluations
         have stepped): the final evaluation, which the saved model and the recorded seed reproduce
+    :param callback: SB3's ``evaluate_policy`` callback, called with its locals (``done``, ``info``...) and globals
+        after each step (tune reads the episodes' ``is_success`` there)
     :return: mean and std of the episodes' returns
     """
     if n_eval_episodes < 1:
@@ -73,7 +77,9 @@ def evaluate(run: BuiltRun, n_eval_episodes: int, fresh: bool = False) -> tuple[
             sync_envs_normalization(train_env, eval_env)
         mean, std = cast(
             tuple[float, float],
-            evaluate_policy(run.model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True),
+            evaluate_policy(
+                run.model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True, callback=callback
+            ),
         )
     finally:
         if fresh:

@@ -26,7 +26,9 @@ trial (PRUNED) during that run, so every trial's intermediate values are one see
 each other; the later seeds run to the end. The trial's value is the mean (``--trial-aggregate mean``, the default)
 or the IQM (``iqm``) of the seeds' last evaluations. Non-finite weights, losses or returns, and the
 ``FloatingPointError`` of DDPG's guard (in any seed), end the trial FAILED with ``fail_reason`` and ``diverged`` in
-its user attributes; the search goes on.
+its user attributes; the search goes on. On a goal-conditioned env (the Fetch tasks) each evaluation also records the
+success rate of its episodes (their ``is_success``), and the trial records each seed's last one in the user
+attribute ``seed_success_rates`` beside ``seed_returns``.
 """
 
 import math
@@ -68,6 +70,8 @@ class TrialEvaluation(BaseCallback):
         self.next_evaluation = eval_freq
         self.last_step: int | None = None
         self.last_value: float | None = None
+        #: The last evaluation's success rate (None: the env reports no ``is_success``)
+        self.last_success_rate: float | None = None
         self.pruned = False
 
     def _on_step(self) -> bool:
@@ -84,10 +88,18 @@ class TrialEvaluation(BaseCallback):
         """Evaluate now, report, and decide whether to prune. :return: the mean return"""
         step = int(self.run.model.num_timesteps)
         guard.check_model(self.run.model)
-        mean, std = evaluate(self.run, self.n_eval_episodes)
+        successes: list[bool] = []
+
+        def seen(local: dict[str, Any], _: Any) -> None:
+            if local["done"] and "is_success" in local["info"]:
+                successes.append(bool(local["info"]["is_success"]))
+
+        mean, std = evaluate(self.run, self.n_eval_episodes, callback=seen)
         if not (math.isfinite(mean) and math.isfinite(std)):
             raise FloatingPointError(f"the evaluation at step {step} returned {mean} +/- {std}")
         self.last_step, self.last_value = step, mean
+        complete = len(successes) == self.n_eval_episodes  # every episode reported one
+        self.last_success_rate = sum(successes) / len(successes) if complete else None
         if self.trial is not None:
             self.trial.report(mean, step)
             if self.trial.should_prune():
@@ -122,6 +134,8 @@ class Objective:
         self.log = log
         #: The error of a refused trial: the worker stops with it
         self.refused: TuningError | None = None
+        #: The success rate of the last seed's last evaluation (None: the env reports no ``is_success``)
+        self.last_success_rate: float | None = None
 
     def __call__(self, trial: optuna.Trial) -> float:
         study = trial.study
@@ -185,11 +199,17 @@ class Objective:
         """
         settings = self.settings
         returns: dict[str, float] = {}
+        successes: dict[str, float] = {}
         trial.set_user_attr("seeds", settings.trial_seeds)
         trial.set_user_attr("seed_returns", returns)  # a retry inherits the killed trial's attributes: start afresh
+        if "seed_success_rates" in trial.user_attrs:
+            trial.set_user_attr("seed_success_rates", successes)
         for index, seed in enumerate(settings.trial_seeds):
             returns[str(seed)] = self.train_seed(trial if index == 0 else None, config, seed)
             trial.set_user_attr("seed_returns", returns)
+            if self.last_success_rate is not None:
+                successes[str(seed)] = self.last_success_rate
+                trial.set_user_attr("seed_success_rates", successes)
         return aggregate(list(returns.values()), settings.trial_aggregate)
 
     def train_seed(
@@ -215,4 +235,5 @@ class Objective:
             if callback.last_step != run.model.num_timesteps:
                 callback.evaluate()  # the final evaluation (its pruning decision no longer matters)
             assert callback.last_value is not None
+            self.last_success_rate = callback.last_success_rate
             return callback.last_value

@@ -130,6 +130,7 @@ class TuneSettings:
         """
         from sb3_ddpg_ext.distributed.workers import plan_workers
         from sb3_ddpg_ext.run.build import probe_env, resolve_config
+        from sb3_ddpg_ext.run.goals import check_goal_task
         from sb3_ddpg_ext.tuning.space_file import load_space
 
         if self.study_name is not None:
@@ -175,6 +176,7 @@ class TuneSettings:
             )
         config = resolve_config(self.env_id, self.hyperparams, overrides={"n_timesteps": self.n_timesteps})
         probe_env(config)  # env_kwargs the env takes but cannot run with: refused before any trial
+        check_goal_task(config)  # HER on a goal env only, a goal env reporting is_success
         space = load_space(self.space, config)
         if self.space is None and self.fit_space:
             from sb3_ddpg_ext.tuning.space import fit_to_budget

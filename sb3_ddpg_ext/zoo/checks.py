@@ -143,12 +143,19 @@ def check_train_arguments(arguments: list[str]) -> None:
 def check_enjoy_arguments(arguments: list[str]) -> None:
     """
     Check the enjoy values the Zoo would ``eval``: ``--env-kwargs`` (the run folder's files are checked by
-    :func:`unpickling_refusal`, which ``--unsafe-pickle`` skips).
+    :func:`unpickling_refusal`, which ``--unsafe-pickle`` skips); and register the env, as for train: the Zoo's enjoy
+    looks ``--env`` up in Gymnasium's registry before it imports anything, so the Fetch tasks (gymnasium-robotics,
+    :data:`sb3_ddpg_ext.config.envs.ENV_PACKAGES`) would be unknown to it without ``--gym-packages``.
 
     :param arguments: the enjoy script's arguments
-    :raises HyperparamsError: naming the option and the key
+    :raises HyperparamsError: naming the option and the key, or an env no installed package registers
     """
-    _parse_store_dict("--env-kwargs", peek_arguments(arguments).env_kwargs)
+    peek = peek_arguments(arguments)
+    _parse_store_dict("--env-kwargs", peek.env_kwargs)
+    for module in peek.gym_packages:
+        importlib.import_module(module)
+    if peek.env is not None:
+        ensure_env_registered(peek.env)
 
 
 def unpickling_refusal(command: str, arguments: list[str]) -> str | None:
