@@ -3,7 +3,7 @@
 from typing import Any
 
 from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.noise import AdaptiveParamNoise, GaussianNoise, OUNoise, make_action_noise
+from sb3_ddpg_ext.noise import AdaptiveParamNoise, ColoredNoise, GaussianNoise, OUNoise, PinkNoise, make_action_noise
 from sb3_ddpg_ext.policies import CnnPolicy, DDPGPolicy, MlpPolicy, MultiInputPolicy
 from sb3_ddpg_ext.schedules import (
     ConstantSchedule,
@@ -20,6 +20,7 @@ __all__ = [
     "PRESETS",
     "AdaptiveParamNoise",
     "CnnPolicy",
+    "ColoredNoise",
     "ConstantSchedule",
     "CosineSchedule",
     "DDPGPolicy",
@@ -30,6 +31,7 @@ __all__ = [
     "MultiInputPolicy",
     "OUNoise",
     "PiecewiseLinearSchedule",
+    "PinkNoise",
     "__version__",
     "get_preset",
     "list_presets",

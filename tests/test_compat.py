@@ -1,4 +1,4 @@
-"""Models saved by release 0.1.0, and by the 0.1 layout before 0.2.0's regrouping, load and act identically
+"""Models saved by release 0.1.0, by the 0.1 layout before 0.2.0's regrouping, and by 0.2.0, load and act identically
 (``tests/data/``)."""
 
 from pathlib import Path
@@ -62,3 +62,13 @@ def test_old_exploration_path_is_the_new_class():
     from sb3_ddpg_ext.noise.exploration import ExplorationController
 
     assert Old is ExplorationController
+
+
+# ----- a model saved by release 0.2.0, before the noise classes kept their own state (get_state/set_state): its
+# manifest holds an OU noise with one state per env (tests/data/make_v020_fixture.py)
+@pytest.mark.parametrize("weights_only", [False, True])
+def test_model_saved_by_release_020_loads_and_acts_identically(weights_only):
+    model = load_and_check("ddpg_v020", weights_only=weights_only)
+    assert type(model.action_noise) is OUNoise and model.action_noise.n_envs == 2
+    assert (model.action_noise.theta, model.action_noise.dt) == (0.2, 0.05)
+    assert model.exploration.schedule == LinearSchedule(1, 0.3)

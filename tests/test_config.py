@@ -183,7 +183,11 @@ def test_python_files_are_not_read(tmp_path):
         ("actor_learning_rate", "'lin_fast'", "bad schedule 'lin_fast'"),
         ("noise_schedule", "'sin_1'", "unknown schedule 'sin_1'"),
         ("train_freq", "[1, 'epoch']", r"\[n, 'step' \| 'episode'\]"),
-        ("noise_type", "'gauss'", "noise_type must be one of 'normal', 'ornstein-uhlenbeck', got 'gauss'"),
+        (
+            "noise_type",
+            "'gauss'",
+            "noise_type must be one of 'normal', 'ornstein-uhlenbeck', 'colored', 'pink', got 'gauss'",
+        ),
         ("noise_std", "0.1", "given without noise_type"),
         ("policy", "'LstmPolicy'", "expected one of \\['CnnPolicy', 'MlpPolicy', 'MultiInputPolicy'\\]"),
         ("policy", "'os.path.join'", "not under an allowed package"),

@@ -26,6 +26,8 @@ from sb3_ddpg_ext.common.constants import NOISE_TYPES
 from sb3_ddpg_ext.common.errors import HyperparamsError
 from sb3_ddpg_ext.common.files import to_yaml_safe
 from sb3_ddpg_ext.common.safe_eval import suggest
+from sb3_ddpg_ext.common.validation import is_integer
+from sb3_ddpg_ext.config.envs import ensure_env_registered
 from sb3_ddpg_ext.config.fields import (
     ENV_KEYS,
     REJECTED_KEYS,
@@ -37,12 +39,14 @@ from sb3_ddpg_ext.config.fields import (
     choice_value,
     class_list,
     class_value,
+    constructor_value,
     float_value,
     int_value,
     literal_mapping,
     resolve_policy_class,
 )
 from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.noise.colored import MAX_HORIZON, check_beta, check_horizon
 
 __all__ = ["ZooConfig", "parse_entry"]
 
@@ -63,9 +67,11 @@ class ZooConfig:
     :param n_timesteps: the training budget
     :param n_envs: the number of training envs
     :param model_kwargs: the algorithm's constructor arguments (parsed; action noise excluded)
-    :param noise_type: ``"normal"``, ``"ornstein-uhlenbeck"`` or None
+    :param noise_type: ``"normal"``, ``"ornstein-uhlenbeck"``, ``"colored"``, ``"pink"`` or None
     :param noise_std: the noise's standard deviation (``sigma``)
     :param noise_theta: the Ornstein-Uhlenbeck noise's rate of mean reversion (None: OUNoise's default, 0.15)
+    :param noise_beta: the colored noise's spectral exponent (0 white, 1 pink, 2 red; ``noise_type: colored`` only)
+    :param noise_horizon: the colored noise's sequence length (None: the env's ``max_episode_steps``)
     :param normalize: ``VecNormalize`` keyword arguments, or None for no normalisation
     :param env_kwargs: keyword arguments of the env's constructor
     :param monitor_kwargs: keyword arguments of SB3's ``Monitor``
@@ -86,6 +92,8 @@ class ZooConfig:
     noise_type: str | None = None
     noise_std: float = 0.0
     noise_theta: float | None = None
+    noise_beta: float | None = None
+    noise_horizon: int | None = None
     normalize: dict[str, Any] | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     monitor_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -109,16 +117,22 @@ class ZooConfig:
                 hyperparams[key] = value
         return parse_entry(hyperparams, self.env_id, algo=self.algo_class, file=self.file, entry=self.entry)
 
-    def make_action_noise(self, action_space: spaces.Space, n_envs: int = 1, seed: Any = None) -> ActionNoise | None:
+    def make_action_noise(
+        self, action_space: spaces.Space, n_envs: int = 1, seed: Any = None, horizon: int | None = None
+    ) -> ActionNoise | None:
         """
-        The entry's action noise (``noise_type``, ``noise_std``, ``noise_theta``), sized to the action space: the
-        package's seeded, per-env, schedulable noise, for every algorithm.
+        The entry's action noise (``noise_type``, ``noise_std``, ``noise_theta``, ``noise_beta``), sized to the
+        action space: the package's seeded, per-env, schedulable noise, for every algorithm.
+
+        Colored noise draws a sequence per episode: its length is the entry's ``noise_horizon``, else ``horizon``,
+        else the ``max_episode_steps`` of the env's registration (``env_kwargs`` may change it).
 
         :param action_space: the env's (Box) action space
         :param n_envs: number of envs (each gets its own noise state)
         :param seed: seed of the noise's generator (:meth:`sb3_ddpg_ext.common.seeding.Seeds.action_noise`)
+        :param horizon: the episode length of the env the noise is for (its ``spec.max_episode_steps``), if known
         :return: the noise, or None without ``noise_type``
-        :raises HyperparamsError: for an action space that is not a Box
+        :raises HyperparamsError: for an action space that is not a Box, or colored noise without an episode length
         """
         if self.noise_type is None:
             return None
@@ -126,8 +140,37 @@ class ZooConfig:
             raise HyperparamsError(
                 f"action noise needs a Box action space, got {action_space}", self.file, self.entry, "noise_type"
             )
-        extra = {} if self.noise_theta is None else {"theta": self.noise_theta}
+        extra: dict[str, Any] = {} if self.noise_theta is None else {"theta": self.noise_theta}
+        if self.noise_type in ("colored", "pink"):
+            extra["horizon"] = self._noise_horizon(horizon)
+            if self.noise_type == "colored":
+                extra["beta"] = self.noise_beta
         return noise.make_action_noise(self.noise_type, self.noise_std, action_space, n_envs=n_envs, seed=seed, **extra)
+
+    def _noise_horizon(self, horizon: int | None) -> int:
+        """The colored noise's sequence length: ``noise_horizon``, else the env's episode length."""
+        if self.noise_horizon is not None:
+            return self.noise_horizon
+        if horizon is None:
+            ensure_env_registered(self.env_id)
+            horizon = self.env_kwargs.get("max_episode_steps", gym.spec(self.env_id).max_episode_steps)
+        if horizon is None:
+            raise HyperparamsError(
+                f"noise_type {self.noise_type!r} draws one sequence per episode, but {self.env_id} has no "
+                "max_episode_steps: give noise_horizon (the episode length, in steps)",
+                self.file,
+                self.entry,
+                "noise_horizon",
+            )
+        if is_integer(horizon) and horizon > MAX_HORIZON:
+            raise HyperparamsError(
+                f"{self.env_id}'s episodes last {horizon} steps, more than a colored noise sequence may "
+                f"({MAX_HORIZON}): give noise_horizon (the sequence length, in steps)",
+                self.file,
+                self.entry,
+                "noise_horizon",
+            )
+        return _checked_horizon(Where(self.file, self.entry), horizon)
 
     def to_yaml(self) -> str:
         """:return: the entry in the Zoo's format, ``{env_id: hyperparams}``, readable by :func:`read_hyperparams`"""
@@ -158,6 +201,28 @@ def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
     raise ValueError(
         f"unknown algorithm {algo!r}: expected 'ddpg_ext', 'td3', 'sac', 'sb3-ddpg' (stable_baselines3.DDPG), "
         "'tqc', 'crossq' (sb3-contrib) or an algorithm class"
+    )
+
+
+def _checked_horizon(where: Where, value: Any) -> int:
+    return int(constructor_value(where, "noise_horizon", check_horizon, value))
+
+
+def _colored_noise_keys(where: Where, raw: Mapping[str, Any], noise_type: Any) -> tuple[float | None, int | None]:
+    """``noise_beta`` and ``noise_horizon``, checked by the colored noise's own checks (for its noise types only)."""
+    beta, horizon = raw.get("noise_beta"), raw.get("noise_horizon")
+    if beta is not None and noise_type != "colored":
+        pink = " (pink noise is beta 1)" if noise_type == "pink" else ""
+        raise where.error("noise_beta", f"is the colored noise's exponent: give noise_type 'colored'{pink}")
+    if beta is None and noise_type == "colored":
+        raise where.error("noise_beta", "missing: noise_type 'colored' needs noise_beta (0 white, 1 pink, 2 red)")
+    if horizon is not None and noise_type not in ("colored", "pink"):
+        raise where.error(
+            "noise_horizon", "is the colored noise's sequence length: give noise_type 'colored' or 'pink'"
+        )
+    return (
+        None if beta is None else float(constructor_value(where, "noise_beta", check_beta, beta)),
+        None if horizon is None else _checked_horizon(where, horizon),
     )
 
 
@@ -221,6 +286,7 @@ def parse_entry(
             )
         # theta * dt < 2 with OUNoise's dt of 0.01: the process stays bounded
         noise_theta = float_value(where, "noise_theta", raw["noise_theta"], low=0.0, high=199.0, low_open=True)
+    noise_beta, noise_horizon = _colored_noise_keys(where, raw, noise_type)
 
     normalize: dict[str, Any] | None = None
     if "normalize" in raw:
@@ -294,6 +360,8 @@ def parse_entry(
         noise_type=noise_type,
         noise_std=noise_std,
         noise_theta=noise_theta,
+        noise_beta=noise_beta,
+        noise_horizon=noise_horizon,
         normalize=normalize,
         env_kwargs=env_kwargs,
         monitor_kwargs=monitor_kwargs,

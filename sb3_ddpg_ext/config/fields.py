@@ -63,6 +63,12 @@ def _checked(where: Where, key: str, check: Callable[..., Any], value: Any, *arg
         raise where.error(key, str(error)) from None
 
 
+def constructor_value(where: Where, key: str, check: Callable[[str, Any], Any], value: Any) -> Any:
+    """``check(key, value)``, a constructor's own check (``ColoredNoise``'s ``check_beta``...), its errors re-raised
+    naming the file, the entry and the key."""
+    return _checked(where, key, check, value)
+
+
 def int_value(where: Where, key: str, value: Any, minimum: int | None = None, maximum: int | None = None) -> int:
     if isinstance(value, (float, np.floating)) and float(value).is_integer():
         value = int(value)  # !!float 1e6 for n_timesteps, as the Zoo writes it
@@ -241,13 +247,13 @@ REJECTED_KEYS = {
     "device": "give it on the command line (--device)",
     "tensorboard_log": "the command line sets the log folder",
     "_init_setup_model": "it is internal to SB3",
-    "action_noise": "write noise_type ('normal' or 'ornstein-uhlenbeck') and noise_std instead",
+    "action_noise": "write noise_type ('normal', 'ornstein-uhlenbeck', 'colored' or 'pink') and noise_std instead",
 }
 
 #: Keys about the environment and the run, read by :class:`ZooConfig` and not passed to the algorithm (the Zoo's).
 ENV_KEYS = (
     "n_timesteps", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper", "frame_stack", "env_kwargs",
-    "monitor_kwargs", "callback", "noise_type", "noise_std", "noise_theta",
+    "monitor_kwargs", "callback", "noise_type", "noise_std", "noise_theta", "noise_beta", "noise_horizon",
 )  # fmt: skip
 
 

@@ -1,8 +1,10 @@
 """
-Exploration noise for DDPG: Ornstein-Uhlenbeck and Gaussian action noise, and adaptive parameter-space noise.
+Exploration noise for DDPG: Ornstein-Uhlenbeck, Gaussian and colored (pink...) action noise, and adaptive
+parameter-space noise.
 
 * :mod:`sb3_ddpg_ext.noise.action`: the action noises (NumPy), :func:`make_action_noise`, :func:`noise_std` and
   :func:`from_sb3_noise`;
+* :mod:`sb3_ddpg_ext.noise.colored`: colored noise (:class:`ColoredNoise`, :class:`PinkNoise`; Eberhard et al. 2023);
 * :mod:`sb3_ddpg_ext.noise.param`: adaptive parameter-space noise (torch);
 * :mod:`sb3_ddpg_ext.noise.base`: their base class, seeding and argument checks.
 
@@ -23,6 +25,7 @@ from sb3_ddpg_ext.noise.action import (
     make_action_noise,
     noise_std,
 )
+from sb3_ddpg_ext.noise.colored import ColoredNoise, PinkNoise
 from sb3_ddpg_ext.noise.param import AdaptiveParamNoise
 
 if TYPE_CHECKING:
@@ -32,9 +35,11 @@ __all__ = [
     "NOISE_TYPES",
     "AdaptiveParamNoise",
     "BaseNoise",
+    "ColoredNoise",
     "ExplorationController",
     "GaussianNoise",
     "OUNoise",
+    "PinkNoise",
     "from_sb3_noise",
     "make_action_noise",
     "noise_std",

@@ -1,7 +1,8 @@
 """
 Exploration noise for DDPG: Ornstein-Uhlenbeck and Gaussian action noise, and adaptive parameter-space noise.
 
-The action noises (:class:`OUNoise`, :class:`GaussianNoise`) differ from SB3's in three ways:
+The action noises (:class:`OUNoise`, :class:`GaussianNoise`, and the colored noise of
+:mod:`sb3_ddpg_ext.noise.colored`) differ from SB3's in three ways:
 
 * each draws from its **own generator** (``numpy.random.Generator``), seeded from ``seed`` or, when that is ``None``,
   from the model's seed when :class:`sb3_ddpg_ext.DDPG` builds it; the generator's state is saved with the model;
@@ -43,7 +44,8 @@ from stable_baselines3.common.noise import (
 
 from sb3_ddpg_ext.common.constants import NOISE_TYPES
 from sb3_ddpg_ext.common.validation import check_float, check_int, is_integer
-from sb3_ddpg_ext.noise.base import BaseNoise, SeedLike, as_array
+from sb3_ddpg_ext.noise.base import BaseNoise, SeedLike, as_array, state_array
+from sb3_ddpg_ext.noise.colored import ColoredNoise, PinkNoise
 
 __all__ = [
     "NOISE_TYPES",
@@ -98,6 +100,9 @@ class GaussianNoise(BaseNoise):
     @property
     def stationary_std(self) -> np.ndarray:
         return self._sigma.copy()
+
+    def get_params(self) -> dict[str, Any]:
+        return {**super().get_params(), "sigma": self._sigma.copy()}
 
     def __call__(self) -> np.ndarray:
         return self._output(self._mu + self._scale * self._sigma * self._standard_normal())
@@ -224,6 +229,22 @@ class OUNoise(BaseNoise):
         """Current state ``x`` of the process, shape ``(n_envs, *action_shape)`` (a copy)."""
         return self._state.copy()
 
+    def get_params(self) -> dict[str, Any]:
+        return {
+            **super().get_params(),
+            "sigma": self._sigma.copy(),
+            "theta": self._theta,
+            "dt": self._dt,
+            "initial_noise": None if self.initial_noise is None else np.array(self.initial_noise, dtype=np.float64),
+        }
+
+    def get_state(self) -> dict[str, Any]:
+        """:return: the base class's state and ``state``, the process ``x`` of each env"""
+        return {**super().get_state(), "state": self._state.copy()}
+
+    def _checked_state(self, state: Any, owner: str) -> dict[str, Any]:
+        return {"_state": state_array(state["state"], f"{owner} state's state", (self._n_envs, *self._mu.shape))}
+
     def _resize(self) -> None:
         self._state = np.empty((self._n_envs, *self._mu.shape))
 
@@ -255,15 +276,19 @@ def make_action_noise(
     """
     Build an action noise from the RL Zoo's ``noise_type`` and ``noise_std`` hyperparameters.
 
-    As in the Zoo, ``noise_std`` is ``sigma`` for both types, so for Ornstein-Uhlenbeck noise it is the scale of
-    the increments, not the stationary std (which is about 1.83 times larger with the default theta and dt).
+    As in the Zoo, ``noise_std`` is ``sigma`` for every type, so for Ornstein-Uhlenbeck noise it is the scale of
+    the increments, not the stationary std (which is about 1.83 times larger with the default theta and dt); for
+    colored noise it is the std of each step, as for Gaussian noise.
 
-    :param noise_type: ``"normal"`` or ``"ornstein-uhlenbeck"`` (the Zoo's names, :data:`NOISE_TYPES`)
+    :param noise_type: ``"normal"`` or ``"ornstein-uhlenbeck"`` (the Zoo's names), ``"colored"`` or ``"pink"``
+        (:data:`NOISE_TYPES`)
     :param noise_std: sigma, a number or one value per action dimension
     :param action_space: the action space (or the number of action dimensions)
     :param n_envs: number of parallel envs
     :param seed: seed of the noise's generator (``None``: seeded from the model's seed)
-    :param kwargs: further arguments of :class:`OUNoise` (``theta``, ``dt``, ``initial_noise``)
+    :param kwargs: further arguments of :class:`OUNoise` (``theta``, ``dt``, ``initial_noise``), or of
+        :class:`~sb3_ddpg_ext.noise.ColoredNoise` (``horizon``, needed, and ``beta``, needed for ``"colored"``;
+        ``"pink"`` is beta 1 and takes none)
     :return: the noise
     """
     if is_integer(action_space):
@@ -280,6 +305,16 @@ def make_action_noise(
         return GaussianNoise(mean, noise_std, n_envs=n_envs, seed=seed)
     if kind == "ornstein-uhlenbeck":
         return OUNoise(mean, noise_std, n_envs=n_envs, seed=seed, **kwargs)
+    if kind in ("colored", "pink"):
+        needed = ["horizon", "beta"] if kind == "colored" else ["horizon"]
+        missing, extra = [k for k in needed if k not in kwargs], sorted(set(kwargs) - set(needed))
+        if missing or extra:
+            beta = " (pink noise is colored noise of beta 1: for another beta use 'colored')" if "beta" in extra else ""
+            wanted = "horizon (the episode length) and beta" if kind == "colored" else "horizon (the episode length)"
+            raise TypeError(f"{kind} noise takes {wanted}, got {sorted(kwargs) or 'none'}{beta}")
+        if kind == "pink":
+            return PinkNoise(mean, noise_std, kwargs["horizon"], n_envs=n_envs, seed=seed)
+        return ColoredNoise(mean, noise_std, kwargs["beta"], kwargs["horizon"], n_envs=n_envs, seed=seed)
     raise ValueError(f"unknown noise_type {noise_type!r}: expected one of {NOISE_TYPES}")
 
 

@@ -1,22 +1,81 @@
 """
 What the action noise and the parameter noise share: seeding from the model's seed, the checks of their array
-arguments, and :class:`BaseNoise`, the base class of the action noises (own generator, one state per env, a scale).
+arguments, their generators' state as plain data, and :class:`BaseNoise`, the base class of the action noises (own
+generator, one state per env, a scale).
 
 The scalar checks are :mod:`sb3_ddpg_ext.common.validation`'s (NumPy scalars accepted, booleans refused).
+
+**State kept by its owner.** Each noise gives its constructor's arguments with ``get_params()`` and what changes as
+it runs with ``get_state()``, as plain data (numbers, booleans, NumPy arrays, the generator's
+``bit_generator.state`` dict), and takes the latter back with ``set_state()``, which checks it. The model file's
+manifest (:mod:`sb3_ddpg_ext.persistence`) writes and reads noise through these methods only, so that the noise's
+private attributes can change without breaking saved models.
 """
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 
-from sb3_ddpg_ext.common.validation import check_float, check_int, check_seed, is_integer
+from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, check_seed, is_integer
 
-__all__ = ["BaseNoise", "SeedLike"]
+__all__ = ["BaseNoise", "SeedLike", "generator_from_state"]
 
 SeedLike = int | np.random.SeedSequence | None
+
+#: The bit generators a noise's ``set_state`` rebuilds from a ``bit_generator.state`` dict (NumPy's, by name)
+BIT_GENERATORS: dict[str, type[np.random.BitGenerator]] = {
+    "PCG64": np.random.PCG64,
+    "PCG64DXSM": np.random.PCG64DXSM,
+    "SFC64": np.random.SFC64,
+    "Philox": np.random.Philox,
+    "MT19937": np.random.MT19937,
+}
+
+
+def generator_from_state(state: Any, name: str = "generator") -> np.random.Generator:
+    """
+    A generator in the state ``state`` (a ``Generator.bit_generator.state`` dict).
+
+    :param state: the state dict, whose ``"bit_generator"`` names one of :data:`BIT_GENERATORS`
+    :param name: named in errors
+    :return: a new generator
+    :raises ValueError: for another bit generator or a state NumPy refuses
+    """
+    kind = state.get("bit_generator") if isinstance(state, Mapping) else None
+    if kind not in BIT_GENERATORS:
+        raise ValueError(
+            f"{name} must be a bit generator's state dict naming one of {sorted(BIT_GENERATORS)}, got {state!r:.200}"
+        )
+    bit_generator = BIT_GENERATORS[kind]()
+    try:
+        bit_generator.state = dict(state)  # NumPy checks the keys and the integers
+    except (TypeError, ValueError, KeyError, OverflowError) as error:
+        raise ValueError(f"{name}: bad {kind} state: {error!r}") from None
+    return np.random.Generator(bit_generator)
+
+
+def state_keys(state: Any, expected: Iterable[str], owner: str) -> Mapping[str, Any]:
+    """``state`` as a mapping with exactly the keys ``expected`` (a ``set_state`` argument)."""
+    if not isinstance(state, Mapping):
+        raise TypeError(f"{owner}.set_state takes a dict (as get_state returns), got {state!r:.200}")
+    missing, extra = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
+    if missing or extra:
+        raise ValueError(f"{owner}.set_state: the state lacks the keys {missing} or has unknown keys {extra}")
+    return state
+
+
+def state_array(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A finite float array of the given shape (a state's array), as float64."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be an array of numbers, got {value!r:.200}") from error
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, of shape {shape}, got shape {array.shape}")
+    return array
 
 
 def check_seed_like(seed: Any) -> SeedLike:
@@ -111,6 +170,11 @@ class BaseNoise(ActionNoise):
         return self._n_envs
 
     @property
+    def dtype(self) -> np.dtype:
+        """Type of the output noise."""
+        return np.dtype(self._dtype)
+
+    @property
     def scale(self) -> float:
         """Multiplier of the noise around its mean, set by the noise schedule (1: the noise as built)."""
         return self._scale
@@ -133,6 +197,52 @@ class BaseNoise(ActionNoise):
     def generator(self) -> np.random.Generator:
         """The noise's own random generator."""
         return self._rng
+
+    # ----- the noise's parameters and state, as plain data (what the model file's manifest records)
+    def get_params(self) -> dict[str, Any]:
+        """
+        The constructor's arguments that rebuild this noise (without its seed: the generator is in the state).
+
+        :return: ``mean`` (array), ``n_envs``, ``dtype`` (its name), and each class's own (``sigma``...)
+        """
+        return {"mean": self._mu.copy(), "n_envs": self._n_envs, "dtype": self.dtype.name}
+
+    def get_state(self) -> dict[str, Any]:
+        """
+        What changes as the noise runs, as plain data: give it to :meth:`set_state` of a noise built with
+        :meth:`get_params` to continue exactly where this one is.
+
+        :return: ``scale``, ``seeded``, ``n_envs_from_model`` (whether the model sized it), ``generator`` (the
+            generator's ``bit_generator.state`` dict), and each class's own per-env state (arrays)
+        """
+        return {
+            "scale": self._scale,
+            "seeded": bool(self.seeded),
+            "n_envs_from_model": bool(self._n_envs_from_model),
+            "generator": dict(self._rng.bit_generator.state),
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """
+        Put back a state :meth:`get_state` returned (checked: the keys, types, shapes, finiteness).
+
+        :param state: the state, with exactly the keys of :meth:`get_state`
+        :raises TypeError: for a value of the wrong type
+        :raises ValueError: for missing or unknown keys, or a value out of range or of the wrong shape
+        """
+        owner = type(self).__name__
+        state = state_keys(state, self.get_state(), owner)
+        own = self._checked_state(state, owner)  # the class's own part, checked before anything changes
+        scale = check_float(f"{owner} state's scale", state["scale"], low=0.0)
+        seeded = check_bool(f"{owner} state's seeded", state["seeded"])
+        from_model = check_bool(f"{owner} state's n_envs_from_model", state["n_envs_from_model"])
+        rng = generator_from_state(state["generator"], f"{owner} state's generator")
+        self._scale, self.seeded, self._n_envs_from_model, self._rng = scale, seeded, from_model, rng
+        self.__dict__.update(own)
+
+    def _checked_state(self, state: Mapping[str, Any], owner: str) -> dict[str, Any]:
+        """The class's own part of ``state``, checked, as the private attributes it sets (none for the base)."""
+        return {}
 
     # ----- seeding, resizing, resetting
     def seed(self, seed: SeedLike = None) -> None:

@@ -83,7 +83,7 @@ class ExplorationController:
             if self.schedule is not None and self.param_noise is None:
                 raise ValueError(
                     f"noise_schedule={self.schedule!r} was given but there is no noise to scale: "
-                    "pass action_noise (OUNoise or GaussianNoise, or SB3's NormalActionNoise or "
+                    "pass action_noise (OUNoise, GaussianNoise or ColoredNoise, or SB3's NormalActionNoise or "
                     "OrnsteinUhlenbeckActionNoise) or param_noise"
                 )
             return
@@ -96,9 +96,9 @@ class ExplorationController:
         if not isinstance(noise, BaseNoise):
             if self.schedule is not None:
                 raise TypeError(
-                    f"noise_schedule needs an action noise with a scale: sb3_ddpg_ext.noise's OUNoise or "
-                    f"GaussianNoise, or SB3's NormalActionNoise or OrnsteinUhlenbeckActionNoise (converted to "
-                    f"them); got {noise!r}. Other noises work unscheduled."
+                    f"noise_schedule needs an action noise with a scale: sb3_ddpg_ext.noise's OUNoise, "
+                    f"GaussianNoise or ColoredNoise, or SB3's NormalActionNoise or OrnsteinUhlenbeckActionNoise "
+                    f"(converted to them); got {noise!r}. Other noises work unscheduled."
                 )
             return
         if model.action_space is not None and noise.shape != model.action_space.shape:

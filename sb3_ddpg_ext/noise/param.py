@@ -7,14 +7,15 @@ This is the torch part of :mod:`sb3_ddpg_ext.noise`; the NumPy action noises are
 
 import copy
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_ddpg_ext.common.validation import check_float
-from sb3_ddpg_ext.noise.base import SeedLike, check_seed_like, positive_int
+from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, is_number
+from sb3_ddpg_ext.noise.base import SeedLike, check_seed_like, generator_from_state, positive_int, state_keys
 
 __all__ = ["AdaptiveParamNoise"]
 
@@ -93,6 +94,81 @@ class AdaptiveParamNoise:
     def generator(self) -> np.random.Generator:
         """The perturbations' own random generator."""
         return self._rng
+
+    # ----- parameters and state, as plain data (what the model file's manifest records)
+    def get_params(self) -> dict[str, Any]:
+        """:return: the constructor's arguments that rebuild this noise (without its seed: see :meth:`get_state`)"""
+        return {
+            "initial_std": self.initial_std,
+            "target_action_std": self.target_action_std,
+            "adaptation_coefficient": self.adaptation_coefficient,
+            "adaptation_interval": self.adaptation_interval,
+            "batch_size": self.batch_size,
+        }
+
+    def get_state(self) -> dict[str, Any]:
+        """
+        What changes as the noise runs, as plain data: give it to :meth:`set_state` of a noise built with
+        :meth:`get_params` to continue exactly where this one is.
+
+        :return: ``std``, ``target``, ``last_distance``, ``seeded``, ``generator`` (the generator's
+            ``bit_generator.state`` dict), ``last_adaptation`` and ``episode_seen`` (steps, or None),
+            ``perturb_pending``, and ``perturbed_weights``, the exploring actor's weights (name -> array; None
+            before it is made)
+        """
+        if self.perturbed_actor is not None:
+            weights: dict[str, np.ndarray] | None = {
+                name: value.detach().cpu().numpy().copy() for name, value in self.perturbed_actor.state_dict().items()
+            }
+        else:
+            weights = None if self._perturbed_weights is None else dict(self._perturbed_weights)
+        return {
+            "std": self.std,
+            "target": self.target,
+            "last_distance": self.last_distance,
+            "seeded": bool(self.seeded),
+            "generator": dict(self._rng.bit_generator.state),
+            "last_adaptation": self._last_adaptation,
+            "episode_seen": self._episode_seen,
+            "perturb_pending": bool(self._perturb_pending),
+            "perturbed_weights": weights,
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """
+        Put back a state :meth:`get_state` returned (checked). The perturbed weights go into the exploring actor
+        when it is bound (at once if it already is).
+
+        :param state: the state, with exactly the keys of :meth:`get_state`
+        :raises TypeError: for a value of the wrong type
+        :raises ValueError: for missing or unknown keys, or a value out of range
+        """
+        owner = "AdaptiveParamNoise"
+        state = state_keys(state, self.get_state(), owner)
+        std = check_float(f"{owner} state's std", state["std"], low=0.0, low_open=True)
+        target = check_float(f"{owner} state's target", state["target"], low=0.0)
+        distance = state["last_distance"]
+        if not is_number(distance) or isinstance(distance, (bool, np.bool_)):
+            raise TypeError(f"{owner} state's last_distance must be a number (nan before the first), got {distance!r}")
+        seeded = check_bool(f"{owner} state's seeded", state["seeded"])
+        rng = generator_from_state(state["generator"], f"{owner} state's generator")
+        steps = {
+            key: None if state[key] is None else check_int(f"{owner} state's {key}", state[key], minimum=0)
+            for key in ("last_adaptation", "episode_seen")
+        }
+        pending = check_bool(f"{owner} state's perturb_pending", state["perturb_pending"])
+        weights = state["perturbed_weights"]
+        if weights is not None:
+            if not isinstance(weights, Mapping) or not all(isinstance(k, str) for k in weights):
+                raise TypeError(f"{owner} state's perturbed_weights must map parameter names to arrays")
+            weights = {name: np.asarray(value) for name, value in weights.items()}
+        self.std, self.target, self.last_distance, self.seeded, self._rng = std, target, float(distance), seeded, rng
+        self._last_adaptation, self._episode_seen = steps["last_adaptation"], steps["episode_seen"]
+        self._perturb_pending = pending
+        self._perturbed_weights = weights
+        if weights is not None and self.perturbed_actor is not None:
+            self.perturbed_actor.load_state_dict({name: th.as_tensor(value) for name, value in weights.items()})
+            self._perturbed_weights = None
 
     def bind(self, actor: nn.Module) -> None:
         """

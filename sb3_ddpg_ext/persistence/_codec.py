@@ -132,14 +132,18 @@ def decode_space(value: Any, what: str) -> spaces.Space:
 
 
 # ----- generators ----------------------------------------------------------------------------------------------------
-def encode_generator(rng: np.random.Generator) -> dict[str, Any]:
-    state = dict(rng.bit_generator.state)
+def encode_generator(state: Any) -> dict[str, Any]:
+    """A generator's state (``Generator.bit_generator.state``, as a noise's ``get_state`` gives it), if it is plain
+    JSON (the bit generators of :data:`BIT_GENERATORS`)."""
+    state = dict(state)
     if state.get("bit_generator") not in BIT_GENERATORS:
         raise NotRepresentableError(f"a {state.get('bit_generator')} generator (one of {sorted(BIT_GENERATORS)})")
     return state
 
 
-def decode_generator(state: Any, what: str) -> np.random.Generator:
+def decode_generator(state: Any, what: str) -> dict[str, Any]:
+    """A generator's state read from a file, checked (NumPy sets it on a fresh bit generator of its kind), for a
+    noise's ``set_state``."""
     name = expect(state, dict, what).get("bit_generator")
     if name not in BIT_GENERATORS:
         raise ValueError(f"{what}: bit generator must be one of {sorted(BIT_GENERATORS)}, got {name!r}")
@@ -148,7 +152,7 @@ def decode_generator(state: Any, what: str) -> np.random.Generator:
         bit_generator.state = state  # numpy checks the keys and the integers
     except (TypeError, ValueError, KeyError, OverflowError) as error:
         raise ValueError(f"{what}: bad generator state: {error!r}") from None
-    return np.random.Generator(bit_generator)
+    return dict(state)
 
 
 # ----- schedules -----------------------------------------------------------------------------------------------------

@@ -3,8 +3,11 @@ The state part of :mod:`sb3_ddpg_ext.persistence.manifest`: the action noise (pa
 parameter noise (adapted std and target, generator, the perturbed actor's weights as tensors beside the manifest)
 and SB3's rollout state (last observation, episode starts, episode statistics), in JSON form and back.
 
-The readers build each noise through its constructor (so the parameters pass its checks), then put the state in,
-checked for shape and finiteness.
+The noises keep their own state: the writers take it from each noise's ``get_params()`` and ``get_state()``, the
+readers build the noise through its constructor (so the parameters pass its checks) and give the state back to its
+``set_state()``, which checks it. Nothing here reads or writes the package's noises' private attributes
+(``tests/test_state_ownership.py`` holds this); SB3's own noise classes keep their parameters in private attributes
+only, read in one place (``_sb3_noise_fields``).
 """
 
 from collections import deque
@@ -15,9 +18,10 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise, VectorizedActionNoise
 
-from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, is_number
+from sb3_ddpg_ext.common.validation import check_float, check_int, is_number
 from sb3_ddpg_ext.noise.action import GaussianNoise, OUNoise
 from sb3_ddpg_ext.noise.base import BaseNoise
+from sb3_ddpg_ext.noise.colored import ColoredNoise, PinkNoise, check_horizon
 from sb3_ddpg_ext.noise.param import AdaptiveParamNoise
 from sb3_ddpg_ext.persistence._codec import (
     NotRepresentableError,
@@ -111,31 +115,19 @@ def decode_state(manifest: dict[str, Any], observation_space: Any, n_envs: int) 
 
 # ----- parameter noise ------------------------------------------------------------------------------------------------
 def encode_param_noise(noise: AdaptiveParamNoise | None, tensors: dict[str, Any]) -> dict[str, Any] | None:
+    """The parameter noise's parameters and state (its ``get_params``/``get_state``); the perturbed actor's weights
+    go into ``tensors``."""
     if noise is None:
         return None
     if type(noise) is not AdaptiveParamNoise:
         raise NotRepresentableError(f"param_noise={noise!r} is not an AdaptiveParamNoise")
-    if noise.perturbed_actor is not None:
-        tensors[PERTURBED_ACTOR] = {
-            name: value.detach().cpu().clone() for name, value in noise.perturbed_actor.state_dict().items()
-        }
-    elif noise._perturbed_weights is not None:
-        tensors[PERTURBED_ACTOR] = {k: th.as_tensor(v) for k, v in noise._perturbed_weights.items()}
-    return {
-        "initial_std": noise.initial_std,
-        "target_action_std": noise.target_action_std,
-        "adaptation_coefficient": noise.adaptation_coefficient,
-        "adaptation_interval": noise.adaptation_interval,
-        "batch_size": noise.batch_size,
-        "std": noise.std,
-        "target": noise.target,
-        "last_distance": encode_float(noise.last_distance),
-        "seeded": bool(noise.seeded),
-        "generator": encode_generator(noise.generator),
-        "last_adaptation": noise._last_adaptation,
-        "episode_seen": noise._episode_seen,
-        "perturb_pending": bool(noise._perturb_pending),
-    }
+    state = noise.get_state()
+    weights = state.pop("perturbed_weights")
+    if weights is not None:
+        tensors[PERTURBED_ACTOR] = {name: th.as_tensor(value).clone() for name, value in weights.items()}
+    state["last_distance"] = encode_float(state["last_distance"])
+    state["generator"] = encode_generator(state["generator"])
+    return {**noise.get_params(), **state}
 
 
 def decode_param_noise(value: Any, tensors: dict[str, Any]) -> AdaptiveParamNoise | None:
@@ -145,62 +137,91 @@ def decode_param_noise(value: Any, tensors: dict[str, Any]) -> AdaptiveParamNois
         raise TypeError(f"param_noise must be an object, got {value!r}")
     keys = ("initial_std", "target_action_std", "adaptation_coefficient", "adaptation_interval", "batch_size")
     noise = AdaptiveParamNoise(**{key: value.get(key) for key in keys})  # type: ignore[arg-type]  # it checks them
-    noise.std = check_float("param_noise's std", value.get("std"), low=0.0, low_open=True)
-    noise.target = check_float("param_noise's target", value.get("target"), low=0.0)
-    noise.last_distance = decode_float(value.get("last_distance"), "param_noise's last_distance")
-    noise.seeded = check_bool("param_noise's seeded", value.get("seeded"))
-    noise._rng = decode_generator(value.get("generator"), "param_noise's generator")
-    for key in ("last_adaptation", "episode_seen"):
-        item = value.get(key)
-        setattr(noise, f"_{key}", None if item is None else check_int(f"param_noise's {key}", item, minimum=0))
-    noise._perturb_pending = check_bool("param_noise's perturb_pending", value.get("perturb_pending"))
+    state = {key: value.get(key) for key in noise.get_state()}
+    state["last_distance"] = decode_float(value.get("last_distance"), "param_noise's last_distance")
+    state["generator"] = decode_generator(value.get("generator"), "param_noise's generator")
     weights = tensors.get(PERTURBED_ACTOR)
     if weights is not None:
         if not isinstance(weights, dict) or not all(isinstance(v, th.Tensor) for v in weights.values()):
             raise TypeError("the tensors file: the perturbed actor must be a dict of tensors")
-        noise._perturbed_weights = {str(k): v.cpu().numpy() for k, v in weights.items()}
+        weights = {str(k): v.cpu().numpy() for k, v in weights.items()}
+    state["perturbed_weights"] = weights
+    noise.set_state(state)  # it checks the values
     return noise
 
 
 # ----- action noise ---------------------------------------------------------------------------------------------------
+#: The package's action noises a manifest records (the exact classes: a subclass may draw differently), with the
+#: constructor arguments of each, as its ``get_params`` names them
+OUR_NOISES: dict[str, tuple[type[BaseNoise], tuple[str, ...]]] = {
+    "GaussianNoise": (GaussianNoise, ("mean", "sigma", "n_envs", "dtype")),
+    "OUNoise": (OUNoise, ("mean", "sigma", "theta", "dt", "initial_noise", "n_envs", "dtype")),
+    "ColoredNoise": (ColoredNoise, ("mean", "sigma", "beta", "horizon", "n_envs", "dtype")),
+    "PinkNoise": (PinkNoise, ("mean", "sigma", "horizon", "n_envs", "dtype")),
+}
+#: The keys of our noises' parameters and states that are arrays (the others are numbers, booleans, None and the
+#: generator's state)
+ARRAY_KEYS = ("mean", "sigma", "initial_noise", "state", "sequences", "steps")
+
+
+def _encode_noise_value(key: str, value: Any) -> Any:
+    if value is None:
+        return None
+    if key == "generator":
+        return encode_generator(value)
+    if key in ARRAY_KEYS:
+        return encode_array(value)
+    return json_scalar(value)
+
+
+def _decode_noise_value(key: str, value: Any, what: str) -> Any:
+    if value is None:
+        return None
+    if key == "generator":
+        return decode_generator(value, f"{what}'s generator")
+    if key in ARRAY_KEYS:
+        return decode_array(value, f"{what}'s {key}")
+    if key == "dtype":
+        return _float_dtype(value, what)
+    return value  # numbers and booleans: the noise's constructor and set_state check them
+
+
+def _sb3_noise_fields(noise: Any) -> dict[str, Any]:
+    """
+    The parameters of SB3's ``NormalActionNoise`` and ``OrnsteinUhlenbeckActionNoise``, which SB3 keeps in private
+    attributes only (``_mu``, ``_sigma``, ``_theta``, ``_dt``): the one place the manifest reads another package's
+    private attributes (tests/test_state_ownership.py allows them here only).
+    """
+    fields: dict[str, Any] = {"mean": encode_array(noise._mu), "sigma": encode_array(noise._sigma)}
+    if type(noise) is OrnsteinUhlenbeckActionNoise:
+        fields.update(theta=float(noise._theta), dt=float(noise._dt))
+    return fields
+
+
 def encode_action_noise(noise: Any) -> dict[str, Any] | None:
-    """The noise's class, parameters and state (the package's noises, SB3's Gaussian and OU noise, vectorised)."""
+    """The noise's class, parameters and state (the package's noises, through their ``get_params`` and
+    ``get_state``; SB3's Gaussian and OU noise, vectorised too)."""
     if noise is None:
         return None
-    if isinstance(noise, (GaussianNoise, OUNoise)) and type(noise) in (GaussianNoise, OUNoise):
-        out: dict[str, Any] = {
-            "class": type(noise).__name__,
-            "mean": encode_array(noise._mu),
-            "sigma": encode_array(noise._sigma),
-            "n_envs": noise.n_envs,
-            "dtype": np.dtype(noise._dtype).name,
-            "scale": noise.scale,
-            "seeded": bool(noise.seeded),
-            "n_envs_from_model": bool(noise._n_envs_from_model),
-            "generator": encode_generator(noise.generator),
-        }
-        if isinstance(noise, OUNoise):
-            initial = None if noise.initial_noise is None else encode_array(noise.initial_noise)
-            out.update(theta=noise.theta, dt=noise.dt, initial_noise=initial, state=encode_array(noise._state))
-        return out
+    name = type(noise).__name__
+    if name in OUR_NOISES and type(noise) is OUR_NOISES[name][0]:
+        values = {**noise.get_params(), **noise.get_state()}
+        return {"class": name, **{key: _encode_noise_value(key, value) for key, value in values.items()}}
     if type(noise) is VectorizedActionNoise:
         base = encode_action_noise(noise.base_noise)
         members = [getattr(member, "noise_prev", None) for member in noise.noises]
         states = [None if state is None else encode_array(state) for state in members]
         return {"class": "VectorizedActionNoise", "base_noise": base, "n_envs": noise.n_envs, "states": states}
     if type(noise) is NormalActionNoise:
-        return {"class": "NormalActionNoise", "mean": encode_array(noise._mu), "sigma": encode_array(noise._sigma)}
+        return {"class": "NormalActionNoise", **_sb3_noise_fields(noise)}
     if type(noise) is OrnsteinUhlenbeckActionNoise:
         return {
             "class": "OrnsteinUhlenbeckActionNoise",
-            "mean": encode_array(noise._mu),
-            "sigma": encode_array(noise._sigma),
-            "theta": float(noise._theta),
-            "dt": float(noise._dt),
+            **_sb3_noise_fields(noise),
             "initial_noise": None if noise.initial_noise is None else encode_array(noise.initial_noise),
             "state": encode_array(noise.noise_prev),
         }
-    raise NotRepresentableError(f"the action noise {noise!r} (OUNoise, GaussianNoise, SB3's Normal and OU noise)")
+    raise NotRepresentableError(f"the action noise {noise!r} ({', '.join(OUR_NOISES)}, SB3's Normal and OU noise)")
 
 
 def _float_dtype(value: Any, what: str) -> np.dtype:
@@ -222,19 +243,21 @@ def decode_action_noise(value: Any, what: str = "action_noise") -> Any:
     kind = expect(value, dict, what).get("class")
     optional = value.get("initial_noise")
     initial = None if optional is None else decode_array(optional, f"{what}'s initial_noise")
-    if kind in ("GaussianNoise", "OUNoise"):
-        mean, sigma = decode_array(value.get("mean"), f"{what}'s mean"), decode_array(value.get("sigma"), what)
-        common = dict(n_envs=value.get("n_envs"), dtype=_float_dtype(value.get("dtype"), what))
-        noise: BaseNoise
-        if kind == "GaussianNoise":
-            noise = GaussianNoise(mean, sigma, **common)
-        else:
-            noise = OUNoise(mean, sigma, value.get("theta"), value.get("dt"), initial_noise=initial, **common)
-            noise._state = _state(value.get("state"), (noise.n_envs, *noise.shape), f"{what}'s state")
-        noise.scale = value.get("scale")
-        noise.seeded = check_bool(f"{what}'s seeded", value.get("seeded"))
-        noise._n_envs_from_model = check_bool(f"{what}'s n_envs_from_model", value.get("n_envs_from_model"))
-        noise._rng = decode_generator(value.get("generator"), f"{what}'s generator")
+    if kind in OUR_NOISES:
+        cls, names = OUR_NOISES[kind]
+        params = {key: _decode_noise_value(key, value.get(key), what) for key in names}
+        if "horizon" in params:  # colored noise: the file's sequences bound what the constructor allocates
+            sequences = _decode_noise_value("sequences", value.get("sequences"), what)
+            n_envs = check_int(f"{what}'s n_envs", params["n_envs"], minimum=1)
+            shape = (n_envs, check_horizon(f"{what}'s horizon", params["horizon"]), *np.shape(params["mean"]))
+            if sequences is None or sequences.shape != shape:
+                raise ValueError(f"{what}: sequences of shape {shape} expected (n_envs, horizon, *mean.shape)")
+        noise = cls(**params)
+        state = {key: _decode_noise_value(key, value.get(key), what) for key in noise.get_state()}
+        try:
+            noise.set_state(state)  # it checks the values
+        except (TypeError, ValueError) as error:
+            raise type(error)(f"{what}: {error}") from None
         return noise
     if kind == "VectorizedActionNoise":
         base = decode_action_noise(value.get("base_noise"), f"{what}'s base_noise")

@@ -29,6 +29,7 @@ from sb3_ddpg_ext.presets import apply_preset
 __all__ = [
     "BuiltRun",
     "build_run",
+    "episode_horizon",
     "make_callbacks",
     "make_env",
     "make_model",
@@ -199,6 +200,19 @@ def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:
         )
 
 
+def episode_horizon(env: VecEnv | gym.Env) -> int | None:
+    """
+    The episode length of an env: its ``spec.max_episode_steps`` (a ``TimeLimit`` wrapper of the entry's included),
+    the first env's for a vectorised one; the length of colored noise's sequences.
+
+    :param env: the env
+    :return: the number of steps, or None when the env has no time limit (or no spec)
+    """
+    spec = env.get_attr("spec", [0])[0] if isinstance(env, VecEnv) else getattr(env, "spec", None)
+    steps = getattr(spec, "max_episode_steps", None)
+    return steps if isinstance(steps, int) and steps > 0 else None
+
+
 def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
     """
     The algorithm, built from the entry for ``env``, seeded by the rule of :class:`~sb3_ddpg_ext.common.seeding.Seeds`.
@@ -213,7 +227,8 @@ def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None
     _check_fits_env(config, env)
     n_envs = env.num_envs if isinstance(env, VecEnv) else 1
     noise_seed = None if seed is None else Seeds(seed).action_noise(config.algo_class)
-    action_noise = config.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed)
+    horizon = episode_horizon(env) if config.noise_type in ("colored", "pink") else None
+    action_noise = config.make_action_noise(env.action_space, n_envs=n_envs, seed=noise_seed, horizon=horizon)
     arguments = {**config.model_kwargs, **kwargs}
     if action_noise is not None:
         arguments["action_noise"] = action_noise

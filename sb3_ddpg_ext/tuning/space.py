@@ -42,6 +42,16 @@ A space file turns one on by naming it, with ``{}`` for the range below or a ran
 ``target_noise_clip``          0.3, 0.5, 1.0 (when the noise is > 0)   ``target_noise_clip``
 =============================  ======================================  ===============================================
 
+**Colored noise** (Eberhard et al. 2023) is off by default too, so that the default space, and the studies made
+with it, stay as they were. A space file naming ``noise_beta`` (``noise_beta: {}``, or a range of its own) adds
+``colored`` to ``noise_type``'s choices, unless the file gives those choices itself, which must then include it (or
+fix ``noise_type`` to an entry whose noise is colored: then every trial samples ``noise_beta``);
+``default_space(colored=True)`` has it. Its sequence length is the env's episode length, as in training.
+
+=============================  ======================================  ===============================================
+``noise_beta``                 0 .. 2 (``noise_type`` colored only)    ``noise_beta`` (0 white, 1 pink, 2 red)
+=============================  ======================================  ===============================================
+
 Net architectures are stored in a study as strings (``"64x64"``), Optuna's categorical values being scalars.
 
 **Fixed values.** Every dimension above is searched unless the space file marks it ``fixed: true``; a fixed
@@ -63,8 +73,9 @@ a default dimension adds one for the entry key of that name. Every bound and cho
 when the space is loaded, so a value the constructor would refuse is an error before the search starts.
 
 OU's ``theta`` is searched too (``noise_theta``, 0.05 .. 1.0, log, sampled only when ``noise_type`` is
-``ornstein-uhlenbeck``), and written into the best entry under the package's key ``noise_theta``; a Gaussian trial
-sets it to None, since an entry's OU theta does not apply to Gaussian noise.
+``ornstein-uhlenbeck``), and written into the best entry under the package's key ``noise_theta``; a trial of another
+noise type sets it to None, since an entry's OU theta does not apply to its noise (and likewise ``noise_beta`` and
+``noise_horizon`` for a trial whose noise is not colored).
 """
 
 import ast
@@ -73,9 +84,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from sb3_ddpg_ext.common.constants import NOISE_KEYS
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+from sb3_ddpg_ext.noise.colored import MAX_BETA
 
 __all__ = [
+    "COLORED_DIMENSIONS",
     "DEFAULT_NET_ARCHS",
     "LEARNING_STARTS_FRACTION",
     "Dimension",
@@ -104,6 +118,11 @@ INT_KEYS = (
 HER_DIMENSIONS = ("n_sampled_goal", "goal_selection_strategy")
 #: TD3's options: dimensions only when asked for (a space file naming them, or ``default_space(td3=True)``)
 TD3_DIMENSIONS = ("n_critics", "policy_delay", "target_policy_noise", "target_noise_clip")
+#: Colored noise's dimension: only when asked for (a space file naming it, or ``default_space(colored=True)``), with
+#: ``colored`` added to ``noise_type``'s choices
+COLORED_DIMENSIONS = ("noise_beta",)
+#: The ``noise_type`` that ``noise_beta`` is sampled for
+COLORED_NOISE_TYPE = "colored"
 #: Dimensions that set a key of ``policy_kwargs`` (the entry's other ``policy_kwargs`` are kept)
 POLICY_KWARGS_DIMENSIONS = ("net_arch", "n_critics")
 NOT_SEARCHABLE = {
@@ -220,6 +239,7 @@ def default_dimensions() -> list[Dimension]:
         Dimension("noise_type", "categorical", choices=("normal", "ornstein-uhlenbeck")),
         Dimension("noise_std", "float", 0.05, 0.5),
         Dimension("noise_theta", "float", 0.05, 1.0, log=True, when=("noise_type", ("ornstein-uhlenbeck",))),
+        Dimension("noise_beta", "float", 0.0, MAX_BETA, when=("noise_type", (COLORED_NOISE_TYPE,))),
         Dimension("noise_schedule", "categorical", choices=("constant", "linear", "cosine")),
         Dimension("noise_floor", "float", 0.0, 0.5, when=("noise_schedule", decaying)),
         Dimension("n_sampled_goal", "int", 1, 5),
@@ -354,8 +374,12 @@ class SearchSpace:
                 her[name] = value
             else:
                 out[name] = value
-        if out.get("noise_type") == "normal":
-            out["noise_theta"] = None  # an entry's OU theta does not apply to Gaussian noise
+        if out.get("noise_type") is not None:
+            # An entry's OU theta does not apply to another noise, nor colored noise's keys to a noise not colored:
+            # removed where the entry or the space has them
+            for key, kinds in NOISE_KEYS.items():
+                if out["noise_type"] not in kinds and key not in params and (key in self or base.get(key) is not None):
+                    out[key] = None
         if policy:
             out["policy_kwargs"] = _merge_kwargs(base.get("policy_kwargs"), policy, "policy_kwargs")
         if her:
@@ -375,16 +399,28 @@ def uses_her(config: ZooConfig | None) -> bool:
     return buffer is not None and buffer.__name__ == "HerReplayBuffer"
 
 
-def default_space(her: bool = False, td3: bool = False) -> SearchSpace:
+def with_colored_noise(dimension: Dimension) -> Dimension:
+    """:return: ``noise_type``'s dimension with ``colored`` among its choices"""
+    if COLORED_NOISE_TYPE in dimension.choices:
+        return dimension
+    return Dimension(
+        dimension.name, "categorical", choices=(*dimension.choices, COLORED_NOISE_TYPE), when=dimension.when
+    )
+
+
+def default_space(her: bool = False, td3: bool = False, colored: bool = False) -> SearchSpace:
     """
     :param her: include HER's dimensions (``n_sampled_goal``, ``goal_selection_strategy``)
     :param td3: include TD3's options (:data:`TD3_DIMENSIONS`)
+    :param colored: include colored noise: ``colored`` among ``noise_type``'s choices, and ``noise_beta``
     :return: the default DDPG search space
     """
     dims = [
-        d
+        with_colored_noise(d) if colored and d.name == "noise_type" else d
         for d in default_dimensions()
-        if (her or d.name not in HER_DIMENSIONS) and (td3 or d.name not in TD3_DIMENSIONS)
+        if (her or d.name not in HER_DIMENSIONS)
+        and (td3 or d.name not in TD3_DIMENSIONS)
+        and (colored or d.name not in COLORED_DIMENSIONS)
     ]
     return SearchSpace(tuple(dims))
 

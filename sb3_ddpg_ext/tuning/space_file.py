@@ -11,6 +11,8 @@ from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, load_hyperparams_file
 from sb3_ddpg_ext.tuning.space import (
+    COLORED_DIMENSIONS,
+    COLORED_NOISE_TYPE,
     HER_DIMENSIONS,
     INT_KEYS,
     NOT_SEARCHABLE,
@@ -22,6 +24,7 @@ from sb3_ddpg_ext.tuning.space import (
     arch_name,
     default_dimensions,
     uses_her,
+    with_colored_noise,
 )
 
 __all__ = ["load_space"]
@@ -92,8 +95,8 @@ def load_space(
     if not her:
         for name in HER_DIMENSIONS:
             dims.pop(name)
-    # TD3's options are off unless the file names them ({}: their default range)
-    optional = {name: dims.pop(name) for name in TD3_DIMENSIONS}
+    # TD3's options and colored noise are off unless the file names them ({}: their default range)
+    optional = {name: dims.pop(name) for name in (*TD3_DIMENSIONS, *COLORED_DIMENSIONS)}
     fixed: list[str] = []
     where = None if path is None else str(path)
     changes = {} if path is None else load_hyperparams_file(path)
@@ -123,6 +126,8 @@ def load_space(
             if name in ("net_arch", "noise_schedule", "noise_type", "goal_selection_strategy"):
                 raise HyperparamsError("give choices for this dimension", file=where, key=name)
             dims[name] = _numeric(name, spec, old, where or "")
+    if "noise_beta" in dims:
+        _colored_noise_type(dims, changes, config, where)
     # A dimension copying or conditioned on one that is not searched is not searched either
     for name, dim in list(dims.items()):
         if (dim.same_as is not None and dim.same_as not in dims) or (dim.when is not None and dim.when[0] not in dims):
@@ -138,6 +143,32 @@ def load_space(
     if config is not None:
         _probe(space, config, where)
     return space
+
+
+def _colored_noise_type(
+    dims: dict[str, Dimension], changes: Mapping[str, Any], config: ZooConfig | None, where: str | None
+) -> None:
+    """``noise_beta`` is searched: ``noise_type`` must be able to be colored (its default choices gain it)."""
+    beta = dims["noise_beta"]
+    if "noise_type" in dims:
+        if COLORED_NOISE_TYPE in dims["noise_type"].choices:
+            return
+        if "noise_type" in changes:
+            raise HyperparamsError(
+                f"noise_beta is sampled for noise_type {COLORED_NOISE_TYPE!r} only: add it to noise_type's choices",
+                file=where,
+                key="noise_beta",
+            )
+        dims["noise_type"] = with_colored_noise(dims["noise_type"])
+    elif config is not None:  # noise_type fixed to the entry's
+        if config.noise_type != COLORED_NOISE_TYPE:
+            raise HyperparamsError(
+                f"noise_beta is searched for noise_type {COLORED_NOISE_TYPE!r} only, and noise_type is fixed to the "
+                f"entry's {config.noise_type!r}",
+                file=where,
+                key="noise_beta",
+            )
+        dims["noise_beta"] = Dimension(beta.name, beta.kind, beta.low, beta.high, log=beta.log)  # every trial
 
 
 def _probe(space: SearchSpace, config: ZooConfig, where: str | None) -> None:
@@ -161,6 +192,9 @@ def _probe_values(space: SearchSpace, config: ZooConfig, where: str | None, firs
             params = {**first, dim.name: value}
             if dim.when is not None and params.get(dim.when[0]) not in dim.when[1]:
                 params[dim.when[0]] = dim.when[1][0]
+            for other in space.dimensions:  # what a trial with this value samples too (noise_beta for colored)
+                if other.when is not None and other.name not in params and params.get(other.when[0]) in other.when[1]:
+                    params[other.name] = other.low if other.kind in ("float", "int") else other.choices[0]
             try:
                 config.with_overrides(space.to_overrides(params, config.hyperparams))
             except HyperparamsError as error:

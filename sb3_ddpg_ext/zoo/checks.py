@@ -137,7 +137,15 @@ def check_train_arguments(arguments: list[str]) -> None:
         source = f"{conf} with trial {peek.trial_id} of study {peek.study_name!r}"
     hyperparams.update(overrides)
     algo_class = DDPG if algo == ALGO_KEY else ALGOS[algo]
-    parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
+    config = parse_entry(hyperparams, env_id, algo=algo_class, file=source, entry=entry)
+    if config.noise_type in ("colored", "pink"):  # the Zoo would stop on it with "Unknown noise type"
+        raise HyperparamsError(
+            f"the RL Zoo builds the action noise itself, of types 'normal' and 'ornstein-uhlenbeck' only: train "
+            f"{config.noise_type} noise with sb3-ddpg-ext train (or tune, compare)",
+            file=source,
+            entry=entry,
+            key="noise_type",
+        )
 
 
 def check_enjoy_arguments(arguments: list[str]) -> None:
