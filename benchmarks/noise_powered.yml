@@ -7,6 +7,8 @@
 #   gauss-match   Gaussian with OU's stationary std, sigma / sqrt(theta * (2 - theta * dt)) = 1.1709, so that against
 #                 ou-const only the correlation differs, not the size
 #   ou-const      OU, constant;  ou-sched: OU with the schedule (the tuned entry itself)
+#   pink-const    pink noise (colored, beta 1; a fresh sequence per episode, horizon 999: MountainCar's time limit)
+#                 with std sigma at every step, the size of gauss-const;  pink-sched: the same with the schedule
 gauss-const:
   noise_type: 'normal'
   noise_theta: null
@@ -22,3 +24,10 @@ ou-const:
 ou-sched:
   noise_type: 'ornstein-uhlenbeck'
   noise_schedule: 'lin_1_0.27898380333790196'
+pink-const:
+  noise_type: 'pink'
+  noise_theta: null
+  noise_schedule: null
+pink-sched:
+  noise_type: 'pink'
+  noise_theta: null
