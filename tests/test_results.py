@@ -6,6 +6,7 @@ budget, the README's tune and compare examples, the report's time to a threshold
 
 import importlib.util
 import json
+import math
 import re
 import shlex
 import shutil
@@ -322,66 +323,83 @@ def test_results_page_is_regenerated_from_the_stored_grid_alone(tmp_path):
     assert ".. list-table::" in rst and "Pendulum-v1\n^^^^" in rst
     assert "2 runs completed" not in rst and "4 runs completed of 6 planned" in rst
     assert rst.count("2/3") == 2  # cells per method
-    assert "steps to -200" in rst and "reached" in rst  # the default threshold (no --threshold here)
-    assert (
-        "Probability of improvement" in rst
-        and "Does scheduling the noise help?" in rst
-        and "python benchmarks/results_report.py --grid" in rst
-    )
-    assert re.search(r"``ddpg-ext@ou-sched`` against ``ddpg-ext@ou-const``: .*P\(sched > const\)", rst)
+    assert "steps to -200" in rst and "solved at the end" in rst  # the default threshold (no --threshold here)
+    assert "Does scheduling the noise help?" in rst and "python benchmarks/results_report.py --grid" in rst
+    assert rst.count("python benchmarks/results_report.py --grid") == 1  # the command once
+    assert re.search(r"``ddpg-ext@ou-sched`` against ``ddpg-ext@ou-const``: solved at the end 0/2 against 0/2", rst)
+    assert "Final score per seed on Pendulum-v1" in rst and "This page states" in rst
+    assert "level" not in rst.lower()
     for name in ("learning_curves", "overestimation"):
         png = docs / "_static" / "results" / f"ablation_{name}.png"
         assert png.read_bytes()[:4] == b"\x89PNG" and f"/_static/results/ablation_{name}.png" in rst
 
 
-def _summary_row(iqm: float) -> dict:
-    return {"final_return": {"iqm": [iqm, iqm - 10.0, iqm + 10.0]}, "runs": 5}
+def _records(method: str, env_id: str, finals: "list[float]", first: float = -1000.0) -> list:
+    """Runs of one method, seed i ending at finals[i] (three evaluations at the end, one before)"""
+    from sb3_ddpg_ext.compare.report import RunRecord
+
+    runs = []
+    for seed, value in enumerate(finals):
+        curve = [first, value, value, value]
+        evaluations = [{"step": 1000 * (i + 1), "mean_return": v, "bias": math.nan, "train_wall_time": i + 1.0}
+                       for i, v in enumerate(curve)]  # fmt: skip
+        results = {"final_return": value, "wall_time": 1.0, "steps_per_s": 1.0, "train_time": 4.0, "n_timesteps": 4000}
+        runs.append(RunRecord(method, env_id, seed, seed, results, evaluations))
+    return runs
 
 
-def test_the_page_says_plainly_where_ours_wins_ties_or_loses():
-    poi = {
-        "ddpg-ext": {"zoo-ddpg": [0.8, 0.6, 0.95], "zoo-td3": [0.5, 0.3, 0.7], "zoo-sac": [0.2, 0.05, 0.4]},
-    }
-    summary = {
-        "Pendulum-v1": {
-            "methods": ["ddpg-ext", "zoo-ddpg", "zoo-td3", "zoo-sac"],
-            "table": {
-                m: _summary_row(-150.0 + i) for i, m in enumerate(["ddpg-ext", "zoo-ddpg", "zoo-td3", "zoo-sac"])
-            },
-            "probability_of_improvement": poi,
-        },
-        "MountainCarContinuous-v0": {"methods": ["zoo-ddpg"], "table": {"zoo-ddpg": _summary_row(0.0)}},
-    }
-    lines = _results_report().baseline_findings(summary)
-    text = "\n".join(lines)
-    assert re.search(r"``ddpg-ext`` against ``zoo-ddpg``: .*P\(ours > SB3\) 0.80 \[0.60, 0.95\].*ours is better", text)
-    assert re.search(r"``ddpg-ext`` against ``zoo-td3``: .*\*\*level\*\*", text)
-    assert re.search(r"``ddpg-ext`` against ``zoo-sac``: .*ours is worse", text)
-    assert "MountainCarContinuous-v0: ``ddpg-ext`` has no completed cell" in text
-    assert len(lines) == 4  # every baseline ran on Pendulum-v1
-    summary["Pendulum-v1"]["methods"].remove("zoo-td3")
-    text = "\n".join(_results_report().baseline_findings(summary))
-    assert "Pendulum-v1: no completed cell yet of ``zoo-td3``" in text and "against ``zoo-td3``" not in text
+def _page_of(summary: dict, grid: str = "suite") -> str:
+    report = _results_report()
+    family = report.Family()
+    text = "\n".join(report.summary_section(family, grid, summary))
+    return text
+
+
+def test_the_page_says_where_ours_wins_loses_or_cannot_tell():
+    from sb3_ddpg_ext.compare.report import summarise
+
+    base = [-190.0 + 8.0 * i for i in range(10)]  # the seed decides most of the return, as on Pendulum-v1
+    runs = (
+        _records("ddpg-ext", "Pendulum-v1", [b + 30.0 + (i % 3) for i, b in enumerate(base)])
+        + _records("zoo-ddpg", "Pendulum-v1", base)  # ours is better on every seed
+        + _records("zoo-sac", "Pendulum-v1", [b + 60.0 + (i % 2) for i, b in enumerate(base)])  # ours is worse
+        + _records("zoo-td3", "Pendulum-v1", [b + 30.0 + 25.0 * (-1) ** i for i, b in enumerate(base)])
+    )
+    summary = summarise(runs, ["ddpg-ext", "zoo-ddpg", "zoo-td3", "zoo-sac"], reps=200)
+    report = _results_report()
+    family = report.Family()
+    part = summary["Pendulum-v1"]
+    ddpg = report.verdict_sentence(family, "suite", "Pendulum-v1", part, "ddpg-ext", "zoo-ddpg")
+    sac = report.verdict_sentence(family, "suite", "Pendulum-v1", part, "ddpg-ext", "zoo-sac")
+    td3 = report.verdict_sentence(family, "suite", "Pendulum-v1", part, "ddpg-ext", "zoo-td3")
+    assert re.search(r"final score difference 3\d\.\d+ .*paired by seed.*\*\*better\*\*", ddpg)
+    assert re.search(r"final score difference -2\d\.\d+ .*\*\*worse\*\*", sac)  # read back from (zoo-sac, ours)
+    assert "final score" in td3 and "**inconclusive with 10 seeds" in td3
+    assert "solved at the end 10/10 against 10/10" in ddpg  # -200: every run of ours ends above it
+    table = _page_of(summary)
+    assert "**better**" in table and "**worse**" in table and "level" not in (ddpg + sac + td3 + table).lower()
 
 
 def test_the_page_reads_each_rung_of_the_ladder_against_ddpg_with_td3s_settings():
-    names = ["ladder-ddpg", "ladder-cdq", "ladder-td3", "zoo-td3"]
-    table = {
-        m: {**_summary_row(-150.0), "final_bias": [b, b - 1.0, b + 1.0]} for m, b in zip(names, [9.0, 2.0, 1.0, 3.0])
-    }
-    table["ladder-td3"].pop("final_bias")
-    table["ladder-td3"]["final_bias_mean"] = 1.5  # an older summary: the mean only
-    poi = {"ladder-cdq": {"ladder-ddpg": [0.8, 0.6, 0.95]}, "ladder-td3": {"ladder-ddpg": [0.3, 0.1, 0.45]}}
-    summary = {
-        "Pendulum-v1": {"methods": names, "table": table, "probability_of_improvement": poi},
-        "InvertedPendulum-v5": {"methods": ["ladder-cdq"], "table": {"ladder-cdq": _summary_row(1000.0)}},
-    }
-    lines = _results_report().ladder_findings(summary)
+    from sb3_ddpg_ext.compare.report import summarise
+
+    base = [-300.0 + 40.0 * i for i in range(6)]
+    runs = (
+        _records("ladder-ddpg", "Pendulum-v1", base)
+        + _records("ladder-cdq", "Pendulum-v1", [b + 50.0 + i for i, b in enumerate(base)])
+        + _records("ladder-td3", "Pendulum-v1", [b - 50.0 - i for i, b in enumerate(base)])
+        + _records("zoo-td3", "Pendulum-v1", base)
+        + _records("ladder-cdq", "InvertedPendulum-v5", [1000.0] * 6)
+    )
+    summary = summarise(runs, ["ladder-ddpg", "ladder-cdq", "ladder-td3", "zoo-td3"], reps=200)
+    report = _results_report()
+    lines = report.findings(
+        report.Family(), "suite", summary, lambda m: "ladder-ddpg" if m in report.LADDER_RUNGS else None
+    )
     assert len(lines) == 2  # one per rung beside ladder-ddpg; none where ladder-ddpg did not run; zoo-td3 is no rung
     cdq, td3 = lines
-    assert "``ladder-cdq`` against ``ladder-ddpg``" in cdq and "P(rung > ladder-ddpg) 0.80 [0.60, 0.95]" in cdq
-    assert "**the change helps**; final Q bias 2.00 [1.00, 3.00] against 9.00 [8.00, 10.00]" in cdq
-    assert "**the change hurts**; final Q bias 1.50 against 9.00" in td3
+    assert "``ladder-cdq`` against ``ladder-ddpg``" in cdq and re.search(r"final score .*\*\*better\*\*", cdq)
+    assert re.search(r"final score .*\*\*worse\*\*", td3)
 
 
 @pytest.mark.slow
@@ -401,14 +419,14 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
         "difference of the means (train - held-out): 0.0 [0.0, 0.0]: contains 0: the entry REPRODUCES it\n"
     )
     text = "\n".join(report.tune_section(tmp_path / "tune"))
-    assert "Trained again with ``sb3-ddpg-ext train``" in text and "contains 0: the entry REPRODUCES" in text
-    assert "seed 2000: final" not in text and "held-out check, seeds [1]" not in text and "# cmd" not in text
-    assert "seeds [2000]" not in text and "per seed: 2000: -1.0." in text
+    assert "Trained again with ``sb3-ddpg-ext train``" in text and ".. code-block:: text" in text
+    assert "    seed 2000: final return -1.0" in text and "    contains 0: the entry REPRODUCES it" not in text
+    assert "    difference of the means (train - held-out): 0.0 [0.0, 0.0]: contains 0" in text  # as written
     check = tmp_path / "tune" / "final_check.json"
     chosen = dict(held, candidates=[dict(held, trial=7, mean=[-9.0, -9.5, -8.5]), held], chosen_by="the held-out mean")
     check.write_text(json.dumps(chosen))
     text = "\n".join(report.tune_section(tmp_path / "tune"))
-    assert "The best trial" not in text and "Chosen by the held-out mean (held-out mean of each: trial 7: " in text
+    assert "The best trial" not in text and "Chosen by ``the held-out mean`` (held-out mean of each: trial 7: " in text
     assert f"trial {held['trial']}: {report._ci(held['mean'])}; the choice used these seeds" in text
 
 
@@ -444,8 +462,22 @@ def test_check_tuned_refuses_seeds_the_search_used_and_a_budget_that_differs(tmp
     with pytest.raises(SystemExit) as exit_:
         script.main(["--env", "Pendulum-v1", "--hyperparams", str(entry), "--final-check", str(check)])
     assert exit_.value.code == 2 and "the held-out check 300" in capsys.readouterr().err
-    with pytest.raises(SystemExit, match="holds no held-out check"):
-        script.main(["--env", "Pendulum-v1", "--final-check", str(_write(tmp_path / "x.json", "{}"))])
+    for text, message in (
+        ("{}", "holds no held-out check"),
+        ("{bad", "cannot read the held-out check"),
+        (
+            json.dumps(
+                {"mean": [1, 2, "x"], "iqm": [1, 1, 1], "returns": {"1": 1.0}, "n_eval_episodes": 1, "n_timesteps": 3}
+            ),
+            "mean is not [point, low, high]",
+        ),
+    ):
+        with pytest.raises(SystemExit) as exit_:  # a bad file is exit 2, never the verdict's 1
+            script.main(["--env", "Pendulum-v1", "--final-check", str(_write(tmp_path / "x.json", text))])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        script.main(["--env", "Pendulum-v1", "--final-check", str(tmp_path / "absent.json")])
+    assert exit_.value.code == 2
 
 
 def _write(path: Path, text: str) -> Path:
@@ -474,14 +506,21 @@ def test_check_tuned_trains_with_the_train_command_and_reads_its_ci(tmp_path, ca
     assert "REPRODUCES" in out and "OUTSIDE the held-out mean's CI" in out and "reread from" in out
 
 
-def test_check_tuned_verdict_is_the_difference_of_the_means_and_reread_trains_nothing(tmp_path, capsys):
+def test_check_tuned_verdict_fails_when_seeds_collapse_and_reread_trains_nothing(tmp_path, capsys):
     script = _check_tuned()
-    # MountainCar's stored check: its mean 93.5 lies 0.2 above the held-out CI, the difference's CI contains 0
+    # MountainCar's stored check: its mean 93.5 lies 0.2 above the held-out CI: the entry reproduces it
     held = json.loads((REPO / "benchmarks/results/tune_MountainCarContinuous-v0/final_check.json").read_text())
-    same, lines = script.verdict([94.0, 93.2, 93.0, 93.0, 94.1], held)
-    assert same and "REPRODUCES" in lines[2] and "OUTSIDE" in lines[3]
-    same, lines = script.verdict([-99.9, 93.2, -99.9, 93.0, -99.9], held)  # three seeds of five fail
-    assert not same and "does NOT reproduce" in lines[2]
+    same, lines = script.verdict([94.0, 93.2, 93.0, 93.0, 94.1], held, "MountainCarContinuous-v0")
+    assert same and "REPRODUCES" in lines[4] and "OUTSIDE" in lines[5]
+    same, lines = script.verdict([-99.9, 93.2, -99.9, 93.0, -99.9], held, "MountainCarContinuous-v0")
+    assert not same and "does NOT reproduce" in lines[4] and "LOWER by more than the margin" in lines[3]
+    # InvertedPendulum's held-out check has no spread (1000 on every seed): two collapsed seeds of five break it,
+    # though Fisher's test cannot reject 2/5 against 0/5 and the old rule (the CI of the difference contains 0) held
+    ip = json.loads((REPO / "benchmarks/results/tune_InvertedPendulum-v5/final_check.json").read_text())
+    same, lines = script.verdict([1000.0, 1000.0, 1000.0, 50.0, 50.0], ip, "InvertedPendulum-v5")
+    assert not same and "not more failures" in lines[2] and "LOWER by more than the margin" in lines[3]
+    same, _ = script.verdict([1000.0] * 5, ip, "InvertedPendulum-v5")
+    assert same
     check = _final_check(tmp_path / "c.json", -2.0, 0.0, returns=(-1.0, -1.1, -0.9))
     base = ["--env", "Pendulum-v1", "--hyperparams", str(tmp_path / "missing.yml"), "--final-check", str(check)]
     log = _write(tmp_path / "log.txt", "# cmd\nseed 2000: final return -1.0\nseed 2001: final return -0.95\n")
@@ -519,15 +558,72 @@ def test_a_command_naming_part_of_a_stored_grid_runs_only_its_cells(tmp_path):
     assert states == {"ddpg-ext@ou-sched|Pendulum-v1|0": "done", "ddpg-ext@ou-const|Pendulum-v1|0": "waiting"}
 
 
-def test_the_page_reads_ou_against_gaussian_noise_with_the_runs_that_reached_the_threshold():
-    names = ["x@gauss-const", "x@ou-const", "x@ou-sched"]
-    table = {m: {**_summary_row(0.0), "threshold": {"threshold": 90.0, "reached": r, "runs": 10}} for m, r in
-             zip(names, [0, 6, 3])}  # fmt: skip
-    poi = {"x@ou-const": {"x@gauss-const": [0.45, 0.16, 0.74]}, "x@ou-sched": {"x@ou-const": [0.47, 0.2, 0.76]}}
-    summary = {"MountainCarContinuous-v0": {"methods": names, "table": table, "probability_of_improvement": poi}}
+def test_the_page_reads_ou_against_gaussian_noise_by_how_often_it_solves_the_task():
+    from sb3_ddpg_ext.compare.report import summarise
+
+    mc = "MountainCarContinuous-v0"
+    runs = (
+        _records("x@gauss-const", mc, [-0.05] * 10, first=-5.0)
+        + _records("x@ou-const", mc, [93.0] * 6 + [-1.4] * 4, first=-5.0)
+        + _records("x@ou-sched", mc, [93.0] * 3 + [-1.4] * 7, first=-5.0)
+    )
+    summary = summarise(runs, ["x@gauss-const", "x@ou-const", "x@ou-sched"], reps=200)
     report = _results_report()
-    (line,) = report.noise_type_findings(summary)  # x@ou-sched has no gauss-sched to be read against
-    assert "``x@ou-const`` against ``x@gauss-const``" in line and "P(OU > Gaussian) 0.45 [0.16, 0.74]" in line
-    assert "runs that reached 90: 6/10 against 0/10" in line and "no measurable difference" in line
-    (line,) = report.schedule_findings(summary)
-    assert "runs that reached 90: 3/10 against 6/10" in line
+    (line,) = report.findings(report.Family(), "g", summary, report._noise_partner)  # no gauss-sched beside ou-sched
+    assert "``x@ou-const`` against ``x@gauss-const``: solved at the end 6/10 against 0/10" in line
+    assert "difference 0.60 [0.20, 0.83], Fisher p = 0.011): **better**" in line
+    (line,) = report.findings(report.Family(), "g", summary, report._schedule_partner)
+    assert (
+        "solved at the end 3/10 against 6/10" in line
+        and "Fisher p = 0.37): **inconclusive with 10 seeds (about" in line
+    )
+
+
+def test_text_from_a_search_folder_never_becomes_markup(tmp_path):
+    report = _results_report()
+    folder = tmp_path / "tune_X"
+    folder.mkdir()
+    held = {
+        "trial": 3, "returns": {"1000": 1.0, "1001": 2.0}, "mean": [1.5, 1.0, 2.0], "iqm": [1.5, 1.0, 2.0],
+        "n_timesteps": 300, "n_eval_episodes": 1, "search_value": 1.0, "search_seeds": [0],
+        "chosen_by": "x``\n\n.. raw:: html\n\n   <script>alert(1)</script>\n\n.. include:: /etc/passwd\n"
+        "`link <javascript:alert(1)>`_",
+        "candidates": [{"trial": 3, "mean": [1.5, 1.0, 2.0]}],
+    }  # fmt: skip
+    (folder / "final_check.json").write_text(json.dumps(held))
+    (folder / "best_hyperparams.yml").write_text("Pendulum-v1:\n  n_timesteps: 300\n")
+    (folder / "check_tuned.txt").write_text(".. raw:: html\n\n   <script>x</script>\n")
+    text = "\n".join(report.tune_section(folder))
+    directives = [line for line in text.splitlines() if line.startswith("..")]
+    assert all(line.startswith(".. code-block::") for line in directives)  # every other ".." sits inside a literal
+    assert "    .. raw:: html" in text  # check_tuned.txt shown as written, in a literal block
+    assert "<script>alert(1)</script>" in text and "``x'' .. raw:: html <script>alert(1)</script>" in text
+    for bad, message in (
+        ({**held, "mean": "high"}, "mean is not [point, low, high]"),
+        ({**held, "returns": {"1000": "1.0"}}, "a return is not a finite number"),
+        ({k: v for k, v in held.items() if k != "trial"}, "missing trial"),
+        ([1, 2], "not a held-out check"),
+        ({**held, "trial": "3\n.. raw:: html"}, "trial is not an integer"),
+    ):
+        (folder / "final_check.json").write_text(json.dumps(bad))
+        with pytest.raises(report.ReportError, match=re.escape(message)):
+            report.tune_section(folder)
+    (folder / "final_check.json").write_text("{not json")
+    with pytest.raises(report.ReportError, match="cannot read"):
+        report.tune_section(folder)
+
+
+def test_the_page_refuses_a_bad_grid_or_folder_with_one_line_and_writes_nothing(tmp_path, capsys):
+    report = _results_report()
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    grid = tmp_path / "grid"
+    grid.mkdir()
+    (grid / "study.db").write_text("this is not a database")
+    out = docs / "results.rst"
+    assert report.main(["--grid", str(grid), "--out", str(out)]) == 2
+    assert "not an SQLite database" in capsys.readouterr().err and not out.exists()
+    assert not (docs / "_static").exists()
+    with pytest.raises(SystemExit) as exit_:
+        report.main(["--grid", str(grid), "--out", str(out), "--static", str(tmp_path / ".." / "elsewhere")])
+    assert exit_.value.code == 2 and "is not inside the page's folder" in capsys.readouterr().err
