@@ -359,10 +359,9 @@ def summarise(
             "verdicts": verdicts,
         }
     everything = [v for part in summary.values() for v in part["verdicts"]]
-    for verdict, survives in zip(
-        everything, holm([v["p_value"] if v["word"] in ("better", "worse") else math.nan for v in everything])
-    ):
-        verdict["holm"] = survives
+    # the family is every verdict of the report; only a better/worse verdict can survive it (its test rejected)
+    for verdict, rejected in zip(everything, holm([v["p_value"] for v in everything])):
+        verdict["holm"] = rejected and verdict["word"] in ("better", "worse")
     return summary
 
 
