@@ -55,6 +55,7 @@ from sb3_ddpg_ext.compare.verdicts import (
     compare_success,
     final_score,
     holm,
+    probability_of_improvement_interval,
     wilson,
 )
 
@@ -343,11 +344,12 @@ def summarise(
             for y in names:
                 if x == y:
                     continue
+                # the probability of improvement of rliable (one task), resampled in one vectorised call: rliable's
+                # own interval loops in Python, seconds a pair (verdicts.probability_of_improvement)
                 sx, sy = metric_scores(by_method[x], "final_return"), metric_scores(by_method[y], "final_return")
-                point, low, high = interval_estimate(
-                    (sx, sy), lambda a, b: np.array([metrics.probability_of_improvement(a, b)]), reps, seed
+                improvement.setdefault(x, {})[y] = probability_of_improvement_interval(
+                    sx.ravel(), sy.ravel(), reps, seed
                 )
-                improvement.setdefault(x, {})[y] = (float(point[0]), float(low[0]), float(high[0]))
         margin = margin_of(env_id, margins) if score_key == "mean_return" else SUCCESS_MARGIN
         verdicts = env_verdicts(by_method, names, success_at, margin, last_k, score_key, reps, seed)
         summary[env_id] = {

@@ -62,6 +62,8 @@ __all__ = [
     "final_score",
     "holm",
     "newcombe",
+    "probability_of_improvement",
+    "probability_of_improvement_interval",
     "seeds_for_means",
     "seeds_for_proportions",
     "wilson",
@@ -293,12 +295,24 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, axis: int = -1) -> 
     return greater + 0.5 * equal
 
 
+def probability_of_improvement_interval(
+    a: np.ndarray, b: np.ndarray, reps: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """:return: P(a > b) and its 95% percentile-bootstrap interval (the runs of each resampled independently, which
+    is rliable's stratified bootstrap for one task); ``(P, P, P)`` for a sample of one run"""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    point = float(probability_of_improvement(a, b))
+    if len(a) < 2 or len(b) < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+        return point, point, point
+    low, high = _bootstrap((a, b), probability_of_improvement, reps, seed, "percentile")
+    return point, low, high
+
+
 def _unpaired(a: np.ndarray, b: np.ndarray, reps: int, seed: int) -> dict[str, Any]:
     """P(a > b) with its bootstrap interval and the Mann-Whitney p; the difference of the means with its interval."""
     from scipy.stats import mannwhitneyu
 
-    point = float(probability_of_improvement(a, b))
-    lo, hi = _bootstrap((a, b), probability_of_improvement, reps, seed, "percentile")
+    point, lo, hi = probability_of_improvement_interval(a, b, reps, seed)
     if np.ptp(np.concatenate([a, b])) == 0:
         p = 1.0
     else:
