@@ -162,7 +162,9 @@ Swimmer-v5:
 #   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
 # Check it again: python benchmarks/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: four at 1000, seed 2004 at 50 (mean 810.0
-# [430.0, 1000.0]; the difference from the held-out mean -190.0 [-570.0, 0.0] reaches 0 only at its bound).
+# [430.0, 1000.0]): check_tuned's verdict is "does NOT reproduce" (the mean is 190 below the held-out 1000, beyond the
+# margin of 18.9); the held-out [1000.00, 1000.00] has no spread over five seeds and was not certainty: expect about
+# one seed in five to fall (1 of 10 seeds outside the search, 1 of 5 of the suite's; docs/results.rst).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedPendulum-v5:
   n_timesteps: 20000
