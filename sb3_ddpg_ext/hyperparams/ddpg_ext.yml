@@ -164,7 +164,7 @@ Swimmer-v5:
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: four at 1000, seed 2004 at 50 (mean 810.0
 # [430.0, 1000.0]): check_tuned's verdict is "does NOT reproduce" (the mean is 190 below the held-out 1000, beyond the
 # margin of 18.9); the held-out [1000.00, 1000.00] has no spread over five seeds and was not certainty: expect about
-# one seed in five to fall (1 of 10 seeds outside the search, 1 of 5 of the suite's; docs/results.rst).
+# a seed to fall now and then (1 of the 10 seeds outside the search; the suite's 5 seeds all held 1000).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
 InvertedPendulum-v5:
   n_timesteps: 20000
