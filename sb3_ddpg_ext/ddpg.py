@@ -26,7 +26,13 @@ except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
 from sb3_ddpg_ext.common import guard
-from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space, check_ddpg_arguments  # noqa: F401
+from sb3_ddpg_ext.common.arguments import (  # noqa: F401 (UnsupportedActionSpaceError importable from here)
+    ForeignPolicyError,
+    UnsupportedActionSpaceError,
+    check_action_space,
+    check_ddpg_arguments,
+    foreign_policy_message,
+)
 from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
 from sb3_ddpg_ext.common.validation import check_bool
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
@@ -56,8 +62,9 @@ class DDPG(OffPolicyAlgorithm):
     choices (separate learning rates, critic weight decay, the action entering the critic at the second layer,
     small uniform output initialisation) are one argument away, see :mod:`sb3_ddpg_ext.presets`. So are TD3's three
     changes (Fujimoto et al. 2018, https://arxiv.org/abs/1802.09477), with SB3 TD3's names: clipped double-Q
-    (``policy_kwargs=dict(n_critics=2)``), delayed policy updates (``policy_delay``) and target policy smoothing
-    (``target_policy_noise``, ``target_noise_clip``); all three give SB3's TD3 (see ``docs/algorithm.rst``).
+    (``policy_kwargs=dict(n_critics=2)``, at most 100 critics), delayed policy updates (``policy_delay``) and target
+    policy smoothing (``target_policy_noise``, ``target_noise_clip``); all three give SB3's TD3 (see
+    ``docs/algorithm.rst``).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a ``DDPGPolicy`` subclass)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -97,11 +104,13 @@ class DDPG(OffPolicyAlgorithm):
     :param max_grad_norm: clip the gradient norm of actor and critic to this value (None: no clipping)
     :param critic_loss: ``"mse"`` (SB3, the paper) or ``"huber"`` (smooth L1) for the critic's regression
     :param policy_delay: the actor and the target networks are updated once every ``policy_delay`` gradient steps
-        (counted on ``_n_updates``, as SB3's TD3); 1 (DDPG) updates them at every step, TD3 uses 2
+        (counted on ``_n_updates``, as SB3's TD3); 1 (DDPG) updates them at every step, TD3 uses 2 (at most 1000,
+        :data:`sb3_ddpg_ext.common.arguments.MAX_POLICY_DELAY`)
     :param target_policy_noise: std of the Gaussian noise added to the target policy's action in the Bellman target
-        (target policy smoothing; TD3: 0.2); 0 (DDPG) adds none and draws no random numbers
+        (target policy smoothing; TD3: 0.2); 0 (DDPG) adds none and draws no random numbers (at most 10, in units of
+        the actor's tanh output: :data:`sb3_ddpg_ext.common.arguments.MAX_TARGET_NOISE`)
     :param target_noise_clip: the target policy noise is clipped to ``[-target_noise_clip, target_noise_clip]``
-        (TD3: 0.5); only used when ``target_policy_noise > 0``
+        (TD3: 0.5, at most 10); only used when ``target_policy_noise > 0``
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param noise_schedule: multiplier of the exploration noise (``action_noise``'s scale, ``param_noise``'s target)
@@ -272,6 +281,8 @@ class DDPG(OffPolicyAlgorithm):
         self.exploration.setup(self)
 
     def _create_aliases(self) -> None:
+        if not all(hasattr(self.policy, name) for name in ("actor", "actor_target", "critic", "critic_target")):
+            raise ForeignPolicyError(foreign_policy_message(self.policy_class))
         self.actor = self.policy.actor
         self.actor_target = self.policy.actor_target
         self.critic = self.policy.critic
@@ -519,7 +530,13 @@ class DDPG(OffPolicyAlgorithm):
         :param exclude: attributes to leave out of ``data``, beyond the default ones
         :param include: attributes to save in ``data`` although excluded by default
         """
-        save_with_manifest(self, path, lambda buffer: super(DDPG, self).save(buffer, exclude=exclude, include=include))
+        save_with_manifest(
+            self,
+            path,
+            lambda buffer: super(DDPG, self).save(buffer, exclude=exclude, include=include),
+            exclude=exclude,
+            include=include,
+        )
 
     @classmethod
     def load(  # type: ignore[override]
@@ -541,7 +558,8 @@ class DDPG(OffPolicyAlgorithm):
         code: only for files you trust), as needed for SB3's own DDPG/TD3 zips and files of sb3-ddpg-ext 0.1, which
         have no manifest. Parameters as SB3's ``load``, and:
 
-        :param custom_objects: replacements for entries of ``data``; ignored when weights-only
+        :param custom_objects: values that replace those of the attributes the file's ``data`` holds (and only
+            those), as SB3's ``load`` has them; weights-only too, where they replace the manifest's values
         :param weights_only: rebuild from the manifest (default); a file without one raises
             :class:`sb3_ddpg_ext.persistence.manifest.NoManifestError`, a ``ValueError`` naming ``weights_only=False``;
             a file that asks for more than it holds, or does not match its own spaces, raises
@@ -550,6 +568,9 @@ class DDPG(OffPolicyAlgorithm):
         """
         if weights_only:
             return load_weights_only(  # type: ignore[no-any-return]
-                cls, path, env, device, print_system_info=print_system_info, force_reset=force_reset, **kwargs
+                cls, path, env, device, custom_objects, print_system_info, force_reset, **kwargs
             )
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        try:
+            return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        except ForeignPolicyError as error:  # SAC's zip, say: named with the file
+            raise ForeignPolicyError(f"{path}: {error}") from None

@@ -45,8 +45,8 @@ def linear_layers(module: nn.Module) -> list[nn.Linear]:
         (dict(max_grad_norm=0.0), "max_grad_norm"),
         (dict(critic_loss="l1"), "critic_loss"),
         (dict(policy_delay=0), "policy_delay must be at least 1, got 0"),
-        (dict(target_policy_noise=-0.2), "target_policy_noise must be non-negative, got -0.2"),
-        (dict(target_noise_clip=-0.5), "target_noise_clip must be non-negative, got -0.5"),
+        (dict(target_policy_noise=-0.2), r"target_policy_noise must be in \[0, 10\], got -0.2"),
+        (dict(target_noise_clip=-0.5), r"target_noise_clip must be in \[0, 10\], got -0.5"),
         (dict(target_policy_noise=float("nan")), "target_policy_noise must be a finite number"),
     ],
 )
@@ -140,7 +140,7 @@ def saved(tmp_path):
         (dict(tau=True), TypeError, "tau"),
         (dict(policy_delay=0), ValueError, "policy_delay must be at least 1"),
         (dict(policy_delay=True), TypeError, "policy_delay must be an integer"),
-        (dict(target_policy_noise=-1.0), ValueError, "target_policy_noise must be non-negative"),
+        (dict(target_policy_noise=-1.0), ValueError, r"target_policy_noise must be in \[0, 10\]"),
     ],
 )
 def test_load_checks_its_keyword_arguments(saved, kwargs, error, match):

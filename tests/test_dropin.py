@@ -166,3 +166,55 @@ def test_our_extra_options_survive_save_load(tmp_path):
     assert loaded._n_updates > model._n_updates
     assert loaded.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert loaded.critic.optimizer.param_groups[0]["lr"] == pytest.approx(2e-3)
+
+
+# ----- SB3's own DDPG tests with our class (tests/sb3_upstream, issue 28) ---------------------------------------------
+#: What SB3 2.9.2's seven test files hold parametrised with DDPG (test_save_load, test_her, test_dict_env, test_spaces,
+#: test_run, test_callbacks, test_identity): 33 cases, 3 of which SB3 skips itself (gSDE: SAC's only)
+UPSTREAM_DDPG_CASES = 33
+
+_PROBE = """
+import json, sys
+import pytest
+
+class Probe:
+    def pytest_collection_finish(self, session):
+        import sb3_ddpg_ext
+        self.ours = [item.nodeid for item in session.items
+                     if any(value is sb3_ddpg_ext.DDPG for value in item.callspec.params.values())]
+        self.all = [item.nodeid for item in session.items]
+
+probe = Probe()
+status = pytest.main(["--collect-only", "-q", "-p", "no:xdist", "-p", "no:cacheprovider", sys.argv[1]], plugins=[probe])
+import sb3_ddpg_ext, stable_baselines3
+print("PROBE" + json.dumps({"status": int(status), "ours": probe.ours, "all": probe.all,
+                            "restored": stable_baselines3.DDPG is not sb3_ddpg_ext.DDPG}))
+"""
+
+
+def test_sb3s_own_ddpg_tests_run_with_our_class_and_leave_sb3s_in_place():
+    """Every case tests/sb3_upstream keeps is SB3's DDPG case with our class in it, all 33 of them; SB3's DDPG is SB3's
+    again once they are imported (the rest of the suite, this file included, compares the two)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if stable_baselines3.__version__ != "2.9.2":
+        pytest.skip("tests/sb3_upstream holds SB3 2.9.2's tests")
+    assert stable_baselines3.DDPG is not sb3_ddpg_ext.DDPG and BOTH[0].__module__ == "stable_baselines3.ddpg.ddpg"
+    upstream = Path(__file__).parent / "sb3_upstream"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    result = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(upstream)], capture_output=True, text=True, env=env, timeout=300
+    )
+    line = next((line for line in result.stdout.splitlines() if line.startswith("PROBE")), None)
+    assert line is not None, result.stdout[-2000:] + result.stderr[-2000:]
+    probe = json.loads(line[len("PROBE") :])
+    assert probe["status"] == 0 and probe["restored"]
+    assert len(probe["ours"]) == len(probe["all"]) == UPSTREAM_DDPG_CASES, probe["all"]
+    files = {nodeid.split("::")[0].rsplit("/", 1)[-1] for nodeid in probe["ours"]}
+    assert files == {
+        f"test_{name}.py" for name in ("save_load", "her", "dict_env", "spaces", "run", "callbacks", "identity")
+    }

@@ -468,3 +468,224 @@ def test_the_zoo_linear_schedule_is_written_as_its_string_form(tmp_path):
     assert manifest["approximations"] and manifest["not_representable"] == []
     loaded = DDPG.load(tmp_path / "m.zip", weights_only=True)
     assert loaded.lr_schedule(0.5) == pytest.approx(5e-4)
+
+
+# --- every save/load option and every observation space of SB3's DDPG (issue 28) ------------------------------------
+
+#: Attributes a user may leave out with ``save(exclude=[...])``, the value they are given before saving (not the
+#: constructor's default), and how to read it back
+EXCLUDABLE = {
+    "verbose": (lambda m: setattr(m, "verbose", 2), lambda m: m.verbose),
+    "gamma": (lambda m: setattr(m, "gamma", 0.9), lambda m: m.gamma),
+    "learning_rate": (lambda m: setattr(m, "learning_rate", 5e-4), lambda m: m.learning_rate),
+    "tensorboard_log": (lambda m: setattr(m, "tensorboard_log", "/secret/path"), lambda m: m.tensorboard_log),
+    "action_noise": (lambda m: None, lambda m: type(m.action_noise)),
+    "exploration": (lambda m: None, lambda m: (str(m.exploration.schedule), m.exploration.scale)),
+    "num_timesteps": (lambda m: None, lambda m: m.num_timesteps),
+    "_last_obs": (lambda m: None, lambda m: None if m._last_obs is None else m._last_obs.tolist()),
+    "ep_info_buffer": (lambda m: None, lambda m: None if m.ep_info_buffer is None else list(m.ep_info_buffer)),
+    "check_finite": (lambda m: setattr(m, "check_finite", False), lambda m: m.check_finite),
+}
+
+
+def sb3_reference_and_ours(path, **load_kwargs):
+    """SB3's own load of the file (unpickling: the reference for save/load's options) and the default load."""
+    return DDPG.load(path, weights_only=False, **load_kwargs), DDPG.load(path, **load_kwargs)
+
+
+@pytest.mark.parametrize("name", list(EXCLUDABLE))
+def test_save_exclude_is_applied_as_sb3_applies_it(tmp_path, name):
+    """What ``save(exclude=...)`` leaves out of SB3's data is out of the manifest too: the constructor's default comes
+    back, as with SB3's load (which is the reference here), and the value is nowhere in the file."""
+    change, read = EXCLUDABLE[name]
+    schedule = {} if name == "action_noise" else {"noise_schedule": "lin_1_0.5"}  # (a schedule needs a noise)
+    model = trained(steps=120, action_noise=OUNoise(np.zeros(1), 0.2), **schedule)
+    change(model)
+    model.save(tmp_path / "m.zip", exclude=[name])
+    reference, ours = sb3_reference_and_ours(tmp_path / "m.zip")
+    assert read(ours) == read(reference) != read(model)
+    with zipfile.ZipFile(tmp_path / "m.zip") as archive:
+        manifest = json.loads(archive.read(MANIFEST))
+    assert name in manifest["excluded"] and name not in manifest["saved"]
+    if name == "tensorboard_log":
+        assert b"/secret/path" not in pathlib.Path(tmp_path / "m.zip").read_bytes()
+    # what is not excluded still comes back
+    np.testing.assert_array_equal(model.predict(OBS, deterministic=True)[0], ours.predict(OBS, deterministic=True)[0])
+    assert same_tensors(model.policy.state_dict(), ours.policy.state_dict())
+
+
+def test_save_include_and_load_custom_objects_as_sb3(tmp_path, capsys):
+    """SB3's test_exclude_include_saved_params, through the default (weights-only) load."""
+    model = small_model(verbose=2)
+    model.save(tmp_path / "m.zip", exclude=["verbose"])
+    assert DDPG.load(tmp_path / "m.zip").verbose == 0
+    model.save(tmp_path / "m.zip", exclude=["verbose"], include=["verbose"])
+    custom = dict(learning_rate=2e-5, dummy=1.0)
+    for loaded in sb3_reference_and_ours(tmp_path / "m.zip", custom_objects=custom, print_system_info=True):
+        assert loaded.verbose == 2 and loaded.learning_rate == 2e-5 and not hasattr(loaded, "dummy")
+        assert loaded.lr_schedule(1.0) == pytest.approx(2e-5)
+    assert "== SAVED MODEL ==" in capsys.readouterr().out
+    # a custom object replaces only what data holds: an excluded attribute keeps the constructor's default
+    model.save(tmp_path / "m.zip", exclude=["learning_rate"])
+    for loaded in sb3_reference_and_ours(tmp_path / "m.zip", custom_objects=dict(learning_rate=2e-5)):
+        assert loaded.learning_rate == 1e-3
+
+
+def test_custom_objects_apply_to_a_manifest_of_0_1_1():
+    """A manifest without the record of data's keys (0.1.1, 0.2.0): custom objects replace what SB3 saves by default."""
+    data = Path(__file__).parent / "data"
+    for loaded in sb3_reference_and_ours(data / "ddpg_v011.zip", custom_objects=dict(gamma=0.5, dummy=1)):
+        assert loaded.gamma == 0.5 and not hasattr(loaded, "dummy")
+
+
+def test_attributes_set_on_the_model_or_included_come_back_or_are_refused(tmp_path):
+    model = small_model()
+    model.note = "run 7"  # an attribute of the user's: SB3's data holds it, and SB3's load sets it
+    model.save(tmp_path / "m.zip")
+    assert all(loaded.note == "run 7" for loaded in sb3_reference_and_ours(tmp_path / "m.zip"))
+    model.obj = object()  # no plain JSON form: weights-only refuses, naming it (SB3's load unpickles it)
+    model.save(tmp_path / "m.zip")
+    with pytest.raises(ModelFileError, match=r"obj: saved in data .* as a object.*weights_only=False"):
+        DDPG.load(tmp_path / "m.zip")
+    del model.obj
+    model.learn(20)
+    model.save(tmp_path / "m.zip", include=["replay_buffer"])  # SB3's load restores the pickled buffer
+    with pytest.raises(ModelFileError, match=r"replay_buffer: .*only unpickling restores.*weights_only=False"):
+        DDPG.load(tmp_path / "m.zip")
+    assert DDPG.load(tmp_path / "m.zip", weights_only=False).replay_buffer.size() == model.replay_buffer.size()
+
+
+def test_a_hostile_attribute_cannot_shadow_a_method_or_an_object(tmp_path):
+    small_model().save(tmp_path / "m.zip")
+    for name, value in (("train", 1), ("replay_buffer", 1), ("policy_aliases", {}), ("note", [1, 2])):
+        edit_manifest(tmp_path / "m.zip", lambda m, name=name, value=value: m.update(attributes={name: value}))
+        with pytest.raises(ModelFileError, match=rf"attributes: '{name}'"):
+            DDPG.load(tmp_path / "m.zip")
+
+
+@pytest.mark.parametrize("name", ["policy_class", "observation_space", "action_space"])
+def test_a_file_saved_without_what_no_load_can_rebuild_from_is_one_clear_error(tmp_path, name):
+    small_model().save(tmp_path / "m.zip", exclude=[name])
+    with pytest.raises(ModelFileError, match=rf"saved with {name} excluded") as caught:
+        DDPG.load(tmp_path / "m.zip")
+    assert "\n" not in str(caught.value)
+    with pytest.raises(KeyError):  # SB3's own load cannot either
+        DDPG.load(tmp_path / "m.zip", weights_only=False)
+
+
+class SpaceEnv(gym.Env):
+    """An env with the observation space it is given (and a Box action), for the spaces of off-policy SB3."""
+
+    action_space = spaces.Box(-1, 1, (2,), np.float32)
+
+    def __init__(self, observation_space):
+        self.observation_space = observation_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.observation_space.seed(seed)
+        self.t = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        self.t += 1
+        return self.observation_space.sample(), -float(np.sum(np.square(action))), False, self.t >= 15, {}
+
+
+SPACES = {
+    # (SB3's one-hot preprocessing takes neither a start other than 0 nor a MultiDiscrete of two dimensions)
+    "discrete": spaces.Discrete(5),
+    "multi_discrete": spaces.MultiDiscrete([4, 3, 2]),
+    "multi_binary": spaces.MultiBinary(4),
+    "multi_binary_2d": spaces.MultiBinary([3, 2]),
+    "dict": spaces.Dict(
+        {
+            "bits": spaces.MultiBinary(4),
+            "choice": spaces.Discrete(3),
+            "counts": spaces.MultiDiscrete([3, 5]),
+            "position": spaces.Box(-1, 1, (2,), np.float32),
+        }
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(SPACES))
+def test_every_observation_space_of_off_policy_sb3_loads_weights_only(tmp_path, case):
+    space = SPACES[case]
+    env = make_vec_env(lambda: SpaceEnv(space), n_envs=2, seed=0)
+    policy = "MultiInputPolicy" if isinstance(space, spaces.Dict) else "MlpPolicy"
+    model = DDPG(policy, env, learning_starts=10, batch_size=8, buffer_size=200, seed=0, policy_kwargs=SMALL)
+    model.learn(40)
+    model.save(tmp_path / "m.zip")
+    loaded = DDPG.load(tmp_path / "m.zip")
+    obs = env.reset()
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    assert loaded.observation_space == model.observation_space
+    last = model._last_obs if isinstance(space, spaces.Dict) else {"": model._last_obs}
+    rebuilt = loaded._last_obs if isinstance(space, spaces.Dict) else {"": loaded._last_obs}
+    for key, value in last.items():
+        np.testing.assert_array_equal(rebuilt[key], value)
+        assert rebuilt[key].dtype == value.dtype
+    assert DDPG.load(tmp_path / "m.zip", env=env).observation_space == space  # the env's space matches the file's
+
+
+HOSTILE_SPACES = {
+    "nvec": ({"type": "MultiDiscrete", "nvec": {"dtype": "int64", "shape": [1], "data": [0]}}, r"nvec must be"),
+    "nvec_float": ({"type": "MultiDiscrete", "nvec": {"dtype": "float64", "shape": [1], "data": [3.0]}}, "integers"),
+    "nvec_huge": (
+        {"type": "MultiDiscrete", "nvec": {"dtype": "int64", "shape": [2], "data": [2**62, 2**62]}},
+        r"at least|do not fit",
+    ),
+    "binary_zero": ({"type": "MultiBinary", "n": 0}, r"n must be at least 1"),
+    "binary_empty": ({"type": "MultiBinary", "n": []}, r"non-empty list"),
+    "binary_huge": ({"type": "MultiBinary", "n": 10**12}, r"at least"),
+}
+
+
+@pytest.mark.parametrize("case", list(HOSTILE_SPACES))
+def test_hostile_spaces_are_refused(tmp_path, case):
+    space, message = HOSTILE_SPACES[case]
+    small_model().save(tmp_path / "m.zip")
+
+    def edit(manifest):
+        if space["type"] == "MultiDiscrete":
+            space.setdefault("dtype", "int64")
+            nvec = space["nvec"]
+            space.setdefault("start", {"dtype": "int64", "shape": nvec["shape"], "data": [0] * len(nvec["data"])})
+        manifest["observation_space"] = space
+        manifest["rollout"]["_last_obs"] = manifest["rollout"]["_last_original_obs"] = None
+
+    edit_manifest(tmp_path / "m.zip", edit)
+    with pytest.raises(ModelFileError, match=message):
+        DDPG.load(tmp_path / "m.zip")
+
+
+def test_sb3_sac_zip_unpickled_names_the_algorithm_it_holds(tmp_path):
+    from stable_baselines3 import SAC
+
+    # (a copy of SMALL: SAC's constructor writes use_sde into the policy_kwargs it is given)
+    SAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(SMALL), buffer_size=100).save(tmp_path / "sac.zip")
+    with pytest.raises(
+        ValueError, match=r"sac\.zip: .*SACPolicy, the policy of stable_baselines3\.SAC.*SAC\.load"
+    ) as e:
+        DDPG.load(tmp_path / "sac.zip", weights_only=False)
+    assert "\n" not in str(e.value) and not isinstance(e.value, AttributeError)
+    with pytest.raises(NoManifestError):  # the default load does not unpickle it at all
+        DDPG.load(tmp_path / "sac.zip")
+    # SB3's TD3 zips stay loadable (SB3's DDPG is TD3's class): TD3's policy has DDPG's four networks
+    TD3("MlpPolicy", "Pendulum-v1", policy_kwargs=SMALL, buffer_size=100).save(tmp_path / "td3.zip")
+    assert DDPG.load(tmp_path / "td3.zip", weights_only=False).critic_target is not None
+
+
+@pytest.mark.parametrize("cut", [0.25, 0.5, 0.9, 0.99, -1])
+def test_a_truncated_model_zip_is_reported_as_truncated(tmp_path, cut):
+    """A zip cut short is corrupt, not "without a manifest" (which would send its user to unpickling)."""
+    trained(steps=20).save(tmp_path / "m.zip")
+    content = (tmp_path / "m.zip").read_bytes()
+    (tmp_path / "cut.zip").write_bytes(content[: int(len(content) * cut) if cut > 0 else cut])
+    with pytest.raises(ModelFileError, match=r"cut\.zip is corrupt or truncated") as caught:
+        DDPG.load(tmp_path / "cut.zip")
+    assert not isinstance(caught.value, NoManifestError) and "weights_only=False" not in str(caught.value)
+    (tmp_path / "junk.zip").write_bytes(b"not a zip at all" * 100)
+    with pytest.raises(ModelFileError, match=r"junk\.zip is corrupt or truncated"):
+        DDPG.load(tmp_path / "junk.zip")

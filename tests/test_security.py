@@ -220,10 +220,26 @@ HOSTILE = {
     # shapes that do not fit the weights (RuntimeError from torch)
     "shape": (_set("arguments", "policy_kwargs", "dict(net_arch=[7])"), "do not fit"),
     # numbers out of range (OverflowError), deep nesting (RecursionError), junk types
-    "overflow": (_set("rollout", "_last_episode_starts", {"dtype": "int64", "shape": [1], "data": [2**70]}), ""),
+    "overflow": (
+        _set("rollout", "_last_episode_starts", {"dtype": "int64", "shape": [1], "data": [2**70]}),
+        r"_last_episode_starts: a value out of the range of int64",
+    ),
     "nesting": (_set("arguments", "policy_kwargs", "dict(a=" * 100 + "1" + ")" * 100), "nested|not allowed"),
     "types": (_set("counters", ["not", "a", "dict"]), "counters"),
     "missing": (lambda manifest: manifest.pop("exploration"), "exploration"),
+    # critics: the bound counts all of them (50 allowed by the constructor, but not held by the weights); a million is
+    # refused by the constructor's own check of n_critics
+    "n_critics": (_set("arguments", "policy_kwargs", "dict(net_arch=[8], n_critics=50)"), r"at least .*50 critic"),
+    "n_critics_million": (
+        _set("arguments", "policy_kwargs", "dict(net_arch=[8], n_critics=1000000)"),
+        r"n_critics must be at most 100, got 1000000",
+    ),
+    "policy_delay": (_set("arguments", "policy_delay", 10**18), r"policy_delay must be at most 1000"),
+    "target_policy_noise": (
+        _set("arguments", "target_policy_noise", 1e300),
+        r"target_policy_noise must be in \[0, 10\]",
+    ),
+    "target_noise_clip": (_set("arguments", "target_noise_clip", 1e300), r"target_noise_clip must be in \[0, 10\]"),
 }
 
 
@@ -238,6 +254,79 @@ def test_a_hostile_manifest_is_one_model_file_error(small_zip, tmp_path, case):
     with pytest.raises(ModelFileError, match=match) as caught:
         DDPG.load(path)
     assert "\n" not in str(caught.value) and str(path) in str(caught.value)
+
+
+def test_many_critics_are_refused_before_anything_is_allocated(small_zip, tmp_path, monkeypatch):
+    """The networks bound counts every critic, and refuses before the model is set up (a 12.8 KB zip asked for more
+    than 6 GB when it counted one)."""
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.persistence.manifest import ModelFileError
+
+    def allocate(self):
+        raise AssertionError("the networks were being built")
+
+    monkeypatch.setattr(DDPG, "_setup_model", allocate)
+    path = rewrite(small_zip, tmp_path / "critics.zip", _set("arguments", "policy_kwargs", "dict(n_critics=100)"))
+    with pytest.raises(ModelFileError, match=r"at least \d+ parameters \(actor, 100 critic\(s\)"):
+        DDPG.load(path)
+
+
+def _buffer_refusal(small_zip, tmp_path) -> str:
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.persistence.manifest import ModelFileError
+
+    path = rewrite(small_zip, tmp_path / "big.zip", _set("arguments", "buffer_size", 10**13))
+    with pytest.raises(ModelFileError, match="replay buffer") as caught:
+        DDPG.load(path)
+    return str(caught.value)
+
+
+def test_the_memory_bound_is_this_machines_memory(small_zip, tmp_path, monkeypatch):
+    """psutil (a dependency) reads it; without psutil, the POSIX page counts; without both, a bound said to be one."""
+    import configparser
+
+    import psutil
+
+    from sb3_ddpg_ext.persistence import _bounds
+
+    requires = configparser.ConfigParser()
+    requires.read(Path(__file__).parents[1] / "setup.cfg")
+    assert any(line.startswith("psutil>=") for line in requires["options"]["install_requires"].split())
+    total = psutil.virtual_memory().total
+    assert f"more than this machine's memory ({total / 2**30:.1f} GiB);" in _buffer_refusal(small_zip, tmp_path)
+
+    def broken():
+        raise OSError("cannot read /proc/meminfo")
+
+    monkeypatch.setattr(psutil, "virtual_memory", broken)
+    message = _buffer_refusal(small_zip, tmp_path)
+    assert "GiB, from os.sysconf; psutil: cannot read /proc/meminfo)" in message
+    monkeypatch.setattr(_bounds.os, "sysconf", lambda name: (_ for _ in ()).throw(ValueError(name)))
+    message = _buffer_refusal(small_zip, tmp_path)
+    assert "more than 256.0 GiB, a bound used because this machine's memory cannot be read (psutil:" in message
+
+
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"policy_kwargs": "dict(net_arch=[8], n_critics=1000000)"}, r"n_critics must be at most 100, got 1000000"),
+        ({"policy_delay": 10**18}, r"policy_delay must be at most 1000"),
+        ({"target_policy_noise": 1e300}, r"target_policy_noise must be in \[0, 10\]"),
+        ({"target_noise_clip": 1e300}, r"target_noise_clip must be in \[0, 10\]"),
+    ],
+    ids=["n_critics", "policy_delay", "target_policy_noise", "target_noise_clip"],
+)
+def test_a_hyperparameter_file_cannot_ask_for_a_million_critics(tmp_path, capsys, values, match):
+    """train with such an entry: exit 2, one line naming the value, nothing trained (the constructor's bounds)."""
+    import re
+
+    entry = tmp_path / "entry.yml"
+    base = {"n_timesteps": 200, "policy": "MlpPolicy", "learning_starts": 50, "policy_kwargs": "dict(net_arch=[8])"}
+    entry.write_text(yaml.safe_dump({"Pendulum-v1": {**base, **values}}))
+    common = ["--log-folder", str(tmp_path / "logs"), "--no-progress-bar", "--n-eval-episodes", "1"]
+    assert cli.main(["train", "--hyperparams", str(entry), *common]) == 2
+    assert re.search(match, one_line(capsys.readouterr().err))
+    assert not list((tmp_path / "logs").rglob("*.zip"))
 
 
 def test_a_buffer_the_file_asks_for_can_be_made_smaller(small_zip, tmp_path):

@@ -5,6 +5,8 @@ replay buffer, networks, envs) and a shape that does not match the weights is an
 """
 
 import itertools
+import math
+import os
 from typing import Any
 
 import numpy as np
@@ -43,31 +45,46 @@ def _widths(value: Any) -> list[int]:
     return [int(width) for width in value if isinstance(width, int) and not isinstance(width, bool) and width > 0]
 
 
-def _least_parameters(policy: str, policy_kwargs: dict[str, Any], observation_space: Any, action_space: Any) -> int:
-    """
-    A lower bound of the number of parameters of the actor and critic that ``policy_kwargs`` ask for (hidden layers
-    only, one critic, the flattened input where the policy flattens it): what the file's ``policy.pth`` must hold
-    at least, twice (the target networks).
-    """
+def _flat_features(space: Any) -> int:
+    """The number of inputs the flattening features extractor gives ``space`` (``gymnasium.spaces.flatdim``, summed
+    with Python integers so that a file's huge ``nvec`` cannot wrap around in int64)."""
     from gymnasium import spaces
 
+    if isinstance(space, spaces.Dict):
+        return sum(_flat_features(sub) for sub in space.spaces.values())
+    if isinstance(space, spaces.MultiDiscrete):
+        return sum(int(n) for n in np.ravel(space.nvec))
+    if isinstance(space, spaces.Discrete):
+        return int(space.n)
+    return math.prod(int(n) for n in space.shape or ())
+
+
+def _least_parameters(policy: str, policy_kwargs: dict[str, Any], observation_space: Any, action_space: Any) -> int:
+    """
+    A lower bound of the number of parameters of the actor and the critics that ``policy_kwargs`` ask for (hidden
+    layers only, all ``n_critics`` critics, the flattened input where the policy flattens it): what the file's
+    ``policy.pth`` must hold at least, twice (the target networks).
+    """
     arch = policy_kwargs.get("net_arch")
     if isinstance(arch, dict):
         pi, qf = _widths(arch.get("pi", [])), _widths(arch.get("qf", []))
     else:
         pi = qf = _widths(arch) if isinstance(arch, list) else []
+    n_critics = policy_kwargs.get("n_critics", 1)
+    n_critics = n_critics if isinstance(n_critics, int) and not isinstance(n_critics, bool) and n_critics > 1 else 1
     n_actions = int(np.prod(action_space.shape))
     total = 0
-    for hidden, n_out in ((pi, n_actions), (qf, 1)):
+    for hidden, n_out, copies in ((pi, n_actions, 1), (qf, 1, n_critics)):
         layers = [*hidden, n_out]
-        total += sum(a * b for a, b in itertools.pairwise(layers)) + sum(layers)
+        weights = sum(a * b for a, b in itertools.pairwise(layers)) + sum(layers)
         first = hidden[0] if hidden else n_out
         features = policy_kwargs.get("features_extractor_kwargs") or {}
         features_dim = features.get("features_dim") if isinstance(features, dict) else None
         if isinstance(features_dim, int) and not isinstance(features_dim, bool):
-            total += features_dim * first
+            weights += features_dim * first
         elif policy == "MlpPolicy" and "features_extractor_class" not in policy_kwargs:
-            total += int(spaces.flatdim(observation_space)) * first
+            weights += _flat_features(observation_space) * first
+        total += copies * weights
     return total
 
 
@@ -86,14 +103,32 @@ def _replay_buffer_bytes(model: Any) -> int:
     return rows * (observations + nbytes(model.action_space) + 3 * 4)  # rewards, dones, timeouts
 
 
-def memory_limit() -> int:
-    """:return: the most a file may ask for: this machine's memory (psutil's count), or 256 GiB without psutil"""
+#: The bound used when this machine's memory cannot be read (neither psutil nor the POSIX page counts answer)
+FALLBACK_MEMORY = 256 * 2**30
+
+
+def memory_limit() -> tuple[int, str]:
+    """
+    :return: the most a file may ask for, and how the message names it: this machine's memory as psutil reads it
+        (a dependency), else as ``os.sysconf`` counts its pages, else :data:`FALLBACK_MEMORY`, said to be a guess
+    """
     try:
         import psutil
 
-        return int(psutil.virtual_memory().total)
-    except ImportError:  # pragma: no cover - psutil comes with SB3's extras
-        return 256 * 2**30
+        total = int(psutil.virtual_memory().total)
+        return total, f"this machine's memory ({_gib(total)})"
+    except Exception as error:  # psutil missing or unable to read this system: the reading below, then the guess
+        reason = f"psutil: {' '.join(str(error).split()) or type(error).__name__}"
+    try:
+        total = int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+        if total > 0:
+            return total, f"this machine's memory ({_gib(total)}, from os.sysconf; {reason})"
+    except (AttributeError, ValueError, OSError):  # not a POSIX system
+        pass
+    return (
+        FALLBACK_MEMORY,
+        f"{_gib(FALLBACK_MEMORY)}, a bound used because this machine's memory cannot be read ({reason})",
+    )
 
 
 def _gib(n_bytes: int) -> str:
@@ -111,12 +146,12 @@ def check_bounds(model: Any, params: dict[str, Any], policy: str) -> None:
     least = 2 * _least_parameters(policy, model.policy_kwargs, model.observation_space, model.action_space)
     if least > held:
         raise ModelFileError(
-            f"its policy_kwargs and spaces ask for networks of at least {least} parameters, but its policy.pth "
-            f"holds {held}"
+            f"its policy_kwargs and spaces ask for networks of at least {least} parameters (actor, "
+            f"{model.policy_kwargs.get('n_critics', 1)} critic(s) and their targets), but its policy.pth holds {held}"
         )
-    asked, limit = _replay_buffer_bytes(model), memory_limit()
+    asked, (limit, named) = _replay_buffer_bytes(model), memory_limit()
     if asked > limit:
         raise ModelFileError(
             f"it asks for a replay buffer of {_gib(asked)} (buffer_size={model.buffer_size}, n_envs={model.n_envs}), "
-            f"more than this machine's memory ({_gib(limit)}); load it with a smaller buffer_size=..."
+            f"more than {named}; load it with a smaller buffer_size=..."
         )

@@ -95,6 +95,8 @@ def json_scalar(value: Any) -> Any:
 
 # ----- spaces --------------------------------------------------------------------------------------------------------
 def encode_space(space: spaces.Space) -> dict[str, Any]:
+    """Every observation space SB3 accepts for off-policy algorithms (Box, Discrete, MultiDiscrete, MultiBinary and
+    Dict of them), in plain JSON form."""
     if type(space) is spaces.Box:
         return {
             "type": "Box",
@@ -105,9 +107,26 @@ def encode_space(space: spaces.Space) -> dict[str, Any]:
         }
     if type(space) is spaces.Discrete:
         return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
+    if type(space) is spaces.MultiDiscrete:
+        return {
+            "type": "MultiDiscrete",
+            "nvec": encode_array(space.nvec),
+            "start": encode_array(space.start),
+            "dtype": np.dtype(space.dtype).name,
+        }
+    if type(space) is spaces.MultiBinary:
+        sizes = [int(size) for size in np.ravel(space.n)]  # MultiBinary(4) or MultiBinary([3, 2])
+        return {"type": "MultiBinary", "n": sizes if np.ndim(space.n) else sizes[0]}
     if type(space) is spaces.Dict:
         return {"type": "Dict", "spaces": {str(key): encode_space(sub) for key, sub in space.spaces.items()}}
-    raise NotRepresentableError(f"the space {space} (Box, Discrete and Dict of them only)")
+    raise NotRepresentableError(f"the space {space} (Box, Discrete, MultiDiscrete, MultiBinary and Dict of them only)")
+
+
+def _integer_array(value: Any, what: str) -> np.ndarray:
+    array = decode_array(value, what)
+    if array.dtype.kind not in "iu":
+        raise TypeError(f"{what} must be an array of integers, got dtype {array.dtype}")
+    return array
 
 
 def decode_space(value: Any, what: str) -> spaces.Space:
@@ -125,10 +144,25 @@ def decode_space(value: Any, what: str) -> spaces.Space:
         return spaces.Discrete(
             check_int(f"{what}'s n", value.get("n"), minimum=1), start=check_int(what, value["start"])
         )
+    if kind == "MultiDiscrete":
+        dtype = value.get("dtype")
+        if dtype not in DTYPES or np.dtype(dtype).kind not in "iu":
+            raise ValueError(f"{what}: dtype must be an integer dtype of {DTYPES}, got {dtype!r}")
+        nvec, start = _integer_array(value.get("nvec"), f"{what}'s nvec"), _integer_array(value.get("start"), what)
+        if nvec.shape != start.shape or not np.all(nvec > 0):
+            raise ValueError(f"{what}: nvec must be positive, of the shape of start ({nvec.shape}, {start.shape})")
+        return spaces.MultiDiscrete(nvec, dtype=np.dtype(dtype), start=start)
+    if kind == "MultiBinary":
+        n = value.get("n")
+        if not isinstance(n, list):
+            return spaces.MultiBinary(check_int(f"{what}'s n", n, minimum=1))
+        if not n:
+            raise ValueError(f"{what}: n must be a positive integer or a non-empty list of them, got []")
+        return spaces.MultiBinary([check_int(f"{what}'s n", size, minimum=1) for size in n])
     if kind == "Dict":
         members = expect(value.get("spaces"), dict, f"{what}'s spaces")
         return spaces.Dict({str(k): decode_space(v, f"{what}[{k!r}]") for k, v in members.items()})
-    raise ValueError(f"{what}: unknown space type {kind!r} (Box, Discrete, Dict)")
+    raise ValueError(f"{what}: unknown space type {kind!r} (Box, Discrete, MultiDiscrete, MultiBinary, Dict)")
 
 
 # ----- generators ----------------------------------------------------------------------------------------------------
