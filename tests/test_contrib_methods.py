@@ -27,6 +27,7 @@ from stable_baselines3 import HerReplayBuffer  # noqa: E402
 from sb3_ddpg_ext.cli import main  # noqa: E402
 from sb3_ddpg_ext.common.errors import NonFiniteError  # noqa: E402
 from sb3_ddpg_ext.common.guard import check_model  # noqa: E402
+from sb3_ddpg_ext.compare.cell import CellSpec, algo_key, check_cell_attrs  # noqa: E402
 from sb3_ddpg_ext.compare.methods import (  # noqa: E402
     ZOO_ENV_IDS,
     list_methods,
@@ -34,7 +35,6 @@ from sb3_ddpg_ext.compare.methods import (  # noqa: E402
     zoo_entry,
     zoo_entry_note,
 )
-from sb3_ddpg_ext.compare.run import CellSpec, algo_key, check_cell_attrs  # noqa: E402
 from sb3_ddpg_ext.config import HyperparamsError  # noqa: E402
 from sb3_ddpg_ext.diagnostics import QStatsCallback, critic_q_values, critic_value, evaluate_with_q  # noqa: E402
 from sb3_ddpg_ext.presets import get_preset  # noqa: E402

@@ -161,7 +161,7 @@ def test_zoo_train_enjoy_and_continue(tmp_path, capsys):
 
 
 def test_zoo_optimisation_runs_two_trials_and_reloads_one(tmp_path, monkeypatch):
-    from sb3_ddpg_ext.tuning import space
+    from sb3_ddpg_ext.config import space
 
     monkeypatch.setattr(space, "DEFAULT_NET_ARCHS", ([16], [32]))  # keep the sampled networks tiny
     storage = str(tmp_path / "study.log")
@@ -306,7 +306,7 @@ def test_hostile_command_line_values_are_rejected(tmp_path, capsys, option, valu
 
 def test_plot_train_reads_our_runs(tmp_path, capsys, monkeypatch):
     try:
-        zoo._script("plot_train")
+        zoo.handover._script("plot_train")
     except ImportError as error:
         pytest.skip(f"the Zoo's plots need its 'plots' extra: {error}")
     monkeypatch.setenv("MPLBACKEND", "Agg")

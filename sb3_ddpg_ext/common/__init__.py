@@ -8,7 +8,8 @@ module here never pulls in another):
 * :mod:`~sb3_ddpg_ext.common.arguments`: DDPG's argument checks, built on those;
 * :mod:`~sb3_ddpg_ext.common.guard`: the NaN/inf guard (losses, Q-values, weights, rewards, observations);
 * :mod:`~sb3_ddpg_ext.common.seeding`: the seeding rule of a run (:class:`~sb3_ddpg_ext.common.seeding.Seeds`);
-* :mod:`~sb3_ddpg_ext.common.safe_eval` and :mod:`~sb3_ddpg_ext.common.safe_names`: the literal parser that never
-  calls ``eval``, and the names it knows;
 * :mod:`~sb3_ddpg_ext.common.files`: atomic writes and the record of versions.
+
+``common.safe_eval`` and ``common.safe_names`` are aliases of :mod:`sb3_ddpg_ext.literals` (0.2.0's paths): the names
+the safe parser knows include the schedules, which stand on this package.
 """

@@ -3,7 +3,7 @@ The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.distrib
 trial per (method, env, seed) cell.
 
 * **Planning** (:func:`plan_grid`): each cell of the grid that has no COMPLETE, WAITING or RUNNING trial is enqueued
-  as a WAITING trial whose user attributes are the cell (:class:`~sb3_ddpg_ext.compare.run.CellSpec`: the resolved
+  as a WAITING trial whose user attributes are the cell (:class:`~sb3_ddpg_ext.compare.cell.CellSpec`: the resolved
   entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and
   a cell whose run failed is enqueued again. A cell that ran with other settings (another entry, budget or protocol)
   is an error: the study would mix two experiments.
@@ -29,7 +29,7 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_ddpg_ext.compare.run import CellError, CellSpec, run_cell
+from sb3_ddpg_ext.compare.cell import CellError, CellSpec, run_cell
 from sb3_ddpg_ext.distributed import StorageError, check_study_name, claim_study, open_storage, sqlite_lock
 
 __all__ = [
@@ -324,7 +324,7 @@ def work(
     :param log: where lines go (default: stderr)
     :param poll_interval: seconds between looks when other trials run
     :param max_runs: stop after this many runs (None: no limit)
-    :param save_models: keep each run's final model in its folder (:func:`~sb3_ddpg_ext.compare.run.run_cell`)
+    :param save_models: keep each run's final model in its folder (:func:`~sb3_ddpg_ext.compare.cell.run_cell`)
     :return: the runs this worker completed
     """
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
-from sb3_ddpg_ext.compare.bootstrap import interval_estimate
+from sb3_ddpg_ext.stats import interval_estimate
 
 __all__ = ["curve_matrix", "plot_bias", "plot_learning_curves"]
 

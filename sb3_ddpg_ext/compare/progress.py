@@ -13,8 +13,8 @@ import optuna
 from optuna.trial import TrialState
 
 from sb3_ddpg_ext.common.validation import is_number
+from sb3_ddpg_ext.compare.cell import CellSpec
 from sb3_ddpg_ext.compare.grid import cell_state, cell_trials
-from sb3_ddpg_ext.compare.run import CellSpec
 
 __all__ = ["GridProgress"]
 

@@ -38,9 +38,8 @@ from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import is_number
-from sb3_ddpg_ext.compare.bootstrap import interval_estimate
+from sb3_ddpg_ext.compare.cell import CellError, check_cell_attrs
 from sb3_ddpg_ext.compare.grid import cell_trials
-from sb3_ddpg_ext.compare.run import CellError, check_cell_attrs
 from sb3_ddpg_ext.compare.thresholds import (
     SUCCESS_MARGIN,
     margin_of,
@@ -58,6 +57,7 @@ from sb3_ddpg_ext.compare.verdicts import (
     probability_of_improvement_interval,
     wilson,
 )
+from sb3_ddpg_ext.stats import DEFAULT_REPS, interval
 
 __all__ = [
     "EVALUATION_COLUMNS",
@@ -93,7 +93,6 @@ METRICS = (
     ("wall_time", "wall time (s)"),
     ("steps_per_s", "env steps/s"),
 )
-DEFAULT_REPS = 2000
 
 
 @dataclass
@@ -221,20 +220,6 @@ def threshold_row(
     row["steps"] = interval(steps, metrics.aggregate_iqm, reps, seed) if len(steps) else nan
     row["seconds"] = interval(seconds, metrics.aggregate_iqm, reps, seed) if len(seconds) else nan
     return row
-
-
-def interval(
-    scores: np.ndarray, func: Callable[[np.ndarray], Any], reps: int = DEFAULT_REPS, seed: int = 0
-) -> tuple[float, float, float]:
-    """
-    :param scores: (runs, tasks) scores
-    :param func: the aggregate (``rliable.metrics.aggregate_iqm``...)
-    :param reps: bootstrap replications
-    :param seed: the bootstrap's seed
-    :return: point estimate, lower and upper bound of the 95% stratified-bootstrap CI
-    """
-    point, low, high = interval_estimate(scores, lambda x: np.array([func(x)]), reps, seed)
-    return float(point[0]), float(low[0]), float(high[0])
 
 
 def _fmt(value: float) -> str:

@@ -21,29 +21,26 @@ and the key, and nothing is executed. YAML tags that build Python objects (``!!p
 Every key is checked: an unknown key, a value of the wrong type or out of range, and an unknown env id are errors
 naming where they are. Numbers, booleans and choices are checked by :mod:`sb3_ddpg_ext.common.validation`, as the
 constructor's arguments are: the same ranges and messages whether a value comes from a file or from code.
-:func:`read_hyperparams` returns a :class:`ZooConfig`, which builds the envs, the action noise and the model the same
-way for every entry point of the package (``train``, ``compare``, ``tune``, the Zoo hand-over).
+:func:`read_hyperparams` returns an :class:`EntryConfig`, which builds the envs, the action noise and the model the
+same way for every entry point of the package (``train``, ``compare``, ``tune``, the Zoo hand-over).
 
-The package's modules, each importing only those above it in this list:
+The package's modules, each importing only those above it in this list (and :mod:`sb3_ddpg_ext.literals`, below
+them all: the safe parser :func:`safe_eval` and the names it knows, :data:`SAFE_NAMES`):
 
-* :mod:`~sb3_ddpg_ext.common.safe_names`: the names :func:`safe_eval` knows (:data:`SAFE_NAMES`);
-* :mod:`~sb3_ddpg_ext.common.safe_eval`: the safe parser;
 * :mod:`~sb3_ddpg_ext.config.yaml_io`: reading a file safely (:func:`load_hyperparams_file`);
 * :mod:`~sb3_ddpg_ext.config.envs`: env ids (:func:`ensure_env_registered`, :func:`missing_env_dependency`);
 * :mod:`~sb3_ddpg_ext.config.fields`: the checks of single keys;
-* :mod:`~sb3_ddpg_ext.config.entry`: :class:`ZooConfig` and :func:`parse_entry`;
-* :mod:`~sb3_ddpg_ext.config.reader`: :func:`read_hyperparams`, :func:`select_entry` and :func:`check_file`.
+* :mod:`~sb3_ddpg_ext.config.entry`: :class:`EntryConfig` (``ZooConfig`` in 0.2.0) and :func:`parse_entry`;
+* :mod:`~sb3_ddpg_ext.config.reader`: :func:`read_hyperparams`, :func:`select_entry` and :func:`check_file`;
+* :mod:`~sb3_ddpg_ext.config.space`: the search space over entries, ``tune``'s and the Zoo's ``-optimize``'s (not
+  imported here).
 
 :class:`HyperparamsError` lives in :mod:`sb3_ddpg_ext.common.errors`, below all of them.
 """
 
 from sb3_ddpg_ext.common.constants import NOISE_TYPES as NOISE_TYPES
 from sb3_ddpg_ext.common.errors import HyperparamsError
-from sb3_ddpg_ext.common.safe_eval import MAX_EXPRESSION_CHARS as MAX_EXPRESSION_CHARS
-from sb3_ddpg_ext.common.safe_eval import MAX_EXPRESSION_DEPTH as MAX_EXPRESSION_DEPTH
-from sb3_ddpg_ext.common.safe_eval import safe_eval
-from sb3_ddpg_ext.common.safe_names import SAFE_NAMES
-from sb3_ddpg_ext.config.entry import ZooConfig, parse_entry
+from sb3_ddpg_ext.config.entry import EntryConfig, ZooConfig, parse_entry
 from sb3_ddpg_ext.config.envs import ENV_PACKAGES as ENV_PACKAGES
 from sb3_ddpg_ext.config.envs import ensure_env_registered, missing_env_dependency
 from sb3_ddpg_ext.config.fields import ALLOWED_MODULES as ALLOWED_MODULES
@@ -53,11 +50,16 @@ from sb3_ddpg_ext.config.yaml_io import DEFAULT_HYPERPARAMS, default_hyperparams
 from sb3_ddpg_ext.config.yaml_io import HYPERPARAMS_DIR as HYPERPARAMS_DIR
 from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES as MAX_FILE_BYTES
 from sb3_ddpg_ext.config.yaml_io import MAX_YAML_NODES as MAX_YAML_NODES
+from sb3_ddpg_ext.literals.safe_eval import MAX_EXPRESSION_CHARS as MAX_EXPRESSION_CHARS
+from sb3_ddpg_ext.literals.safe_eval import MAX_EXPRESSION_DEPTH as MAX_EXPRESSION_DEPTH
+from sb3_ddpg_ext.literals.safe_eval import safe_eval
+from sb3_ddpg_ext.literals.safe_names import SAFE_NAMES
 
 __all__ = [
     "DEFAULT_HYPERPARAMS",
     "ENV_KEYS",
     "SAFE_NAMES",
+    "EntryConfig",
     "HyperparamsError",
     "ZooConfig",
     "check_file",

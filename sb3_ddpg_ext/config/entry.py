@@ -1,11 +1,11 @@
 """
-The checked entry (:class:`ZooConfig`) and :func:`parse_entry`, which checks every key of an entry and parses its
+The checked entry (:class:`EntryConfig`) and :func:`parse_entry`, which checks every key of an entry and parses its
 strings safely.
 
 Every key is checked: an unknown key, a value of the wrong type or out of range are errors naming where they are (the
-ranges and messages are the constructor's, from :mod:`sb3_ddpg_ext.common.validation`). A :class:`ZooConfig` builds the
-envs, the action noise and the model the same way for every entry point of the package (``train``, ``compare``,
-``tune``, the Zoo hand-over).
+ranges and messages are the constructor's, from :mod:`sb3_ddpg_ext.common.validation`). An :class:`EntryConfig`
+builds the envs, the action noise and the model the same way for every entry point of the package (``train``,
+``compare``, ``tune``, the Zoo hand-over). ``ZooConfig``, its name in 0.2.0, is an alias.
 """
 
 import os
@@ -25,7 +25,6 @@ from sb3_ddpg_ext import noise
 from sb3_ddpg_ext.common.constants import NOISE_TYPES
 from sb3_ddpg_ext.common.errors import HyperparamsError
 from sb3_ddpg_ext.common.files import to_yaml_safe
-from sb3_ddpg_ext.common.safe_eval import suggest
 from sb3_ddpg_ext.common.validation import is_integer
 from sb3_ddpg_ext.config.envs import ensure_env_registered
 from sb3_ddpg_ext.config.fields import (
@@ -46,15 +45,17 @@ from sb3_ddpg_ext.config.fields import (
     resolve_policy_class,
 )
 from sb3_ddpg_ext.ddpg import DDPG
+from sb3_ddpg_ext.literals.safe_eval import suggest
 from sb3_ddpg_ext.noise.colored import MAX_HORIZON, check_beta, check_horizon
 
-__all__ = ["ZooConfig", "parse_entry"]
+__all__ = ["EntryConfig", "ZooConfig", "parse_entry"]
 
 
 @dataclass
-class ZooConfig:
+class EntryConfig:
     """
-    A checked entry of a Zoo-format hyperparameter file, with what is needed to build envs and a model.
+    A checked entry of a hyperparameter file (the RL Zoo's format), with what is needed to build envs and a model:
+    what every command of the package runs.
 
     Build it with :func:`read_hyperparams` (from a file) or :func:`parse_entry` (from a mapping).
 
@@ -102,7 +103,7 @@ class ZooConfig:
     frame_stack: int | None = None
     callbacks: list[tuple[type, dict[str, Any]]] = field(default_factory=list)
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "ZooConfig":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "EntryConfig":
         """
         The same entry with some keys replaced (a value of None removes the key), checked again.
 
@@ -177,6 +178,10 @@ class ZooConfig:
         return yaml.safe_dump({self.env_id: to_yaml_safe(self.hyperparams)}, sort_keys=False, default_flow_style=False)
 
 
+#: 0.2.0's name of :class:`EntryConfig` (the entry every command runs, not only the Zoo's), kept for user code
+ZooConfig = EntryConfig
+
+
 def algorithm_class(algo: "str | type[BaseAlgorithm]") -> type[BaseAlgorithm]:
     """
     :param algo: an algorithm key (``"ddpg_ext"``, ``"td3"``, ``"sac"``, ``"sb3-ddpg"``; sb3-contrib's ``"tqc"``,
@@ -232,7 +237,7 @@ def parse_entry(
     algo: "str | type[BaseAlgorithm]" = "ddpg_ext",
     file: "str | os.PathLike[str] | None" = None,
     entry: str | None = None,
-) -> ZooConfig:
+) -> EntryConfig:
     """
     Check an entry's keys and values and parse its strings safely.
 
@@ -348,7 +353,7 @@ def parse_entry(
             exclude=("buffer_size", "observation_space", "action_space", "device", "n_envs", "env"),
         )
 
-    return ZooConfig(
+    return EntryConfig(
         env_id=env_id,
         algo_class=algo_class,
         hyperparams=raw,

@@ -18,7 +18,6 @@ from torch import nn
 from sb3_ddpg_ext import schedules
 from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, MAX_BUFFER_SIZE, TRAIN_IMPLS
 from sb3_ddpg_ext.common.errors import HyperparamsError
-from sb3_ddpg_ext.common.safe_eval import safe_eval, suggest
 from sb3_ddpg_ext.common.validation import (
     check_bool,
     check_choice,
@@ -27,6 +26,7 @@ from sb3_ddpg_ext.common.validation import (
     check_learning_rate,
     is_number,
 )
+from sb3_ddpg_ext.literals.safe_eval import safe_eval, suggest
 
 __all__ = ["ALLOWED_MODULES", "ENV_KEYS"]
 
@@ -250,7 +250,7 @@ REJECTED_KEYS = {
     "action_noise": "write noise_type ('normal', 'ornstein-uhlenbeck', 'colored' or 'pink') and noise_std instead",
 }
 
-#: Keys about the environment and the run, read by :class:`ZooConfig` and not passed to the algorithm (the Zoo's).
+#: Keys about the environment and the run, read by :class:`EntryConfig` and not passed to the algorithm (the Zoo's).
 ENV_KEYS = (
     "n_timesteps", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper", "frame_stack", "env_kwargs",
     "monitor_kwargs", "callback", "noise_type", "noise_std", "noise_theta", "noise_beta", "noise_horizon",

@@ -11,10 +11,10 @@ from typing import Any
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_ddpg_ext.common.errors import HyperparamsError
-from sb3_ddpg_ext.common.safe_eval import suggest
-from sb3_ddpg_ext.config.entry import ZooConfig, parse_entry
+from sb3_ddpg_ext.config.entry import EntryConfig, parse_entry
 from sb3_ddpg_ext.config.envs import ensure_env_registered
 from sb3_ddpg_ext.config.yaml_io import DEFAULT_HYPERPARAMS, load_hyperparams_file
+from sb3_ddpg_ext.literals.safe_eval import suggest
 
 __all__ = ["check_file", "read_hyperparams", "select_entry"]
 
@@ -44,7 +44,7 @@ def read_hyperparams(
     path: "str | os.PathLike[str] | None" = None,
     algo: "str | type[BaseAlgorithm]" = "ddpg_ext",
     overrides: Mapping[str, Any] | None = None,
-) -> ZooConfig:
+) -> EntryConfig:
     """
     Read the entry for ``env_id`` from a Zoo-format file, safely, and check it.
 
@@ -73,7 +73,9 @@ def read_hyperparams(
     return parse_entry(hyperparams, env_id, algo=algo, file=path, entry=entry)
 
 
-def check_file(path: "str | os.PathLike[str]", algo: "str | type[BaseAlgorithm]" = "ddpg_ext") -> dict[str, ZooConfig]:
+def check_file(
+    path: "str | os.PathLike[str]", algo: "str | type[BaseAlgorithm]" = "ddpg_ext"
+) -> dict[str, EntryConfig]:
     """
     Check every entry of a file (env ids are not required to be registered: ``default`` has none).
 

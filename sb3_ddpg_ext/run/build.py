@@ -23,7 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 
 from sb3_ddpg_ext.common.seeding import Seeds
-from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, read_hyperparams
+from sb3_ddpg_ext.config import EntryConfig, HyperparamsError, ensure_env_registered, read_hyperparams
 from sb3_ddpg_ext.presets import apply_preset
 
 __all__ = [
@@ -44,7 +44,7 @@ def resolve_config(
     preset: str | None = None,
     overrides: Mapping[str, Any] | None = None,
     algo: str = "ddpg_ext",
-) -> ZooConfig:
+) -> EntryConfig:
     """
     The checked entry a run is built from: the env's entry of a Zoo-format file (or its ``default``), a preset's
     algorithm settings in place of the entry's (the env's setup stays), then overrides.
@@ -67,7 +67,7 @@ def resolve_config(
 
 
 def make_env(
-    config: ZooConfig,
+    config: EntryConfig,
     n_envs: int | None = None,
     seed: int | None = None,
     monitor_dir: str | None = None,
@@ -122,7 +122,7 @@ def make_env(
     return env
 
 
-def probe_env(config: ZooConfig) -> spaces.Space:
+def probe_env(config: EntryConfig) -> spaces.Space:
     """
     Make the entry's env once (one env, seed 0), reset it and take one step, then close it: ``env_kwargs`` or
     wrappers the env takes but cannot run with (``g: abc``, ``render_mode: 5``) are refused here, before a run folder
@@ -168,7 +168,7 @@ def probe_env(config: ZooConfig) -> spaces.Space:
     return space
 
 
-def _check_fits_env(config: ZooConfig, env: VecEnv | gym.Env) -> None:
+def _check_fits_env(config: EntryConfig, env: VecEnv | gym.Env) -> None:
     """Policy and replay buffer choices that cannot work with the env's observation space, named by their key."""
     from stable_baselines3.common.buffers import DictReplayBuffer
 
@@ -213,7 +213,7 @@ def episode_horizon(env: VecEnv | gym.Env) -> int | None:
     return steps if isinstance(steps, int) and steps > 0 else None
 
 
-def make_model(config: ZooConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
+def make_model(config: EntryConfig, env: VecEnv | gym.Env, seed: int | None = None, **kwargs: Any) -> BaseAlgorithm:
     """
     The algorithm, built from the entry for ``env``, seeded by the rule of :class:`~sb3_ddpg_ext.common.seeding.Seeds`.
 
@@ -241,7 +241,7 @@ _PATH_ARGUMENT = re.compile(r"(path|dir|folder|file|filename|log)$")
 
 
 def make_callbacks(
-    config: ZooConfig, run_dir: "str | os.PathLike[str] | None" = None, allow_paths_outside_run: bool = False
+    config: EntryConfig, run_dir: "str | os.PathLike[str] | None" = None, allow_paths_outside_run: bool = False
 ) -> list[BaseCallback]:
     """
     The entry's callbacks, built. With a run folder, the places a callback writes to (``save_path``, ``log_path``,
@@ -289,7 +289,7 @@ class BuiltRun:
     :param eval_env: the evaluation env (None if not asked for)
     """
 
-    config: ZooConfig
+    config: EntryConfig
     seeds: Seeds
     env: VecEnv
     model: BaseAlgorithm
@@ -304,7 +304,7 @@ class BuiltRun:
 
 
 def build_run(
-    config: ZooConfig,
+    config: EntryConfig,
     seed: int = 0,
     run_dir: "str | os.PathLike[str] | None" = None,
     with_eval_env: bool = True,

@@ -181,28 +181,13 @@ class RunFolder:
         self.write_info(info)
         return info
 
-    def start(self, **info: Any) -> None:
-        """
-        Write ``run.yml`` at the start of a run: ``status: running``, the versions, the command and ``info``.
-
-        :param info: what the run is (algorithm, env, seed, ...)
-        """
-        self.write_info(
-            {
-                "status": "running",
-                **info,
-                "command": " ".join(sys.argv),
-                "started": _now(),
-                "versions": versions(),
-            }
-        )
-
     def begin(self, config: Any, seed: int, **info: Any) -> None:
         """
-        Start a run of an entry: write ``hyperparams.yml`` (the resolved entry) and ``run.yml`` (``status: running``,
-        what the run is, ``info``).
+        Begin a run of an entry: write ``hyperparams.yml`` (the resolved entry), then ``run.yml`` with
+        ``status: running``, what the run is (env, algorithm, entry and its file, seed, budget), the command, the
+        start time, the versions and ``info``.
 
-        :param config: the checked entry (a :class:`~sb3_ddpg_ext.config.ZooConfig`)
+        :param config: the checked entry (a :class:`~sb3_ddpg_ext.config.EntryConfig`)
         :param seed: the run's seed
         :param info: more to record, or values replacing the entry's (``n_timesteps``)
         """
@@ -217,7 +202,16 @@ class RunFolder:
             "seed": seed,
             "n_timesteps": config.n_timesteps,
         }
-        self.start(**{**described, **info})
+        self.write_info(
+            {
+                "status": "running",
+                **described,
+                **info,
+                "command": " ".join(sys.argv),
+                "started": _now(),
+                "versions": versions(),
+            }
+        )
 
     def complete(self, **results: Any) -> None:
         """:param results: the run's results (written under ``results``), with ``status: completed``"""
@@ -238,5 +232,5 @@ class RunFolder:
 
     # ----- hyperparams.yml
     def write_hyperparams(self, text: str) -> None:
-        """:param text: the resolved entry in the Zoo's format (:meth:`ZooConfig.to_yaml`)"""
+        """:param text: the resolved entry in the Zoo's format (:meth:`EntryConfig.to_yaml`)"""
         atomic_write_text(self.hyperparams_file, text)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+from sb3_ddpg_ext.config import EntryConfig, HyperparamsError
 from sb3_ddpg_ext.run.build import make_env
 
 __all__ = ["GOAL_KEYS", "check_goal_task", "is_goal_space"]
@@ -31,14 +31,14 @@ def is_goal_space(space: spaces.Space) -> bool:
     return isinstance(space, spaces.Dict) and all(key in space.spaces for key in GOAL_KEYS)
 
 
-def _uses_her(config: ZooConfig) -> bool:
+def _uses_her(config: EntryConfig) -> bool:
     from stable_baselines3 import HerReplayBuffer
 
     buffer = config.model_kwargs.get("replay_buffer_class")
     return isinstance(buffer, type) and issubclass(buffer, HerReplayBuffer)
 
 
-def check_goal_task(config: ZooConfig) -> bool:
+def check_goal_task(config: EntryConfig) -> bool:
     """
     Make the entry's env (one env, seed 0), reset it and take one step, and check the rules of the module's
     documentation.

@@ -21,7 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.common.errors import NonFiniteError
-from sb3_ddpg_ext.config import ZooConfig
+from sb3_ddpg_ext.config import EntryConfig
 from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint
 from sb3_ddpg_ext.run.build import BuiltRun, build_run
 from sb3_ddpg_ext.run.folder import RunFolder
@@ -44,7 +44,7 @@ class RunLifecycle:
     def __enter__(self) -> "RunLifecycle":
         return self
 
-    def build(self, config: ZooConfig, seed: int, **kwargs: Any) -> BuiltRun:
+    def build(self, config: EntryConfig, seed: int, **kwargs: Any) -> BuiltRun:
         """
         Build the run (its Monitor files and callback paths in the folder, if any).
 

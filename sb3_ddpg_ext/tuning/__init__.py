@@ -1,7 +1,7 @@
 """
 Hyperparameter search for DDPG on Optuna: ``sb3-ddpg-ext tune`` and its Python API.
 
-* :mod:`~sb3_ddpg_ext.tuning.space`: the one DDPG search space (also the RL Zoo's sampler);
+* :mod:`~sb3_ddpg_ext.config.space`: the one DDPG search space (also the RL Zoo's sampler);
 * :mod:`~sb3_ddpg_ext.tuning.space_file`: the space file, narrowing or widening it;
 * :mod:`~sb3_ddpg_ext.tuning.settings`: what a search is, its budget checks, which trials count;
 * :mod:`~sb3_ddpg_ext.tuning.objective`: one trial (checked, built on the build path, evaluated, pruned);
@@ -16,8 +16,8 @@ Storage and workers come from :mod:`sb3_ddpg_ext.distributed`, shared with the c
     print(result.best_value, result.files["best"])
 """
 
+from sb3_ddpg_ext.config.space import Dimension, SearchSpace, default_space
 from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, counts
-from sb3_ddpg_ext.tuning.space import Dimension, SearchSpace, default_space
 from sb3_ddpg_ext.tuning.space_file import load_space
 from sb3_ddpg_ext.tuning.study import PRUNERS, SAMPLERS, TuneResult, open_study, tune
 

@@ -164,7 +164,7 @@ def held_out_result(study: Any, settings: TuneSettings, best: Any) -> "dict[str,
     import numpy as np
     from rliable import metrics
 
-    from sb3_ddpg_ext.compare.report import interval
+    from sb3_ddpg_ext.stats import interval
 
     attrs = study.user_attrs
     seeds = settings.held_out_seeds

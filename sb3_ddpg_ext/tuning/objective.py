@@ -11,7 +11,7 @@ The order matters:
    and samples the others (``trial.suggest_*`` returns a stored value, samples a missing one); nothing is built
    before the whole set is sampled and checked, so no run ever trains on a half-set;
 2. the sampled parameters become a YAML-form entry (:meth:`SearchSpace.to_overrides`), checked by the package's
-   reader (``ZooConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
+   reader (``EntryConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
    (FAILED, ``fail_reason`` in its user attributes) and stops the worker with the error, before anything is built;
 3. only then the run is built (:func:`sb3_ddpg_ext.run.build.build_run`, seeded by
    :class:`sb3_ddpg_ext.common.seeding.Seeds`), through the run lifecycle (:mod:`sb3_ddpg_ext.run.lifecycle`).
@@ -39,12 +39,12 @@ import optuna
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_ddpg_ext.common import guard
-from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
+from sb3_ddpg_ext.config import EntryConfig, HyperparamsError
+from sb3_ddpg_ext.config.space import SearchSpace
 from sb3_ddpg_ext.run.build import BuiltRun
+from sb3_ddpg_ext.run.evaluation import evaluate
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
-from sb3_ddpg_ext.run.training import evaluate
 from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, aggregate, counts, learning_starts_of
-from sb3_ddpg_ext.tuning.space import SearchSpace
 
 __all__ = ["Objective", "TrialEvaluation"]
 
@@ -122,7 +122,7 @@ class Objective:
     def __init__(
         self,
         settings: TuneSettings,
-        config: ZooConfig,
+        config: EntryConfig,
         space: SearchSpace,
         label: str,
         log: Callable[[str], None] = print,
@@ -192,7 +192,7 @@ class Objective:
         self.refused = TuningError(message)
         return float("nan")
 
-    def _train(self, trial: optuna.Trial, config: ZooConfig) -> float:
+    def _train(self, trial: optuna.Trial, config: EntryConfig) -> float:
         """
         Train the trial's seeds one after the other (each its own run), seed 0's evaluations reported to the pruner;
         :return: the aggregate of the seeds' final returns
@@ -213,7 +213,7 @@ class Objective:
         return aggregate(list(returns.values()), settings.trial_aggregate)
 
     def train_seed(
-        self, trial: "optuna.Trial | None", config: ZooConfig, seed: int, evaluate_every: bool = True
+        self, trial: "optuna.Trial | None", config: EntryConfig, seed: int, evaluate_every: bool = True
     ) -> float:
         """
         One seed's run, evaluated every ``eval_freq`` steps once learning has started and at the end.

@@ -1,16 +1,16 @@
 """
-The space file: the default search space (:mod:`sb3_ddpg_ext.tuning.space`) narrowed, widened or fixed from a YAML
+The space file: the default search space (:mod:`sb3_ddpg_ext.config.space`) narrowed, widened or fixed from a YAML
 file read by the package's safe reader (:func:`sb3_ddpg_ext.config.load_hyperparams_file`: PyYAML's safe loader, no
 Python tags, nothing evaluated), and checked against the entry trials start from. The format is documented in
-:mod:`sb3_ddpg_ext.tuning.space`.
+:mod:`sb3_ddpg_ext.config.space`.
 """
 
 import os
 from collections.abc import Mapping
 from typing import Any
 
-from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, load_hyperparams_file
-from sb3_ddpg_ext.tuning.space import (
+from sb3_ddpg_ext.config import EntryConfig, HyperparamsError, load_hyperparams_file
+from sb3_ddpg_ext.config.space import (
     COLORED_DIMENSIONS,
     COLORED_NOISE_TYPE,
     HER_DIMENSIONS,
@@ -79,7 +79,7 @@ def _categorical(name: str, choices: Any, old: Dimension | None, where: str) -> 
 
 
 def load_space(
-    path: "str | os.PathLike[str] | None" = None, config: ZooConfig | None = None, her: bool | None = None
+    path: "str | os.PathLike[str] | None" = None, config: EntryConfig | None = None, her: bool | None = None
 ) -> SearchSpace:
     """
     The default space changed by a space file, and checked against the entry trials start from.
@@ -146,7 +146,7 @@ def load_space(
 
 
 def _colored_noise_type(
-    dims: dict[str, Dimension], changes: Mapping[str, Any], config: ZooConfig | None, where: str | None
+    dims: dict[str, Dimension], changes: Mapping[str, Any], config: EntryConfig | None, where: str | None
 ) -> None:
     """``noise_beta`` is searched: ``noise_type`` must be able to be colored (its default choices gain it)."""
     beta = dims["noise_beta"]
@@ -171,7 +171,7 @@ def _colored_noise_type(
         dims["noise_beta"] = Dimension(beta.name, beta.kind, beta.low, beta.high, log=beta.log)  # every trial
 
 
-def _probe(space: SearchSpace, config: ZooConfig, where: str | None) -> None:
+def _probe(space: SearchSpace, config: EntryConfig, where: str | None) -> None:
     """Try every bound and choice of each dimension on the entry (the others at their first value)."""
     first: dict[str, Any] = {}
     for dim in space.dimensions:
@@ -183,7 +183,7 @@ def _probe(space: SearchSpace, config: ZooConfig, where: str | None) -> None:
         _probe_values(space, config, where, {} if alone else first)
 
 
-def _probe_values(space: SearchSpace, config: ZooConfig, where: str | None, first: dict[str, Any]) -> None:
+def _probe_values(space: SearchSpace, config: EntryConfig, where: str | None, first: dict[str, Any]) -> None:
     for dim in space.dimensions:
         if dim.kind == "same":
             continue

@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import check_int, check_seed
-from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, parse_entry
+from sb3_ddpg_ext.config import EntryConfig, HyperparamsError, parse_entry
 from sb3_ddpg_ext.config.entry import algorithm_class
 from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES, safe_load_yaml
 from sb3_ddpg_ext.diagnostics import EvaluationResult, OverestimationCallback
@@ -43,7 +43,7 @@ class CellError(HyperparamsError):
     """A stored cell that does not pass the command line's rules (a shared database anyone may write to)."""
 
 
-def algo_key(config: ZooConfig) -> str:
+def algo_key(config: EntryConfig) -> str:
     """:return: the key of the config's algorithm (one of :data:`ALGO_KEYS`)"""
     for key in ALGO_KEYS:  # the reader's own table of keys (sb3_ddpg_ext.config.entry.algorithm_class)
         if config.algo_class is algorithm_class(key):
@@ -62,7 +62,7 @@ class CellSpec:
     :param env_id: the env
     :param seed: the seed
     :param algo: the algorithm key (:data:`ALGO_KEYS`)
-    :param hyperparams_yaml: the resolved entry (:meth:`ZooConfig.to_yaml`)
+    :param hyperparams_yaml: the resolved entry (:meth:`EntryConfig.to_yaml`)
     :param source: where the entry came from (file and entry name)
     :param n_timesteps: the budget
     :param eval_freq: evaluate every this many env steps
@@ -97,7 +97,7 @@ class CellSpec:
         """
         return cls(**check_cell_attrs(attrs))
 
-    def config(self) -> ZooConfig:
+    def config(self) -> EntryConfig:
         """:return: the entry, checked again by the reader"""
         if self.algo not in ALGO_KEYS:
             raise CellError(f"unknown algorithm key {self.algo!r} in the study: expected one of {ALGO_KEYS}")
