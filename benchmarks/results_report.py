@@ -190,7 +190,9 @@ def _short(verdict: Mapping[str, Any] | None) -> str:
     return f"inconclusive (~{need} seeds)" if need else "inconclusive"
 
 
-def verdict_sentence(family: Family, grid: str, env_id: str, part: Mapping[str, Any], a: str, b: str) -> str:
+def verdict_sentence(
+    family: Family, grid: str, env_id: str, part: Mapping[str, Any], a: str, b: str, with_bias: bool = False
+) -> str:
     """
     :return: one finding: ``a`` against ``b`` on an env, question by question (success where the env has a
         threshold, the final score paired by seed, the steps to the threshold, the area under the curve)
@@ -221,6 +223,8 @@ def verdict_sentence(family: Family, grid: str, env_id: str, part: Mapping[str, 
             f"{metric} difference {_difference(verdict)} ({how}, p = {_p(verdict['p_value'])}{extra}): "
             f"**{verdict['phrase']}**{_holm_mark(family, grid, env_id, verdict)}"
         )
+    if with_bias and "final_bias" in x and "final_bias" in y:  # TD3's changes are meant to lower it
+        said.append(f"final Q bias {_ci(x['final_bias'])} against {_ci(y['final_bias'])}")
     return f"* {env_id}, ``{a}`` against ``{b}``: " + "; ".join(said) + "."
 
 
@@ -233,9 +237,18 @@ def _pairs(summary: Mapping[str, Any], partner: Callable[[str], str | None]) -> 
     ]
 
 
-def findings(family: Family, grid: str, summary: Mapping[str, Any], partner: Callable[[str], str | None]) -> list[str]:
+def findings(
+    family: Family,
+    grid: str,
+    summary: Mapping[str, Any],
+    partner: Callable[[str], str | None],
+    with_bias: bool = False,
+) -> list[str]:
     """:return: one :func:`verdict_sentence` per method whose partner ran on the same env"""
-    return [verdict_sentence(family, grid, env_id, summary[env_id], a, b) for env_id, a, b in _pairs(summary, partner)]
+    return [
+        verdict_sentence(family, grid, env_id, summary[env_id], a, b, with_bias)
+        for env_id, a, b in _pairs(summary, partner)
+    ]
 
 
 #: Our method and the baselines it is read against, in the suite
@@ -325,11 +338,11 @@ def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def seed_table(env_id: str, part: Mapping[str, Any], scores: Mapping[tuple[str, int], float]) -> list[str]:
-    """:return: the per-seed final scores of one env (rows: seeds; columns: methods)"""
+def seed_table(env_id: str, part: Mapping[str, Any], scores: Mapping[tuple[str, str, int], float]) -> list[str]:
+    """:return: the per-seed final scores of one env (rows: seeds; columns: methods), ``scores`` by env, method, seed"""
     names = part["methods"]
     seeds = sorted({s for m in names for s in part["table"][m]["seeds"]})
-    rows = [[str(s), *[_fmt(scores.get((m, s))) for m in names]] for s in seeds]
+    rows = [[str(s), *[_fmt(scores.get((env_id, m, s))) for m in names]] for s in seeds]
     return [f"Final score per seed on {env_id}:", "", *_table(["seed", *[f"``{m}``" for m in names]], rows)]
 
 
@@ -482,7 +495,7 @@ def grid_section(
         raise ReportError(f"{grid}: {error}") from None
     files = write_report(study, grid, reps=reps, last_k=last_k)
     summary = json.loads(files["summary"].read_text(encoding="utf-8"))
-    scores = {(r.method, r.seed): final_score(r.evaluations, last_k) for r in collect_runs(study)}
+    scores = {(r.env_id, r.method, r.seed): final_score(r.evaluations, last_k) for r in collect_runs(study)}
     name = grid.name
     lines = _title(f"Grid ``{name}``", "-")
     counts = cell_counts(study)
@@ -496,7 +509,7 @@ def grid_section(
         for base in BASELINES
         if base in part["methods"]
     ]
-    ladder = findings(family, name, summary, lambda m: LADDER_BASE if m in LADDER_RUNGS else None)
+    ladder = findings(family, name, summary, lambda m: LADDER_BASE if m in LADDER_RUNGS else None, with_bias=True)
     for title, found in (
         ("**Does scheduling the noise help?** (scheduled against constant)",
          findings(family, name, summary, _schedule_partner)),

@@ -102,7 +102,7 @@ def test_consistent_paired_effect_is_better_paired_only():
     # the same scores with the seeds unmatched (no shared seed): only the unpaired reading remains
     unmatched = [_run("a", env_id, s + 100, [-900.0, v, v, v]) for s, v in enumerate(shifted)]
     alone = _verdict(summarise(unmatched + b, ["a", "b"], reps=1000), env_id, "a", "b", "final score")
-    assert alone["n_pairs"] == 0 and alone["word"] != "better" or alone["p_value"] > score["p_value"]
+    assert alone["n_pairs"] == 0 and alone["p_value"] > score["p_value"]
 
 
 def test_equivalent_only_inside_the_margin():

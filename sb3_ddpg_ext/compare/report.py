@@ -457,7 +457,9 @@ def env_verdicts(
                         for side, runs in zip(times, (ra, rb))
                     ]
                     found.append(
-                        compare_continuous("env steps to the threshold", a, b, *steps, False, reps=reps, seed=seed)
+                        compare_continuous(
+                            "env steps to the threshold", a, b, steps[0], steps[1], False, reps=reps, seed=seed
+                        )
                     )
                     seconds = [
                         {
@@ -468,7 +470,14 @@ def env_verdicts(
                     ]
                     found.append(
                         compare_continuous(
-                            "training seconds to the threshold", a, b, *seconds, False, reps=reps, seed=seed
+                            "training seconds to the threshold",
+                            a,
+                            b,
+                            seconds[0],
+                            seconds[1],
+                            False,
+                            reps=reps,
+                            seed=seed,
                         )
                     )
             out += [verdict.as_dict() for verdict in found]
