@@ -418,3 +418,28 @@ def test_fetch_entries_of_our_file_set_her_in_the_zoos_format():
         entry = entries[env_id]
         assert entry["policy"] == "MultiInputPolicy" and entry["replay_buffer_class"] == "HerReplayBuffer"
         assert "goal_selection_strategy" in entry["replay_buffer_kwargs"]
+
+
+def test_the_throughput_benchmark_prints_its_table_and_the_cpu(tmp_path):
+    import subprocess
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "contrib_throughput.py"
+    command = [sys.executable, str(script), "--envs", "Pendulum-v1", "--methods", "tqc", "zoo-crossq", "--steps", "5",
+               "--warmup", "0", "--override", "policy_kwargs=dict(net_arch=[8])"]  # fmt: skip
+    out = subprocess.run(command, capture_output=True, text=True, check=True, timeout=300).stdout
+    rows = [line for line in out.splitlines() if line.startswith("Pendulum-v1 | ")]
+    assert [row.split(" | ")[1] for row in rows] == ["tqc", "zoo-crossq"]
+    assert all(float(row.split(" | ")[-1]) > 0 for row in rows)
+    assert "CPU: " in out and "load average" in out
+
+
+def test_tune_records_each_seeds_success_rate_on_a_goal_env(tmp_path, toy_file):
+    output = tmp_path / "tune"
+    args = ["tune", "--env", "GoalToy-v0", "--hyperparams", str(toy_file), "--n-trials", "1", "--n-timesteps", "100",
+            "--eval-freq", "50", "--n-eval-episodes", "2", "--seeds-per-trial", "2", "--final-seeds", "0",
+            "--n-jobs", "1", "--output", str(output), "--no-progress-bar"]  # fmt: skip
+    assert main(args) == 0
+    study = optuna.load_study(study_name=None, storage=f"sqlite:///{next(output.glob('*.db'))}")
+    trial = study.trials[0]
+    assert set(trial.user_attrs["seed_success_rates"]) == set(trial.user_attrs["seed_returns"]) == {"0", "1"}
+    assert all(0.0 <= rate <= 1.0 for rate in trial.user_attrs["seed_success_rates"].values())

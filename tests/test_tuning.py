@@ -189,7 +189,7 @@ def test_an_aggressive_pruner_prunes(tmp_path, space_file):
 def test_a_diverging_trial_fails_with_its_reason_and_the_search_goes_on(tmp_path, space_file, monkeypatch):
     import sb3_ddpg_ext.tuning.objective as objective
 
-    monkeypatch.setattr(objective, "evaluate", lambda run, n: (float("nan"), 0.0))
+    monkeypatch.setattr(objective, "evaluate", lambda run, n, **kwargs: (float("nan"), 0.0))
     result = tune(tiny(space_file, tmp_path, n_trials=2), progress=False)
     assert result.states == {"FAIL": 2} and result.n_counted == 2  # diverged trials count: they are results
     for trial in load(tiny(space_file, tmp_path)).trials:
