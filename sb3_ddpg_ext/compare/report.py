@@ -678,6 +678,7 @@ def write_report(
         "train_s_to_threshold",
         "final_score",
         "solved",
+        "final_success_rate",
     )
     run_rows = []
     for r in records:
