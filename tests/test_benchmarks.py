@@ -1,5 +1,12 @@
-"""The benchmark scripts run, on tiny settings, and print what docs/performance.rst quotes from them."""
+"""
+The benchmark scripts run, on tiny settings, and print what docs/performance.rst quotes from them; ``benchmarks/`` is
+sorted by job (``perf/``, ``experiments/``, ``report/``), its README names every script, the scripts import public
+names only, and every path of a script that the docs and the code name exists.
+"""
 
+import ast
+import importlib
+import os
 import re
 import subprocess
 import sys
@@ -7,7 +14,11 @@ from pathlib import Path
 
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+ROOT = Path(__file__).resolve().parents[1]
+BENCHMARKS = ROOT / "benchmarks" / "perf"
+#: The job folders of benchmarks/ (results/ holds what the runs left, no script)
+JOBS = ("perf", "experiments", "report")
+SCRIPTS = sorted(p for job in JOBS for p in (ROOT / "benchmarks" / job).rglob("*") if p.suffix in (".py", ".sh"))
 
 
 def test_throughput_prints_pairs_update_times_and_table():
@@ -99,3 +110,86 @@ def test_hostile_model_files_prints_each_case_refused():
     lines = re.findall(r"^(.+): zip \d+ KiB, [\d.]+ s, \+-?\d+ MiB over a \d+ MiB baseline: (.+)$", result.stdout, re.M)
     assert [name.split(" ")[0] for name, _ in lines] == ["buffer_size", "manifest"]
     assert all(outcome.startswith("ModelFileError") for _, outcome in lines), result.stdout
+
+
+def test_benchmarks_holds_its_scripts_in_job_folders_and_the_readme_names_each():
+    top = ROOT / "benchmarks"
+    assert sorted(p.name for p in top.iterdir() if p.suffix in (".py", ".sh")) == []  # no script outside a job
+    assert {p.parent.relative_to(top).parts[0] for p in SCRIPTS} == set(JOBS)
+    readme = (top / "README.md").read_text(encoding="utf-8")
+    for job in JOBS:
+        assert f"## {job}/" in readme
+        for path in (top / job).glob("*.*"):
+            assert f"`{path.name}`" in readme, f"benchmarks/README.md does not name {job}/{path.name}"
+
+
+def _private_uses(path: Path) -> list[str]:
+    """:return: each private module, name or attribute of the package the script uses, and each name it imports
+    from a module that has ``__all__`` but does not list it"""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "sb3_ddpg_ext":
+            module = node.module or ""
+            public = getattr(importlib.import_module(module), "__all__", None)
+            for alias in node.names:
+                parts = [*module.split("."), alias.name]
+                if any(part.startswith("_") for part in parts) or (public is not None and alias.name not in public):
+                    found.append(f"{module}.{alias.name}")
+        elif isinstance(node, ast.Import):
+            found += [
+                alias.name
+                for alias in node.names
+                if alias.name.split(".")[0] == "sb3_ddpg_ext" and any(p.startswith("_") for p in alias.name.split("."))
+            ]
+        elif isinstance(node, ast.Attribute) and re.match(r"_(?!_)", node.attr):
+            if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                found.append(ast.unparse(node))
+    return found
+
+
+@pytest.mark.parametrize("script", [p for p in SCRIPTS if p.suffix == ".py"], ids=lambda p: p.name)
+def test_a_benchmark_script_uses_the_package_s_public_names_only(script):
+    assert _private_uses(script) == []
+
+
+@pytest.mark.parametrize("script", [p for p in SCRIPTS if p.suffix == ".sh"], ids=lambda p: p.name)
+def test_a_shell_script_parses_and_goes_to_the_repository_root(script):
+    subprocess.run(["sh", "-n", str(script)], check=True, timeout=30)
+    text = script.read_text(encoding="utf-8")
+    found = re.search(r'^cd "\$\(dirname "\$0"\)/([./]+)" \|\| exit 2$', text, re.M)
+    if found is None:  # a script that runs where it is started (compare_first_report.sh: its output is relative)
+        assert not re.search(r"^\s*cd ", text, re.M)
+        return
+    assert (script.parent / found.group(1)).resolve() == ROOT
+
+
+def test_the_suite_refuses_a_bad_step_before_it_runs_anything():
+    env = dict(os.environ, STEP="x", PATH="/usr/bin:/bin")  # no sb3-ddpg-ext on the PATH: nothing can start
+    script = ROOT / "benchmarks" / "experiments" / "suite.sh"
+    result = subprocess.run(["sh", str(script)], capture_output=True, text=True, env=env, timeout=30)
+    assert result.returncode == 2 and result.stderr == "suite.sh: STEP is 1, 2, 3 or all\n"
+
+
+#: A path of a script, a config or a page under benchmarks/ (results/ holds data, named with placeholders)
+_REFERENCE = re.compile(r"benchmarks/(?!results/)[\w./-]*?\.(?:py|sh|yml|rst|md)\b")
+
+
+def test_every_benchmarks_path_the_docs_and_the_code_name_exists():
+    # Not CHANGELOG.md (its old entries keep the paths of their release) nor docs/results.rst, which quotes the
+    # commands of the stored checks as they were run (results/tune_<ENV>/check_tuned.txt)
+    texts = [
+        ROOT / "README.md",
+        *(p for p in (ROOT / "docs").glob("*.rst") if p.name != "results.rst"),
+        *(ROOT / "sb3_ddpg_ext").rglob("*.py"),
+        *(ROOT / "sb3_ddpg_ext").rglob("*.yml"),
+        *(ROOT / "tests").glob("*.py"),
+        ROOT / "benchmarks" / "README.md",
+        *(p for job in JOBS for p in (ROOT / "benchmarks" / job).rglob("*") if p.is_file()),
+    ]
+    missing = {
+        f"{path.relative_to(ROOT)}: {name}"
+        for path in texts
+        for name in _REFERENCE.findall(path.read_text(encoding="utf-8"))
+        if not (ROOT / name).exists()
+    }
+    assert sorted(missing) == []

@@ -423,7 +423,7 @@ def test_fetch_entries_of_our_file_set_her_in_the_zoos_format():
 def test_the_throughput_benchmark_prints_its_table_and_the_cpu(tmp_path):
     import subprocess
 
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "contrib_throughput.py"
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "perf" / "contrib_throughput.py"
     command = [sys.executable, str(script), "--envs", "Pendulum-v1", "--methods", "tqc", "zoo-crossq", "--steps", "5",
                "--warmup", "0", "--override", "policy_kwargs=dict(net_arch=[8])"]  # fmt: skip
     out = subprocess.run(command, capture_output=True, text=True, check=True, timeout=300).stdout

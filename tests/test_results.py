@@ -1,7 +1,7 @@
 """
 Issue 19's machinery: seeds per trial and the held-out final check of ``tune``, the default space fitted to the
 budget, the README's tune and compare examples, the report's time to a threshold and cell counts, method variants,
-``--save-models``, and docs/results.rst regenerated from a stored grid alone (``benchmarks/results_report.py``).
+``--save-models``, and docs/results.rst regenerated from a stored grid alone (``benchmarks/report/results_report.py``).
 """
 
 import importlib.util
@@ -33,7 +33,7 @@ VARIANTS = "ou-const:\n  noise_type: 'ornstein-uhlenbeck'\n  noise_schedule: nul
 
 
 def _results_report():
-    spec = importlib.util.spec_from_file_location("results_report", REPO / "benchmarks" / "results_report.py")
+    spec = importlib.util.spec_from_file_location("results_report", REPO / "benchmarks/report/results_report.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -324,8 +324,8 @@ def test_results_page_is_regenerated_from_the_stored_grid_alone(tmp_path):
     assert "2 runs completed" not in rst and "4 runs completed of 6 planned" in rst
     assert rst.count("2/3") == 2  # cells per method
     assert "steps to -200" in rst and "solved at the end" in rst  # the default threshold (no --threshold here)
-    assert "Does scheduling the noise help?" in rst and "python benchmarks/results_report.py --grid" in rst
-    assert rst.count("python benchmarks/results_report.py --grid") == 1  # the command once
+    assert "Does scheduling the noise help?" in rst and "python benchmarks/report/results_report.py --grid" in rst
+    assert rst.count("python benchmarks/report/results_report.py --grid") == 1  # the command once
     assert re.search(r"``ddpg-ext@ou-sched`` against ``ddpg-ext@ou-const``: solved at the end 0/2 against 0/2", rst)
     assert "Final score per seed on Pendulum-v1" in rst and "This page states" in rst
     assert "level" not in rst.lower()
@@ -431,7 +431,7 @@ def test_the_page_shows_a_searchs_held_out_check_and_entry(tmp_path):
 
 
 def _check_tuned():
-    spec = importlib.util.spec_from_file_location("check_tuned", REPO / "benchmarks" / "check_tuned.py")
+    spec = importlib.util.spec_from_file_location("check_tuned", REPO / "benchmarks" / "experiments" / "check_tuned.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

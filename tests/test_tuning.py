@@ -376,6 +376,32 @@ def test_tune_says_its_workers_and_threads_and_runs_one_thread_each(tmp_path, sp
     assert jobs_reason.startswith("the default: one per core") and "--n-jobs overrides" in jobs_reason
     assert threads == "1" and threads_reason.startswith("the default: ") and "--num-threads overrides" in threads_reason
     assert re.search(r"^worker 0: 1 PyTorch thread\(s\) \(pid \d+\)$", captured.err, re.M), captured.err
+    assert_threads_reason_holds_anywhere(threads_reason)
+
+
+def assert_threads_reason_holds_anywhere(reason: str) -> None:
+    """The default and why, in terms true on any machine: no CPU of ours, no numbers measured on it."""
+    assert "one per process" in reason and "one worker process per core" in reason, reason
+    assert "small networks" in reason and "threads beyond the free cores slow every process" in reason, reason
+    assert "docs/performance.rst" in reason, reason
+    assert not re.search(r"EPYC|Xeon|\d-core|\d+-\d+x", reason), reason
+
+
+def test_every_command_gives_the_same_reason_for_its_threads():
+    import torch as th
+
+    from sb3_ddpg_ext.cli.train import set_num_threads
+    from sb3_ddpg_ext.distributed import choose_threads
+
+    before = th.get_num_threads()
+    try:
+        line = set_num_threads(None)  # train's line
+    finally:
+        th.set_num_threads(before)
+    assert line.startswith("PyTorch: 1 thread(s) (the default: ")
+    assert_threads_reason_holds_anywhere(line)
+    assert_threads_reason_holds_anywhere(choose_threads(None)[1])  # tune's and compare's (plan_workers)
+    assert_threads_reason_holds_anywhere(plan_workers(cores=2).message)
 
 
 def test_worker_plan_defaults_and_limits():

@@ -1,6 +1,6 @@
 """
 Known-answer tests of the verdicts (issue 27), through the report's own code (``summarise`` and ``markdown`` of
-:mod:`sb3_ddpg_ext.compare.report`, which ``compare`` and ``benchmarks/results_report.py`` both use).
+:mod:`sb3_ddpg_ext.compare.report`, which ``compare`` and ``benchmarks/report/results_report.py`` both use).
 """
 
 import math

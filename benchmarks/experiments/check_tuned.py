@@ -26,7 +26,7 @@ the verdict, as information.
 The held-out check is read from the search's ``final_check.json`` (``sb3-ddpg-ext tune`` writes it beside
 ``best_hyperparams.yml``)::
 
-    python benchmarks/check_tuned.py --env Pendulum-v1 \
+    python benchmarks/experiments/check_tuned.py --env Pendulum-v1 \
         --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
 
 Exit status: 0 when the entry reproduces, 1 when it does not, 2 for a bad argument, a missing or broken
@@ -50,7 +50,7 @@ from typing import NoReturn
 import numpy as np
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/experiments/)
 #: one run's line of this script's output
 _RUN_LINE = re.compile(r"^seed (\d+): final return (-?\d+(?:\.\d+)?|nan|-?inf)$", re.MULTILINE)
 
@@ -118,9 +118,8 @@ def verdict(returns: Sequence[float], held: dict, env_id: str | None = None) -> 
     from rliable import metrics
     from scipy.stats import fisher_exact
 
-    from sb3_ddpg_ext.compare.bootstrap import interval_estimate
-    from sb3_ddpg_ext.compare.report import DEFAULT_REPS, interval
     from sb3_ddpg_ext.compare.thresholds import margin_of
+    from sb3_ddpg_ext.stats import DEFAULT_REPS, interval, interval_estimate
 
     new = np.asarray(returns, dtype=float).reshape(-1, 1)
     old = np.asarray([float(v) for v in held["returns"].values()], dtype=float).reshape(-1, 1)

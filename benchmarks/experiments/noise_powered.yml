@@ -1,8 +1,8 @@
-# The powered noise ablation's arms (issue 30; sb3-ddpg-ext compare --variants benchmarks/noise_powered.yml): each
-# is our DDPG with the entry of benchmarks/noise_powered_base.yml and only these keys changed, run as the method
-# ddpg-ext@NAME. sigma is the entry's noise_std, 0.7557 (for OU the scale of its increments, theta 0.2085, dt 0.01).
-# The scheduled arms use the tuned entry's schedule (linear from 1 to 0.279 of the scale over training); the constant
-# arms remove it (null).
+# The powered noise ablation's arms (issue 30; sb3-ddpg-ext compare --variants
+# benchmarks/experiments/noise_powered.yml): each is our DDPG with the entry of
+# benchmarks/experiments/noise_powered_base.yml and only these keys changed, run as the method ddpg-ext@NAME. sigma is
+# the entry's noise_std, 0.7557 (for OU the scale of its increments, theta 0.2085, dt 0.01). The scheduled arms use the
+# tuned entry's schedule (linear from 1 to 0.279 of the scale over training); the constant arms remove it (null).
 #   gauss-const   Gaussian, std sigma (the Zoo's reading of noise_std for both types)
 #   gauss-match   Gaussian with OU's stationary std, sigma / sqrt(theta * (2 - theta * dt)) = 1.1709, so that against
 #                 ou-const only the correlation differs, not the size

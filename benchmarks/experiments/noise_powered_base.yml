@@ -1,7 +1,8 @@
-# The entry the powered noise ablation starts from (benchmarks/noise_powered.sh, its arms in noise_powered.yml), frozen
-# here so that retuning hyperparams/ddpg_ext.yml never changes the stored grid's cells: the tuned
-# MountainCarContinuous-v0 entry of hyperparams/ddpg_ext.yml (search benchmarks/results/tune_MountainCarContinuous-v0,
-# held-out 93.5 on seeds 2000..2004) at the suite's budget, 50,000 steps. Every arm keeps all of it but the noise.
+# The entry the powered noise ablation starts from (benchmarks/experiments/noise_powered.sh, its arms in
+# noise_powered.yml), frozen here so that retuning hyperparams/ddpg_ext.yml never changes the stored grid's cells: the
+# tuned MountainCarContinuous-v0 entry of hyperparams/ddpg_ext.yml (search
+# benchmarks/results/tune_MountainCarContinuous-v0, held-out 93.5 on seeds 2000..2004) at the suite's budget, 50,000
+# steps. Every arm keeps all of it but the noise.
 MountainCarContinuous-v0:
   n_timesteps: 50000
   policy: 'MlpPolicy'

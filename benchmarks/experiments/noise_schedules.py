@@ -5,7 +5,8 @@ Each configuration trains :class:`sb3_ddpg_ext.DDPG` for a fixed budget on each 
 deterministic policy on a separate env. The table gives, per env and configuration, the mean and std over seeds of
 the final evaluation return, and the per-seed values. The results in ``docs/noise.rst`` come from::
 
-    python benchmarks/noise_schedules.py --budget Pendulum-v1=10000 --budget MountainCarContinuous-v0=20000 \\
+    python benchmarks/experiments/noise_schedules.py \\
+        --budget Pendulum-v1=10000 --budget MountainCarContinuous-v0=20000 \\
         --seeds 0 1 2 --configs ou-constant ou-linear gaussian-constant \\
         --output benchmarks/results/noise_schedules.json
 

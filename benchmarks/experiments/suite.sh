@@ -4,15 +4,15 @@
 #   1. SB3's DDPG, TD3 and SAC with the RL Zoo's settings (the env's entry of the Zoo's file, else its nearest
 #      version, else the file's default) on every env;
 #   2. our DDPG (ddpg-ext: the env's entry of hyperparams/ddpg_ext.yml) on the envs of TUNED, those whose entry is
-#      "status: tuned" with a held-out check (benchmarks/tune_suite.sh). An env joins TUNED only once its entry is
-#      tuned: a cell is what it runs, so cells of an untuned entry would block the tuned one (the grid refuses a
-#      cell that ran with other settings);
+#      "status: tuned" with a held-out check (benchmarks/experiments/tune_suite.sh). An env joins TUNED only once its
+#      entry is tuned: a cell is what it runs, so cells of an untuned entry would block the tuned one (the grid refuses
+#      a cell that ran with other settings);
 #   3. the DDPG-to-TD3 ladder (presets ladder-*, TD3's base settings, one change at a time) on every env.
 # Envs and budgets: the table below (env, training steps, evaluation frequency); docs/results.rst says why each.
 # Resumable: rerunning the same command runs only the missing cells; changing a stored budget is refused (use
 # another --output). STEP=1, 2 or 3 runs one step only.
-# Usage: sh benchmarks/suite.sh [N_JOBS]   (default 2)
-cd "$(dirname "$0")/.." || exit 2
+# Usage: sh benchmarks/experiments/suite.sh [N_JOBS]   (default 2)
+cd "$(dirname "$0")/../.." || exit 2
 BUDGETS="Pendulum-v1:20000:1000 MountainCarContinuous-v0:50000:2500 InvertedPendulum-v5:20000:1000
 InvertedDoublePendulum-v5:50000:5000"
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}

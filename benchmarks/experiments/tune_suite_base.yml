@@ -1,4 +1,4 @@
-# The entries the suite's searches (benchmarks/tune_suite.sh) started from: each env's entry of
+# The entries the suite's searches (benchmarks/experiments/tune_suite.sh) started from: each env's entry of
 # hyperparams/ddpg_ext.yml before its search replaced it with the tuned one. A stored study resumes only from the
 # entry it was made for (its user attribute holds it), so the searches read these frozen copies and rerunning
 # tune_suite.sh still finishes a stored search (missing trials or held-out seeds) after its entry was tuned.

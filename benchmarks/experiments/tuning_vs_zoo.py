@@ -14,8 +14,8 @@ over ``--n-eval-episodes`` episodes on the run's separate evaluation env. The ta
 mean and std, the training time, and the search's own cost in env steps (the tuned column spends it on top of the
 budget). The numbers in ``docs/tuning.rst`` come from (about 3 and 8 minutes on 2 busy cores)::
 
-    python benchmarks/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 6 --trial-timesteps 2000
-    python benchmarks/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 10 --trial-timesteps 5000
+    python benchmarks/experiments/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 6 --trial-timesteps 2000
+    python benchmarks/experiments/tuning_vs_zoo.py --budget 5000 --seeds 1 2 3 --n-trials 10 --trial-timesteps 5000
 """
 
 from __future__ import annotations
@@ -27,8 +27,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-from throughput import cpu_model  # benchmarks/throughput.py, beside this script
 
 #: The default space, narrowed to what a few minutes of 2 CPU cores can search: a [64, 64] network (about 2.5x
 #: faster on CPU than the Zoo's [400, 300], and what the package's tuned Pendulum-v1 entry uses), smaller batches,
@@ -76,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import torch as th
+
+    # the CPU's name, from the perf probes' helper (benchmarks/perf/throughput.py; this script is in experiments/)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    from throughput import cpu_model
 
     from sb3_ddpg_ext.config import read_hyperparams
     from sb3_ddpg_ext.tuning import TuneSettings, tune

@@ -2,7 +2,7 @@
 What a checkpoint costs: size on disk and time to write and to load, with a full replay buffer of 1M transitions on a
 MuJoCo task (HalfCheetah-v5 by default), with and without the buffer.
 
-    python benchmarks/checkpoint_cost.py [--env HalfCheetah-v5] [--buffer-size 1000000] [--net-arch 400,300]
+    python benchmarks/perf/checkpoint_cost.py [--env HalfCheetah-v5] [--buffer-size 1000000] [--net-arch 400,300]
 
 The buffer is filled with random transitions (its content does not change the cost: SB3 pickles its arrays whole),
 so the script takes seconds, not the hours of collecting a million steps.
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.env_util import make_vec_env
-from throughput import cpu_model  # benchmarks/throughput.py, beside this script
+from throughput import cpu_model  # benchmarks/perf/throughput.py, beside this script
 
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.persistence.checkpoint import load_checkpoint, save_checkpoint

@@ -17,8 +17,8 @@ are always some) are printed with the table.
 
 Example (the runs of docs/compare.rst)::
 
-    python benchmarks/contrib_throughput.py --steps 1000
-    python benchmarks/contrib_throughput.py --envs Pendulum-v1 --methods crossq --steps 300
+    python benchmarks/perf/contrib_throughput.py --steps 1000
+    python benchmarks/perf/contrib_throughput.py --envs Pendulum-v1 --methods crossq --steps 300
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@ What a small hostile model zip costs ``DDPG.load`` (weights-only, the default) b
 memory of two files made from a tiny saved model, one asking for a replay buffer of 10^15 transitions, one with a
 manifest filled up to the bound (an observation space of millions of dimensions, which the networks would need).
 
-    python benchmarks/hostile_model_files.py                 # the manifest at the bound (16 MiB)
-    python benchmarks/hostile_model_files.py --manifest-mib 1
+    python benchmarks/perf/hostile_model_files.py                 # the manifest at the bound (16 MiB)
+    python benchmarks/perf/hostile_model_files.py --manifest-mib 1
 
 Each case runs in a fresh process, so that the peak memory is its own (the baseline, torch imported and a model
 loaded, is printed first).

@@ -15,8 +15,8 @@ busy process, side by side in one run.
 
 Example (the runs in ``docs/performance.rst``)::
 
-    python benchmarks/td3_throughput.py --part td3
-    python benchmarks/td3_throughput.py --part commands
+    python benchmarks/perf/td3_throughput.py --part td3
+    python benchmarks/perf/td3_throughput.py --part commands
 """
 
 from __future__ import annotations

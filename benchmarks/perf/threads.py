@@ -12,7 +12,7 @@ pays) and the busy time over the quiet time, medians over the repeats.
 
 Example (the run in ``docs/performance.rst``, about two minutes on 2 cores)::
 
-    python benchmarks/threads.py
+    python benchmarks/perf/threads.py
 """
 
 from __future__ import annotations

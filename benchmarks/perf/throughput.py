@@ -14,7 +14,7 @@ of an env step: the ceiling for any implementation built on these matmuls.
 
 Example (the run in ``docs/performance.rst``)::
 
-    python benchmarks/throughput.py --net-arch 64,64 256,256 400,300 --steps 1000 --repeats 5
+    python benchmarks/perf/throughput.py --net-arch 64,64 256,256 400,300 --steps 1000 --repeats 5
 """
 
 from __future__ import annotations

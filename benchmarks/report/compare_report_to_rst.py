@@ -1,6 +1,6 @@
 """Turn a comparison's report.md (pipe tables, '## ENV' sections) into reStructuredText for docs/results.rst.
 
-Usage: python benchmarks/compare_report_to_rst.py OUTPUT/report.md > tables.rst
+Usage: python benchmarks/report/compare_report_to_rst.py OUTPUT/report.md > tables.rst
 """
 
 import sys

@@ -253,8 +253,8 @@ def add_parser(sub: Any) -> None:
         "--num-threads",
         type=num_threads,
         default=None,
-        help="PyTorch CPU threads, at most the cores (default: 1: a second thread seldom paid on a 2-core machine and "
-        "made updates 6-25x slower beside a busy process, see docs/performance; -1: PyTorch's default)",
+        help="PyTorch CPU threads, at most the cores (default: 1: small networks gain little from more threads, and "
+        "threads beyond the free cores slow the run, see docs/performance; -1: PyTorch's default)",
     )
     train.add_argument(
         "--diagnostics",

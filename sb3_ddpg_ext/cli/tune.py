@@ -9,7 +9,25 @@ from typing import Any
 
 from sb3_ddpg_ext.cli.args import n_jobs, non_negative_int, num_threads, positive_int, study_name
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS
-from sb3_ddpg_ext.tuning.settings import AGGREGATES, DEFAULT_FINAL_SEEDS, DEFAULT_SEEDS_PER_TRIAL, FINAL_SEED_BASE
+from sb3_ddpg_ext.tuning.settings import (
+    AGGREGATES,
+    DEFAULT_FINAL_SEEDS,
+    DEFAULT_SEEDS_PER_TRIAL,
+    FINAL_SEED_BASE,
+    MAX_SEEDS,
+)
+
+
+def _seeds(minimum: int) -> Any:
+    """:return: the argparse type of a count of seeds, from ``minimum`` to :data:`MAX_SEEDS` (each a full run)"""
+
+    def parse(text: str) -> int:
+        value = positive_int(text) if minimum == 1 else non_negative_int(text)
+        if value > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds (each is a full training run), got {value}")
+        return value
+
+    return parse
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -128,18 +146,20 @@ def add_parser(sub: Any) -> None:
     tune.add_argument("--n-eval-episodes", type=positive_int, default=5, help="episodes per evaluation (default: 5)")
     tune.add_argument("--seed", type=non_negative_int, default=0, help="first seed of every trial's runs (default: 0)")
     tune.add_argument(
-        "--seeds-per-trial", type=positive_int, default=DEFAULT_SEEDS_PER_TRIAL,
+        "--seeds-per-trial", type=_seeds(1), default=DEFAULT_SEEDS_PER_TRIAL,
         help="seeds each trial trains on, SEED, SEED+1, ..., each its own run, one after the other in the trial's "
-        "worker; pruning follows the first seed's curve (default: %(default)s; 1: a single-seed search)",
+        f"worker; pruning follows the first seed's curve (default: %(default)s; 1: a single-seed search; at most "
+        f"{MAX_SEEDS})",
     )  # fmt: skip
     tune.add_argument(
         "--trial-aggregate", choices=AGGREGATES, default="mean",
         help="a trial's value over its seeds' final returns (default: mean; iqm equals the mean below 4 seeds)",
     )  # fmt: skip
     tune.add_argument(
-        "--final-seeds", type=non_negative_int, default=DEFAULT_FINAL_SEEDS,
+        "--final-seeds", type=_seeds(0), default=DEFAULT_FINAL_SEEDS,
         help=f"retrain the best entry on this many seeds the search never used ({FINAL_SEED_BASE}, ...) and write "
-        "that held-out result in best_hyperparams.yml as tuned (default: %(default)s; 0: no check, 'searched')",
+        f"that held-out result in best_hyperparams.yml as tuned (default: %(default)s; 0: no check, 'searched'; at "
+        f"most {MAX_SEEDS})",
     )  # fmt: skip
     tune.add_argument(
         "--final-candidates", type=positive_int, default=1,

@@ -27,7 +27,7 @@ is refused: the file's ``default`` entry is an ``MlpPolicy`` without HER, which 
 variants file (``compare --variants FILE``: Zoo-format YAML read by the safe reader,
 :func:`sb3_ddpg_ext.config.yaml_io.load_hyperparams_file`, ``{variant: {key: value}}``, a null value removing the
 key), so that variants of one method run as methods of one study (the noise ablation,
-``benchmarks/noise_ablation.yml``).
+``benchmarks/experiments/noise_ablation.yml``).
 
 Every method then gets the comparison's budget (``n_timesteps``), its variant's keys and the overrides, in that order,
 through the same reader (:meth:`sb3_ddpg_ext.config.ZooConfig.with_overrides`).

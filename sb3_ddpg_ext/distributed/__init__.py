@@ -12,9 +12,14 @@ from sb3_ddpg_ext.distributed.storage import (
     StorageError,
     check_study_name,
     claim_study,
+    create_or_load_study,
+    creation_lock,
+    is_creation_race,
+    is_write_failure,
     open_storage,
     redacted,
     sqlite_lock,
+    storage_failures,
     storage_url,
 )
 from sb3_ddpg_ext.distributed.workers import (
@@ -38,6 +43,10 @@ __all__ = [
     "check_study_name",
     "choose_threads",
     "claim_study",
+    "create_or_load_study",
+    "creation_lock",
+    "is_creation_race",
+    "is_write_failure",
     "max_jobs",
     "open_storage",
     "plan_workers",
@@ -45,5 +54,6 @@ __all__ = [
     "run_workers",
     "set_worker_threads",
     "sqlite_lock",
+    "storage_failures",
     "storage_url",
 ]

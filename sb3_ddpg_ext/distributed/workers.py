@@ -5,7 +5,7 @@ Worker processes of tuning and comparison on this machine, and how many PyTorch 
 :func:`set_worker_threads`. The default is **one PyTorch thread per worker** and, for ``compare`` and ``tune``,
 as many workers as there are cores (capped by the runs to do and by :data:`DEFAULT_MAX_JOBS`): on the 2-core EPYC
 of ``docs/performance.rst`` a second thread seldom paid for DDPG's update (twice in ten settings up to [1024, 1024]),
-and beside one busy process it made the update 6 to 25 times slower (``benchmarks/threads.py``; a thread that waits
+and beside one busy process it made the update 6 to 25 times slower (``benchmarks/perf/threads.py``; a thread that waits
 at a barrier for one the scheduler took off its core waits a whole time slice), while one thread per core in
 separate processes never collapses. ``--num-threads`` overrides.
 """

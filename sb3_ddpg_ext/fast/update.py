@@ -127,7 +127,7 @@ class FastMLPUpdate:
         self._action_half_range = 0.5 * self._action_range
         self._sb3_scale = type(policy).scale_action is BasePolicy.scale_action and "scale_action" not in vars(policy)
         self._neg_mean_grads: dict[int, th.Tensor] = {}
-        # Multiply-adds per sample of one update, as benchmarks/throughput.py counts them: the target networks'
+        # Multiply-adds per sample of one update, as benchmarks/perf/throughput.py counts them: the target networks'
         # forward, the critics' forward and backward, the actor's forward and backward through the first critic
         actor_macs = sum(layer.weight.numel() for layer in self.actor_layers)
         critic_macs = sum(layer.weight.numel() for layer in self.critic_layers)

@@ -29,9 +29,9 @@ default:
 # final evaluation of 5 deterministic episodes: mean return -158.71 [-193.71, -122.77], IQM -157.39 [-210.40, -112.52]
 # (95% stratified-bootstrap CIs); per seed: 1000: -180.4, 1001: -146.1, 1002: -95.9, 1003: -145.7, 1004: -225.4.
 # Not the search's value (-127.49, the mean over its seeds 100..102 of the best of 7 complete trials of 12).
-# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_Pendulum-v1/study.db):
-#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/Pendulum-v1.yml --seed 100
-# Check it again: python benchmarks/check_tuned.py --env Pendulum-v1 --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
+# Search command (benchmarks/experiments/tune_suite.sh; its study is benchmarks/results/tune_Pendulum-v1/study.db):
+#   sb3-ddpg-ext tune --env Pendulum-v1 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/experiments/tune_suite_base.yml --space benchmarks/experiments/tune_spaces/Pendulum-v1.yml --seed 100
+# Check it again: python benchmarks/experiments/check_tuned.py --env Pendulum-v1 --final-check benchmarks/results/tune_Pendulum-v1/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean -128.7 [-154.2, -100.1], the difference from the
 # held-out mean 30.0 [-18.2, 78.0] (benchmarks/results/tune_Pendulum-v1/check_tuned.txt).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
@@ -59,9 +59,9 @@ Pendulum-v1:
 # Not the search's value (93.70, the mean over its seeds 100..102 of the best of 12 complete trials of 12).
 # OU noise of scale 0.76 decaying linearly to 28% of it: large enough to get over the hill in 50k steps (the Zoo's
 # DDPG entry takes 300k).
-# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_MountainCarContinuous-v0/study.db):
-#   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
-# Check it again: python benchmarks/check_tuned.py --env MountainCarContinuous-v0 --final-check benchmarks/results/tune_MountainCarContinuous-v0/final_check.json
+# Search command (benchmarks/experiments/tune_suite.sh; its study is benchmarks/results/tune_MountainCarContinuous-v0/study.db):
+#   sb3-ddpg-ext tune --env MountainCarContinuous-v0 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/experiments/tune_suite_base.yml --space benchmarks/experiments/tune_spaces/MountainCarContinuous-v0.yml --pruner none --eval-freq 50000 --seed 100
+# Check it again: python benchmarks/experiments/check_tuned.py --env MountainCarContinuous-v0 --final-check benchmarks/results/tune_MountainCarContinuous-v0/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: mean 93.5 [93.0, 93.9], five of five solved, the
 # difference from the held-out mean 0.3 [-0.1, 0.8]; in the suite (seeds 0..4) seed 3 never found the flag (-99.9).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").
@@ -158,9 +158,9 @@ Swimmer-v5:
 # (95% stratified-bootstrap CIs); per seed: 1000: 1000.0, 1001: 1000.0, 1002: 1000.0, 1003: 1000.0, 1004: 1000.0.
 # Not the search's value (1000.00, the mean over its seeds 100..102 of the best of 9 complete trials of 12; three
 # trials scored 1000 on every seed, all three OU noise with a cosine schedule and [256, 256]).
-# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedPendulum-v5/study.db):
-#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedPendulum-v5.yml --seed 100
-# Check it again: python benchmarks/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
+# Search command (benchmarks/experiments/tune_suite.sh; its study is benchmarks/results/tune_InvertedPendulum-v5/study.db):
+#   sb3-ddpg-ext tune --env InvertedPendulum-v5 --n-trials 12 --n-timesteps 20000 --hyperparams benchmarks/experiments/tune_suite_base.yml --space benchmarks/experiments/tune_spaces/InvertedPendulum-v5.yml --seed 100
+# Check it again: python benchmarks/experiments/check_tuned.py --env InvertedPendulum-v5 --final-check benchmarks/results/tune_InvertedPendulum-v5/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004: four at 1000, seed 2004 at 50 (mean 810.0
 # [430.0, 1000.0]): check_tuned's verdict is "does NOT reproduce" (the mean is 190 below the held-out 1000, beyond the
 # margin of 18.9); the held-out [1000.00, 1000.00] has no spread over five seeds and was not certainty: expect about
@@ -191,9 +191,9 @@ InvertedPendulum-v5:
 # three and biased upwards: trial 9 (search value 9357.54, Gaussian 0.24 decaying, [64, 64]) fell at once on seeds
 # 1002 and 1003 (held-out mean 5619.30 [1883.55, 9355.50]), trial 5 (9314.06) reached 4756 on seed 1001 (8419.93
 # [6581.04, 9353.88]); this one, trial 3 (search value 9257.47, the 3rd of 10 complete trials), held on all five.
-# Search command (benchmarks/tune_suite.sh; its study is benchmarks/results/tune_InvertedDoublePendulum-v5/study.db):
-#   sb3-ddpg-ext tune --env InvertedDoublePendulum-v5 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/tune_suite_base.yml --space benchmarks/tune_spaces/InvertedDoublePendulum-v5.yml --seed 100 --final-candidates 3
-# Check it again: python benchmarks/check_tuned.py --env InvertedDoublePendulum-v5 --final-check benchmarks/results/tune_InvertedDoublePendulum-v5/final_check.json
+# Search command (benchmarks/experiments/tune_suite.sh; its study is benchmarks/results/tune_InvertedDoublePendulum-v5/study.db):
+#   sb3-ddpg-ext tune --env InvertedDoublePendulum-v5 --n-trials 12 --n-timesteps 50000 --hyperparams benchmarks/experiments/tune_suite_base.yml --space benchmarks/experiments/tune_spaces/InvertedDoublePendulum-v5.yml --seed 100 --final-candidates 3
+# Check it again: python benchmarks/experiments/check_tuned.py --env InvertedDoublePendulum-v5 --final-check benchmarks/results/tune_InvertedDoublePendulum-v5/final_check.json
 # Trained again with `sb3-ddpg-ext train` on seeds 2000..2004 (free of the choice): mean 9258.4 [9248.6, 9271.2],
 # the difference from the held-out mean 1.6 [-15.1, 19.8] (benchmarks/results/tune_InvertedDoublePendulum-v5/check_tuned.txt).
 # Against SB3's DDPG with the Zoo's settings at the same budget: docs/results.rst (grid "suite").

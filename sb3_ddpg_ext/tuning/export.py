@@ -111,7 +111,7 @@ def best_entry(
                 f"Chosen by {held_out['chosen_by']}; each candidate's held-out mean:",
                 "  " + ", ".join(f"trial {c['trial']}: {_ci(c['mean'])}" for c in candidates),
                 "The choice used these seeds, so this result is the best of several too (biased upwards, less than",
-                "the search's value); benchmarks/check_tuned.py retrains it on fresh seeds.",
+                "the search's value); benchmarks/experiments/check_tuned.py retrains it on fresh seeds.",
             ]
     else:
         lines = [

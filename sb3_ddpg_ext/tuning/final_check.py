@@ -15,7 +15,7 @@ the one with the best held-out result (fewest diverged seeds, then the higher ``
 returns, then the search value). A search whose best trial rode on three lucky seeds then gives way to a runner-up
 that holds on seeds it never saw. The chosen result is itself the best of K, so it is biased upwards, less than the
 search's value is; the result says so (``candidates``, ``chosen_by``), and only a retraining on fresh seeds
-(``benchmarks/check_tuned.py``) is free of selection.
+(``benchmarks/experiments/check_tuned.py``) is free of selection.
 """
 
 import math

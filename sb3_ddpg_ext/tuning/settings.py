@@ -19,6 +19,7 @@ from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
 __all__ = [
     "AGGREGATES",
     "FINAL_SEED_BASE",
+    "MAX_SEEDS",
     "TuneSettings",
     "TuningError",
     "aggregate",
@@ -35,6 +36,10 @@ DEFAULT_SEEDS_PER_TRIAL = 3
 DEFAULT_FINAL_SEEDS = 5
 #: The final check's first seed: far above any search's seeds (``seed .. seed + seeds_per_trial - 1``)
 FINAL_SEED_BASE = 1000
+#: The most seeds of a trial (``--seeds-per-trial``) and of the final check (``--final-seeds``): each seed is a full
+#: training run, so a thousand is already a long search; more is a typing mistake, refused before anything is
+#: allocated (10^12 took 2 GB in seconds)
+MAX_SEEDS = 1000
 AGGREGATES = ("mean", "iqm")
 
 
@@ -68,10 +73,11 @@ class TuneSettings:
     :param grace_period: seconds without a heartbeat after which a trial counts as dead
     :param max_retry: how many times a dead trial's parameters are queued again
     :param seeds_per_trial: seeds each trial trains on (``seed``, ``seed + 1``, ...), each its own run, one after the
-        other in the trial's worker; the trial's value aggregates their final returns
+        other in the trial's worker; the trial's value aggregates their final returns (at most :data:`MAX_SEEDS`)
     :param trial_aggregate: ``"mean"`` or ``"iqm"`` (interquartile mean) of the seeds' final returns
     :param final_seeds: seeds the best entry is retrained on before it is written as tuned
-        (:data:`FINAL_SEED_BASE` ``+ i``, seeds the search never used); 0: no check, the entry is written as searched
+        (:data:`FINAL_SEED_BASE` ``+ i``, seeds the search never used; at most :data:`MAX_SEEDS`); 0: no check, the
+        entry is written as searched
     :param final_candidates: how many of the best trials take the final check; the entry written is the one with
         the best held-out result (:func:`sb3_ddpg_ext.tuning.final_check.choose`); 1: the best trial only
     :param fit_space: fit the default space's budget-bound dimensions to ``n_timesteps`` (see
@@ -149,8 +155,8 @@ class TuneSettings:
         from sb3_ddpg_ext.common.validation import check_int
 
         try:
-            check_int("seeds_per_trial", self.seeds_per_trial, minimum=1)
-            check_int("final_seeds", self.final_seeds, minimum=0)
+            check_int("seeds_per_trial", self.seeds_per_trial, minimum=1, maximum=MAX_SEEDS)
+            check_int("final_seeds", self.final_seeds, minimum=0, maximum=MAX_SEEDS)
             check_int("final_candidates", self.final_candidates, minimum=1)
         except (TypeError, ValueError) as error:
             raise TuningError(str(error)) from None

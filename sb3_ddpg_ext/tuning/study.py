@@ -14,6 +14,7 @@ and a completed trial is never run again.
 import json
 import os
 import sys
+import tempfile
 import threading
 import time
 import warnings
@@ -24,7 +25,13 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
-from sb3_ddpg_ext.distributed import claim_study, open_storage, run_workers
+from sb3_ddpg_ext.distributed import (
+    claim_study,
+    create_or_load_study,
+    open_storage,
+    run_workers,
+    storage_failures,
+)
 from sb3_ddpg_ext.tuning.objective import Objective
 from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR, TuneSettings, TuningError, counts, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
@@ -33,7 +40,7 @@ __all__ = ["TuneResult", "make_pruner", "make_sampler", "open_study", "tune"]
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "halving", "hyperband", "none")
-_ERROR_FILE = ".worker-{}.error"
+_ERROR_FILE = "worker-{}.error"
 
 
 def make_sampler(name: str, seed: int | None) -> Any:
@@ -94,13 +101,7 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
 
     record = json.loads(json.dumps(settings.record(config, space)))
     name, where = settings.name, _where(settings)
-    try:
-        study = optuna.load_study(study_name=name, storage=storage)
-    except KeyError:
-        try:
-            study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
-        except Exception:  # created elsewhere at the same moment
-            study = optuna.load_study(study_name=name, storage=storage)
+    study = create_or_load_study(storage, name, "maximize")  # N workers starting together: one creates it
     if len(study.directions) != 1 or study.directions[0] != optuna.study.StudyDirection.MAXIMIZE:
         directions = ", ".join(d.name.lower() for d in study.directions)
         raise TuningError(
@@ -130,7 +131,10 @@ def open_study(storage: Any, settings: TuneSettings, config: ZooConfig, space: S
                 f"study {name!r} in {where} was made for another {what} ({_short(stored.get(key))}, now "
                 f"{_short(value)}): resume it with the same settings, or use another --study-name"
             )
-    check_stored_trials(study, space, config)
+    check_stored_trials(study, space, config, settings)
+    from sb3_ddpg_ext.tuning.final_check import check_stored_results
+
+    check_stored_results(study)
     return study
 
 
@@ -151,13 +155,35 @@ def _short(value: Any, limit: int = 160) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def check_stored_trials(study: Any, space: SearchSpace, config: ZooConfig) -> None:
+def check_stored_trials(
+    study: Any, space: SearchSpace, config: ZooConfig, settings: "TuneSettings | None" = None
+) -> None:
     """
-    Check every parameter a study stores (its trials', and those queued for later) as a trial's would be.
+    Check every parameter a study stores (its trials', and those queued for later) as a trial's would be, and what
+    the written entry takes from a trial: a complete trial's value is a finite number, and the seeds a trial says it
+    trained on (its ``seeds`` attribute) are the search's.
 
+    :param settings: the search (None: the seeds are not checked)
     :raises TuningError: naming the trial and the key
     """
+    import math
+
     for trial in study.get_trials(deepcopy=False):
+        where = f"trial {trial.number} ({trial.state.name}) of study {study.study_name!r}"
+        if trial.state.name == "COMPLETE" and not (
+            isinstance(trial.value, (int, float)) and math.isfinite(trial.value)
+        ):
+            raise TuningError(
+                f"{where} has the value {_short(trial.value)}, which no trial of a search returns (a finite mean "
+                "return): use another --study-name"
+            )
+        seeds = trial.user_attrs.get("seeds")
+        exact = isinstance(seeds, list) and all(type(seed) is int for seed in seeds)  # not True for 1, 0.0 for 0
+        if settings is not None and seeds is not None and not (exact and seeds == settings.trial_seeds):
+            raise TuningError(
+                f"{where} says it trained on seeds {_short(seeds, 80)}, and this search's are "
+                f"{_short(settings.trial_seeds, 80)}: it is not a trial of this search; use another --study-name"
+            )
         params = {**trial.system_attrs.get("fixed_params", {}), **trial.params}
         try:
             config.with_overrides(space.to_overrides(params, config.hyperparams))
@@ -220,19 +246,65 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
             raise objective.refused
 
 
-def _worker(worker: int, settings: TuneSettings, in_process: bool) -> None:
+def _worker(worker: int, settings: TuneSettings, in_process: bool, error_dir: str) -> None:
     """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: errors become one line and exit status 2."""
+    run_as_worker(work, worker, settings, in_process, error_dir)
+
+
+def run_as_worker(
+    target: Callable[..., Any],
+    worker: int,
+    settings: TuneSettings,
+    in_process: bool,
+    error_dir: str,
+    **kwargs: Any,
+) -> None:
+    """
+    Run ``target(settings, worker, **kwargs)`` as a worker: in a worker process, an error of the search (a bad
+    entry, a storage that cannot be used or written, a file) becomes one line in ``error_dir`` (read by
+    :func:`worker_errors`; on stderr if that cannot be written) and exit status 2; in this process it is raised.
+
+    :param error_dir: the folder of :func:`worker_error_dir`
+    """
     try:
-        work(settings, worker)
+        with storage_failures():
+            target(settings, worker, **kwargs)
     except (HyperparamsError, OSError, RuntimeError) as error:
         if in_process:
             raise
         from sb3_ddpg_ext.common.files import atomic_write_text
 
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
-        atomic_write_text(Path(settings.output_dir) / _ERROR_FILE.format(worker), message)
-        print(f"worker {worker}: error: {message}", file=sys.stderr, flush=True)
+        try:
+            atomic_write_text(Path(error_dir) / _ERROR_FILE.format(worker), message)
+        except OSError:  # the command's line then says "its error is above"
+            print(f"worker {worker}: error: {message}", file=sys.stderr, flush=True)
         sys.exit(2)
+
+
+def worker_error_dir() -> "tempfile.TemporaryDirectory[str]":
+    """
+    :return: a temporary folder for the workers' error lines, removed when left: outside the output folder, which may
+        be on the full or read-only disk that is the error
+    """
+    return tempfile.TemporaryDirectory(prefix="sb3-ddpg-ext-workers-", ignore_cleanup_errors=True)
+
+
+def worker_errors(error_dir: str, codes: "list[int]") -> None:
+    """
+    :param error_dir: the workers' :func:`worker_error_dir`
+    :param codes: the workers' exit codes (:func:`sb3_ddpg_ext.distributed.run_workers`)
+    :raises TuningError: with the first worker's error (its line, else its exit status), and how many more
+    """
+    errors = []
+    for worker, code in enumerate(codes):
+        error_file = Path(error_dir) / _ERROR_FILE.format(worker)
+        if error_file.is_file():
+            errors.append(error_file.read_text(encoding="utf-8").strip())
+        elif code != 0:
+            errors.append(f"worker {worker} ended with exit status {code} (its error is above)")
+    if errors:
+        raise TuningError(errors[0] + (f" (and {len(errors) - 1} more worker errors)" if len(errors) > 1 else ""))
 
 
 class _Progress(threading.Thread):
@@ -317,37 +389,33 @@ def tune(
     config, space = settings.resolve(log=log or (lambda text: print(text, file=sys.stderr, flush=True)))
     make_sampler(settings.sampler, 0)  # refuse a sampler that cannot be made before anything starts
     make_pruner(settings.pruner, settings)
+    with storage_failures():  # a database that cannot be written: its one line, not Optuna's tracebacks
+        return _tune(settings, config, space, progress, export)
+
+
+def _tune(settings: TuneSettings, config: ZooConfig, space: SearchSpace, progress: bool, export: bool) -> TuneResult:
     storage = open_storage(
         settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period, settings.max_retry
     )
     study = open_study(storage, settings, config, space)
-    for worker in range(settings.n_jobs):
-        (Path(settings.output_dir) / _ERROR_FILE.format(worker)).unlink(missing_ok=True)
     bar = _Progress(study, settings.n_trials) if progress else None
     if bar is not None:
         bar.start()
     try:
-        codes = run_workers(
-            settings.n_jobs,
-            _worker,
-            num_threads=settings.num_threads,
-            settings=settings,
-            in_process=settings.n_jobs == 1,
-        )
+        with worker_error_dir() as error_dir:
+            codes = run_workers(
+                settings.n_jobs,
+                _worker,
+                num_threads=settings.num_threads,
+                settings=settings,
+                in_process=settings.n_jobs == 1,
+                error_dir=error_dir,
+            )
+            worker_errors(error_dir, codes)
     finally:
         if bar is not None:
             bar.stop.set()
             bar.join()
-    errors = []
-    for worker, code in enumerate(codes):
-        error_file = Path(settings.output_dir) / _ERROR_FILE.format(worker)
-        if error_file.is_file():
-            errors.append(error_file.read_text(encoding="utf-8").strip())
-            error_file.unlink()
-        elif code != 0:
-            errors.append(f"worker {worker} ended with exit status {code}")
-    if errors:
-        raise TuningError(errors[0] + (f" (and {len(errors) - 1} more worker errors)" if len(errors) > 1 else ""))
     from sb3_ddpg_ext.tuning.final_check import final_check
 
     held_out = final_check(study, settings, config, space)

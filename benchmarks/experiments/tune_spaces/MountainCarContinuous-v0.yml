@@ -1,10 +1,10 @@
-# The search space of MountainCarContinuous-v0's tuned entry (benchmarks/tune_suite.sh), narrowed from the default
-# space (docs/tuning) to what decides this task and what a dozen trials of three 50k-step seeds can search on one
-# core in about an hour: the exploration noise (type, a larger scale than the default space's, its schedule), the
-# learning rates, tau, a long horizon (the reward is behind a hill), the batch and when learning starts. The
-# network is [64, 64] only: the noise ablation's MountainCar runs (benchmarks/results/noise_ablation) solve the task
-# with it, and [400, 300] costs 2.5x the time. buffer_size and the critic's weight decay keep the entry's values;
-# one gradient step per env step.
+# The search space of MountainCarContinuous-v0's tuned entry (benchmarks/experiments/tune_suite.sh), narrowed from the
+# default space (docs/tuning) to what decides this task and what a dozen trials of three 50k-step seeds can search on
+# one core in about an hour: the exploration noise (type, a larger scale than the default space's, its schedule), the
+# learning rates, tau, a long horizon (the reward is behind a hill), the batch and when learning starts. The network is
+# [64, 64] only: the noise ablation's MountainCar runs (benchmarks/results/noise_ablation) solve the task with it, and
+# [400, 300] costs 2.5x the time. buffer_size and the critic's weight decay keep the entry's values; one gradient step
+# per env step.
 actor_learning_rate: {low: 1.0e-4, high: 3.0e-3}
 critic_learning_rate: {low: 1.0e-4, high: 3.0e-3}
 tau: {low: 2.0e-3, high: 5.0e-2}

@@ -1,9 +1,9 @@
-# The search space of Pendulum-v1's tuned entry (benchmarks/tune_suite.sh), narrowed from the default space
-# (docs/tuning) around the Zoo's tuned DDPG values so that a dozen trials of three 20k-step seeds each, about an hour
-# on one core of the CI machines, search the region that matters: the learning rates, tau, gamma, the batch, when
-# learning starts, the network (the two smaller of the default three: [400, 300] costs 2.5x the time) and the
-# exploration noise with its schedule. buffer_size (200k, more than the budget) and the critic's weight decay (0)
-# keep the entry's values; one gradient step per env step.
+# The search space of Pendulum-v1's tuned entry (benchmarks/experiments/tune_suite.sh), narrowed from the default space
+# (docs/tuning) around the Zoo's tuned DDPG values so that a dozen trials of three 20k-step seeds each, about an hour on
+# one core of the CI machines, search the region that matters: the learning rates, tau, gamma, the batch, when learning
+# starts, the network (the two smaller of the default three: [400, 300] costs 2.5x the time) and the exploration noise
+# with its schedule. buffer_size (200k, more than the budget) and the critic's weight decay (0) keep the entry's values;
+# one gradient step per env step.
 actor_learning_rate: {low: 3.0e-4, high: 3.0e-3}
 critic_learning_rate: {low: 3.0e-4, high: 3.0e-3}
 tau: {low: 2.0e-3, high: 2.0e-2}
