@@ -37,10 +37,11 @@ DEFAULT_MAX_JOBS = 8
 #: ``--n-jobs`` above this many workers per core is refused: each worker is a Python process with PyTorch (about
 #: 300 MB), and more of them than cores only share the cores out (``--n-jobs 64`` on 2 cores started 66 processes)
 MAX_JOBS_PER_CORE = 2
-#: Why one thread per worker (said in the message of the choice)
+#: What the default is and why, in terms that hold on any machine (said in the message of the choice; the
+#: measurements behind it are in docs/performance.rst)
 ONE_THREAD_REASON = (
-    "a second thread seldom paid on a 2-core EPYC and made updates 6-25x slower beside one busy process: "
-    "see docs/performance.rst"
+    "one per process, and tune and compare run one worker process per core: the small networks of DDPG gain little "
+    "from more intra-op threads, and threads beyond the free cores slow every process; see docs/performance.rst"
 )
 
 

@@ -20,22 +20,27 @@ The output folder of a search:
 
 PNG through Optuna's matplotlib backend (``Agg``), HTML through plotly's ``to_html``. Every file is written
 atomically (:func:`sb3_ddpg_ext.common.files.atomic_write_bytes`: a temporary file in the folder, then renamed), so
-a full disk leaves the previous file or none, and no temporary file.
+a full disk leaves the previous file or none, and no temporary file. ``best_hyperparams.yml`` is read back by the
+package's reader from its temporary file, before anything of the folder is written: an entry the reader refuses
+leaves the previous files as they were. Text from the study that reaches the entry's comment is escaped to one line
+(:func:`comment_text`), so a stored value cannot add a line, let alone a YAML key, to the file.
 """
 
+import contextlib
 import io
 import os
+import tempfile
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes, atomic_write_text
-from sb3_ddpg_ext.config import ZooConfig, read_hyperparams
-from sb3_ddpg_ext.tuning.settings import FINAL_SEED_BASE
+from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, read_hyperparams
+from sb3_ddpg_ext.tuning.settings import FINAL_SEED_BASE, TuningError
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
-__all__ = ["BEST_FILE", "CSV_FILE", "PLOTS", "best_entry", "export_study"]
+__all__ = ["BEST_FILE", "CSV_FILE", "PLOTS", "best_entry", "comment_text", "export_study"]
 
 BEST_FILE = "best_hyperparams.yml"
 CSV_FILE = "trials.csv"
@@ -46,6 +51,15 @@ PLOTS = {
     "importances": "plot_param_importances",
     "parallel_coordinates": "plot_parallel_coordinate",
 }
+
+
+def comment_text(text: Any) -> str:
+    """
+    :param text: what a comment line of the entry says (from a study, a path, a command line)
+    :return: the text with every character that is not printable (line breaks of any kind, YAML's included, and
+        other control characters) escaped as Python does (``\\n``, ``\\x85``, ``\\u2028``), so it stays one line
+    """
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in str(text))
 
 
 def _ci(values: Any) -> str:
@@ -86,7 +100,8 @@ def best_entry(
     best = written_trial(ranked, held_out)
     rank = ranked.index(best) + 1
     entry = config.with_overrides(space.to_overrides(best.params, config.hyperparams))
-    seeds = best.user_attrs.get("seeds") or ([settings.seed] if settings is not None else [])
+    # the search's seeds (open_study checked that each trial's claim is these), not the text a trial stores
+    seeds = settings.trial_seeds if settings is not None else best.user_attrs.get("seeds", [])
     how = settings.trial_aggregate if settings is not None else "mean"
     place = "the best" if rank == 1 else f"the {_ordinal(rank)} best"
     search = (
@@ -125,8 +140,44 @@ def best_entry(
         "Train it with",
         f"  sb3-ddpg-ext train --env {entry.env_id} --hyperparams {BEST_FILE} --seed {FINAL_SEED_BASE}",
     ]
-    header = "".join(f"# {line}\n" for line in lines)
+    header = "".join(f"# {comment_text(line)}\n" for line in lines)
     return best, header + entry.to_yaml()
+
+
+@contextlib.contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """A file that cannot be written (a full or read-only disk) as one line naming it (the OS's error does not)."""
+    try:
+        yield
+    except OSError as error:
+        raise TuningError(f"cannot write {path}: {error.strerror or error}") from None
+
+
+def _checked_entry(out: Path, text: str, env_id: str, trial: int) -> Path:
+    """
+    :return: a temporary file in ``out`` holding ``text`` (flushed to disk), which the package's reader accepts
+    :raises TuningError: when the reader refuses it (the temporary file removed), naming the trial and the reason
+    """
+    with _writing(out / BEST_FILE):
+        fd, name = tempfile.mkstemp(prefix=".best_hyperparams.", suffix=".yml", dir=out)  # the reader wants .yml
+    tmp = Path(name)
+    try:
+        with _writing(out / BEST_FILE), os.fdopen(fd, "w", encoding="utf-8") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
+        try:
+            read_hyperparams(env_id, tmp)  # what train will read
+        except HyperparamsError as error:
+            raise TuningError(
+                f"the best entry (trial {trial}) does not read back ({comment_text(error)}); {BEST_FILE} and the "
+                "other files of the folder are left as they were",
+                file=out / BEST_FILE,
+            ) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
 
 
 #: The plotly library the HTML files load from their folder (plotly's include_plotlyjs="directory")
@@ -186,21 +237,30 @@ def export_study(
     messages: list[str] = []
 
     trials = study.get_trials(deepcopy=False)
-    if trials:
-        files["csv"] = out / CSV_FILE
-        atomic_write_text(files["csv"], study.trials_dataframe().to_csv(index=False))
     best = best_entry(study, config, space, settings, held_out)
-    if held_out is not None:
-        import json
+    # The entry is read back from its temporary file before anything is written: one the reader refuses leaves
+    # the folder as it was (the previous best entry included)
+    best_tmp = None if best is None else _checked_entry(out, best[1], config.env_id, best[0].number)
+    try:
+        if trials:
+            files["csv"] = out / CSV_FILE
+            with _writing(files["csv"]):
+                atomic_write_text(files["csv"], study.trials_dataframe().to_csv(index=False))
+        if held_out is not None:
+            import json
 
-        files["final_check"] = out / FINAL_CHECK_FILE
-        atomic_write_text(files["final_check"], json.dumps(dict(held_out), indent=1) + "\n")
-    if best is None:
-        messages.append(f"no complete trial yet: {BEST_FILE} not written")
-    else:
-        files["best"] = out / BEST_FILE
-        atomic_write_text(files["best"], best[1])
-        read_hyperparams(config.env_id, files["best"])  # what train will read: checked before it is reported
+            files["final_check"] = out / FINAL_CHECK_FILE
+            with _writing(files["final_check"]):
+                atomic_write_text(files["final_check"], json.dumps(dict(held_out), indent=1, allow_nan=True) + "\n")
+        if best_tmp is None:
+            messages.append(f"no complete trial yet: {BEST_FILE} not written")
+        else:
+            files["best"] = out / BEST_FILE
+            with _writing(files["best"]):
+                os.replace(best_tmp, files["best"])
+    finally:
+        if best_tmp is not None and best_tmp.exists():
+            best_tmp.unlink()
 
     n_complete = sum(1 for t in trials if t.state.name == "COMPLETE")
     for name, function in PLOTS.items():
@@ -213,9 +273,13 @@ def export_study(
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 warnings.simplefilter("ignore", UserWarning)  # few trials: "inaccurate importance", flat axes
                 axes = getattr(optuna.visualization.matplotlib, function)(study)
-                _write_png(axes, out / f"{name}.png")
+                with _writing(out / f"{name}.png"):
+                    _write_png(axes, out / f"{name}.png")
                 figure = getattr(optuna.visualization, function)(study)
-                _write_html(figure, out / f"{name}.html")
+                with _writing(out / f"{name}.html"):
+                    _write_html(figure, out / f"{name}.html")
+        except TuningError:  # a file that cannot be written (a ValueError too): the command fails with it
+            raise
         except (ValueError, RuntimeError, ImportError, ZeroDivisionError) as error:
             messages.append(f"{name} plot skipped: {type(error).__name__}: {error}")
             continue

@@ -8,7 +8,12 @@ selection biases upwards).
 
 Each seed's result is stored in the study as it finishes (user attribute ``final_check:<trial>:<seed>``), so an
 interrupted check resumes with the missing seeds, and a search that is rerun after its count is made only finishes
-the check. The runs are shared out among the ``n_jobs`` workers (run ``i`` to worker ``i % n_jobs``).
+the check. A study is a database anyone may write to, so a stored result is checked before it is used
+(:func:`stored_return`): a real number, finite, or NaN for a seed that diverged (what :func:`_check_seeds`
+writes). Anything else (an infinity, a string, a list) is refused with one line before anything is trained or
+written, rather than reported as ``status: tuned`` with numbers nobody measured. The runs are shared out among
+the ``n_jobs`` workers (run ``i`` to worker ``i % n_jobs``); a worker that fails ends the command with its error (one
+line), never with an entry written as if no check had been asked for.
 
 With ``final_candidates`` K above 1, the K best trials of the search each take the check, and the entry written is
 the one with the best held-out result (fewest diverged seeds, then the higher ``trial_aggregate`` of the held-out
@@ -24,13 +29,54 @@ from collections.abc import Mapping
 from typing import Any
 
 from sb3_ddpg_ext.config import ZooConfig
-from sb3_ddpg_ext.tuning.settings import TuneSettings, worker_label
+from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
 
-__all__ = ["ATTR", "best_trial", "candidate_trials", "choose", "final_check", "held_out_result", "written_trial"]
+__all__ = [
+    "ATTR",
+    "best_trial",
+    "candidate_trials",
+    "check_stored_results",
+    "choose",
+    "final_check",
+    "held_out_result",
+    "stored_return",
+    "written_trial",
+]
 
 #: The study's user attribute of one held-out seed's result: ``final_check:<trial number>:<seed>``
 ATTR = "final_check:{}:{}"
+_PREFIX = ATTR.split("{", 1)[0]
+
+
+def stored_return(study_name: str, key: str, value: Any) -> float:
+    """
+    A held-out seed's result as the study stores it, checked.
+
+    :param study_name: the study (for the message)
+    :param key: the attribute (``final_check:<trial>:<seed>``)
+    :param value: its stored value
+    :return: the return: a finite number, or NaN for a seed that diverged
+    :raises TuningError: for anything else (an infinity, a string, a list, a boolean), which no final check writes
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isinf(value):
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        raise TuningError(
+            f"study {study_name!r} holds {key} = {shown}, which no final check writes (a finite return, or NaN for "
+            "a seed that diverged): it was not measured by this search; use another --study-name"
+        )
+    return float(value)
+
+
+def check_stored_results(study: Any) -> None:
+    """
+    Check every held-out result a study stores (:func:`stored_return`), before anything runs.
+
+    :raises TuningError: naming the attribute and its value
+    """
+    for key, value in study.user_attrs.items():
+        if key.startswith(_PREFIX):
+            stored_return(study.study_name, key, value)
 
 
 def candidate_trials(study: Any, k: "int | None" = 1) -> list[Any]:
@@ -61,8 +107,19 @@ def best_trial(study: Any) -> Any:
     return ranked[0] if ranked else None
 
 
-def _seed_worker(worker: int, settings: TuneSettings, runs: list[tuple[int, int]], n_workers: int) -> None:
-    """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the (trial, seed) runs."""
+def _seed_worker(
+    worker: int, settings: TuneSettings, runs: list[tuple[int, int]], n_workers: int, error_dir: str
+) -> None:
+    """
+    The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the (trial, seed) runs (an
+    error: one line and exit status 2, :func:`~sb3_ddpg_ext.tuning.study.run_as_worker`).
+    """
+    from sb3_ddpg_ext.tuning.study import run_as_worker
+
+    run_as_worker(_seed_share, worker, settings, n_workers == 1, error_dir, runs=runs, n_workers=n_workers)
+
+
+def _seed_share(settings: TuneSettings, worker: int, runs: list[tuple[int, int]], n_workers: int) -> None:
     mine = [run for i, run in enumerate(runs) if i % n_workers == worker]
     for trial_number in dict.fromkeys(number for number, _ in mine):
         _check_seeds(settings, trial_number, [seed for number, seed in mine if number == trial_number], worker)
@@ -111,15 +168,20 @@ def final_check(study: Any, settings: TuneSettings, config: ZooConfig, space: Se
     attrs = study.user_attrs
     missing = [(t.number, s) for t in ranked for s in settings.held_out_seeds if ATTR.format(t.number, s) not in attrs]
     if missing:
+        from sb3_ddpg_ext.tuning.study import worker_error_dir, worker_errors
+
         n_workers = min(settings.n_jobs, len(missing))
-        run_workers(
-            n_workers,
-            _seed_worker,
-            num_threads=settings.num_threads,
-            settings=settings,
-            runs=missing,
-            n_workers=n_workers,
-        )
+        with worker_error_dir() as error_dir:
+            codes = run_workers(
+                n_workers,
+                _seed_worker,
+                num_threads=settings.num_threads,
+                settings=settings,
+                runs=missing,
+                n_workers=n_workers,
+                error_dir=error_dir,
+            )
+            worker_errors(error_dir, codes)  # a check that did not run is an error, not a search without one
     return choose([held_out_result(study, settings, t) for t in ranked], settings)
 
 
@@ -171,7 +233,7 @@ def held_out_result(study: Any, settings: TuneSettings, best: Any) -> "dict[str,
     keys = [ATTR.format(best.number, s) for s in seeds]
     if not seeds or any(k not in attrs for k in keys):
         return None
-    returns = [float(attrs[k]) for k in keys]
+    returns = [stored_return(study.study_name, k, attrs[k]) for k in keys]
     finite = [r for r in returns if math.isfinite(r)]
     scores = np.asarray(finite if finite else [float("nan")], dtype=float).reshape(-1, 1)
     return {
