@@ -24,7 +24,14 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_ddpg_ext import DDPG
 from sb3_ddpg_ext.noise import OUNoise
-from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, continue_from_checkpoint, latest_checkpoint
+from sb3_ddpg_ext.persistence.checkpoint import (
+    RunCheckpointCallback,
+    check_checkpoint,
+    complete_checkpoints,
+    continue_from_checkpoint,
+    latest_checkpoint,
+    load_checkpoint,
+)
 from sb3_ddpg_ext.run.folder import RunFolder
 
 ENTRY = """
@@ -148,6 +155,13 @@ def make_model(env, train_impl: str = "reference", **kwargs) -> DDPG:
     )
 
 
+def resume_to(path: Path, env, total: int) -> DDPG:
+    """The Python API's resume: load_checkpoint, then learn the rest."""
+    model, restore, _ = load_checkpoint(path, DDPG, env)
+    model.learn(total - model.num_timesteps, callback=[restore], reset_num_timesteps=False)
+    return model
+
+
 def test_python_api_resumes_exactly(tmp_path):
     total = 600
     whole = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1))
@@ -155,9 +169,32 @@ def test_python_api_resumes_exactly(tmp_path):
     stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1))
     stop = random.Random(0).randrange(250, 550)
     stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(stop)])
-    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    resumed = resume_to(tmp_path / "ckpt", make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total
     assert same_weights(whole, resumed)
+    # continue_from_checkpoint, deprecated, still does the same (and says what to use)
+    with pytest.warns(DeprecationWarning, match="load_checkpoint"):
+        again = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    assert same_weights(whole, again)
+
+
+def test_one_rule_for_a_complete_checkpoint(tmp_path):
+    """latest_checkpoint, complete_checkpoints, load_checkpoint and resume all go by check_checkpoint."""
+    model = make_model(make_vec_env("Pendulum-v1", n_envs=1, seed=1))
+    model.learn(300, callback=RunCheckpointCallback(100, tmp_path / "ckpt", include_replay_buffer=True))
+    directory = tmp_path / "ckpt"
+    assert [path.name for path in complete_checkpoints(directory)] == ["step_200", "step_100"]
+    (directory / "step_200" / "replay_buffer.pkl").unlink()  # state.json says it holds one
+    with pytest.raises(ValueError, match=r"replay_buffer\.pkl is missing"):
+        check_checkpoint(directory / "step_200")
+    assert latest_checkpoint(directory) is None  # the lenient rule (state.json alone) took it for complete
+    assert [path.name for path in complete_checkpoints(directory)] == ["step_100"]
+    with pytest.raises(FileNotFoundError, match="no complete checkpoint"):
+        load_checkpoint(directory, DDPG, make_vec_env("Pendulum-v1", n_envs=1, seed=1))
+    (directory / "latest").write_text("step_100\n")
+    assert latest_checkpoint(directory) == directory / "step_100"
+    (directory / "latest").write_text("../ckpt/step_100\n")  # complete, but not named as a checkpoint of this folder
+    assert latest_checkpoint(directory) is None
 
 
 def test_python_api_resumes_exactly_on_the_fast_path(tmp_path):
@@ -170,7 +207,7 @@ def test_python_api_resumes_exactly_on_the_fast_path(tmp_path):
     whole.learn(total)
     stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), "fast")
     stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
-    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    resumed = resume_to(tmp_path / "ckpt", make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total and resumed._fast_update is not None
     assert same_weights(whole, resumed)
 
@@ -187,7 +224,7 @@ def test_td3_settings_resume_exactly(tmp_path, impl):
     whole.learn(total)
     stopped = make_model(make_vec_env("Pendulum-v1", n_envs=2, seed=1), impl, **TD3_KWARGS)
     stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(551)])
-    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
+    resumed = resume_to(tmp_path / "ckpt", make_vec_env("Pendulum-v1", n_envs=2, seed=1), total)
     assert resumed.num_timesteps == total and (resumed._fast_update is not None) == (impl == "fast")
     assert (resumed.policy_delay, resumed.target_policy_noise, resumed.critic.n_critics) == (3, 0.2, 2)
     assert same_weights(whole, resumed)
@@ -236,7 +273,7 @@ def test_an_env_whose_state_cannot_be_saved_is_named(tmp_path):
     model.learn(120, callback=RunCheckpointCallback(50, tmp_path / "ckpt"))
     state = json.loads((latest_checkpoint(tmp_path / "ckpt") / "state.json").read_text())
     assert state["exact"] is False and "LunarLander" in " ".join(state["not_exact_because"])
-    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, make_vec_env("LunarLanderContinuous-v3", seed=0), 150)
+    resumed = resume_to(tmp_path / "ckpt", make_vec_env("LunarLanderContinuous-v3", seed=0), 150)
     assert resumed.num_timesteps >= 150
 
 

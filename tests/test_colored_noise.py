@@ -23,7 +23,7 @@ from sb3_ddpg_ext.cli import main
 from sb3_ddpg_ext.config import HyperparamsError, parse_entry
 from sb3_ddpg_ext.noise import ColoredNoise, GaussianNoise, PinkNoise, make_action_noise, noise_std
 from sb3_ddpg_ext.noise.colored import MAX_BETA, MAX_HORIZON, powerlaw_sequence
-from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, continue_from_checkpoint
+from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, load_checkpoint
 from sb3_ddpg_ext.run.build import build_run, episode_horizon, make_env, make_model, resolve_config
 from sb3_ddpg_ext.tuning.space import default_space
 from sb3_ddpg_ext.tuning.space_file import load_space
@@ -324,7 +324,8 @@ def test_a_run_stopped_between_checkpoints_resumes_bit_exactly(tmp_path):
     stop = random.Random().randrange(250, 550)
     stopped.learn(total, callback=[RunCheckpointCallback(100, tmp_path / "ckpt"), StopAt(stop)])
     env = make_vec_env(lambda: gym.make("Pendulum-v1", max_episode_steps=60), n_envs=2, seed=1)
-    resumed = continue_from_checkpoint(tmp_path / "ckpt", DDPG, env, total)
+    resumed, restore, _ = load_checkpoint(tmp_path / "ckpt", DDPG, env)
+    resumed.learn(total - resumed.num_timesteps, callback=[restore], reset_num_timesteps=False)
     assert resumed.num_timesteps == total and type(resumed.action_noise) is PinkNoise
     assert all(
         th.equal(x, y) for x, y in zip(whole.policy.state_dict().values(), resumed.policy.state_dict().values())

@@ -3,7 +3,11 @@ Checkpoints that resume exactly: a run killed at any point (SIGKILL included) an
 ends with bit-identical weights, on CPU, to the same run uninterrupted.
 
 A checkpoint is a folder ``checkpoints/step_<n>/``, written under a temporary name and renamed when complete (a
-rename is atomic), then named in ``checkpoints/latest`` (also written atomically). It holds:
+rename is atomic), then named in ``checkpoints/latest`` (also written atomically). This module alone knows that
+layout, and its one rule for a **complete** checkpoint (:func:`check_checkpoint`): a ``step_<n>`` folder (not a
+link) whose ``state.json`` reads, whose files below (``replay_buffer.pkl`` when ``state.json`` says it holds one) are
+all there and not empty, and whose ``model.zip`` is an intact zip. ``latest_checkpoint``, ``complete_checkpoints``,
+``load_checkpoint`` and ``train --resume`` (:mod:`sb3_ddpg_ext.run.resume`) all go by it. It holds:
 
 =======================  ==============================================================================
 ``model.zip``            the model as ``save`` writes it: weights, optimisers (Adam moments and step
@@ -26,10 +30,14 @@ only your own runs. The model itself is read weights-only when it is a :class:`s
 (:mod:`sb3_ddpg_ext.persistence.manifest`: nothing of ``model.zip`` is unpickled; one without a manifest is refused),
 else (SB3's algorithms) with the algorithm's own ``load``.
 
-The Python API, one call each way::
+The Python API::
 
     model.learn(total, callback=RunCheckpointCallback(save_freq=10_000, directory="ckpt"))   # killed somewhere
-    model = continue_from_checkpoint("ckpt", DDPG, env, total)    # env built as before: the same run, to the end
+    model, restore, state = load_checkpoint("ckpt", DDPG, env)    # env built as before
+    model.learn(total - model.num_timesteps, callback=[restore], reset_num_timesteps=False)  # the same run, to the end
+
+(``continue_from_checkpoint``, 0.2.0's one call for those two lines, is deprecated.) A run folder resumes with
+``sb3-ddpg-ext train --resume``, which plans the resume first (:mod:`sb3_ddpg_ext.run.resume`).
 """
 
 import copy
@@ -37,8 +45,11 @@ import json
 import os
 import pickle
 import random
+import re
 import shutil
 import tempfile
+import warnings
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -54,19 +65,31 @@ from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import check_bool, check_int
 
 __all__ = [
+    "CHECKPOINT_FILES",
+    "LATEST",
     "RestoreCallback",
     "RunCheckpointCallback",
+    "attach_checkpoint",
     "capture_env_state",
+    "check_checkpoint",
+    "checkpoint_files",
+    "checkpoint_step",
+    "complete_checkpoints",
     "continue_from_checkpoint",
     "latest_checkpoint",
     "load_checkpoint",
+    "load_checkpoint_model",
     "read_state",
     "restore_env_state",
     "save_checkpoint",
 ]
 
 FORMAT = 1
+#: The pointer file naming the newest complete checkpoint
 LATEST = "latest"
+#: The files of every checkpoint (``replay_buffer.pkl`` besides, when ``state.json`` says it holds one)
+CHECKPOINT_FILES = ("model.zip", "envs.pkl", "rng.pt", "state.json")
+_STEP = re.compile(r"step_(\d{1,18})")
 # Attributes that are the next layer down, or hold open files: never part of an env's state
 _SKIP = {"env", "venv", "envs", "results_writer", "mujoco_renderer", "viewer", "screen", "clock"}
 
@@ -155,16 +178,77 @@ def _set_rng_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
     model.action_space.np_random.bit_generator.state = state["action_space"]
 
 
+def checkpoint_step(name: str) -> int | None:
+    """:return: the step of a checkpoint's folder name (``step_<n>``), None for any other name"""
+    match = _STEP.fullmatch(name)
+    return None if match is None else int(match.group(1))
+
+
+def checkpoint_files(state: dict[str, Any]) -> list[str]:
+    """:return: the files a checkpoint with this ``state.json`` holds"""
+    return [*CHECKPOINT_FILES, *(["replay_buffer.pkl"] if state["replay_buffer"] else [])]
+
+
+def check_checkpoint(path: "str | os.PathLike[str]") -> dict[str, Any]:
+    """
+    The one rule of a complete checkpoint (see the module's documentation).
+
+    :param path: a checkpoint's folder
+    :return: its ``state.json``, read strictly (:func:`read_state`)
+    :raises ValueError: naming what is missing, empty or unreadable
+    """
+    path = Path(path)
+    if checkpoint_step(path.name) is None or path.is_symlink() or not path.is_dir():
+        raise ValueError(f"{path.name} is not a checkpoint folder (step_<n>)")
+    state = read_state(path)
+    for name in checkpoint_files(state):
+        file = path / name
+        if not file.is_file() or file.stat().st_size == 0:
+            raise ValueError(f"{name} is missing or empty")
+    try:
+        with zipfile.ZipFile(path / "model.zip") as archive:
+            broken = archive.testzip()
+    except (OSError, zipfile.BadZipFile) as error:
+        raise ValueError(f"model.zip: {error}") from None
+    if broken is not None:
+        raise ValueError(f"model.zip's {broken} is corrupt")
+    return state
+
+
+def _is_complete(path: Path) -> bool:
+    try:
+        check_checkpoint(path)
+    except ValueError:
+        return False
+    return True
+
+
+def complete_checkpoints(directory: "str | os.PathLike[str]") -> list[Path]:
+    """
+    :param directory: a checkpoint folder (``RUN/checkpoints``)
+    :return: its complete checkpoints (:func:`check_checkpoint`), newest first
+    """
+    found = [path for path in Path(directory).iterdir() if checkpoint_step(path.name) is not None]
+    return sorted(
+        (path for path in found if _is_complete(path)), key=lambda path: checkpoint_step(path.name) or 0, reverse=True
+    )
+
+
 def latest_checkpoint(directory: "str | os.PathLike[str]") -> Path | None:
     """
     :param directory: a checkpoint folder (``RUN/checkpoints``)
-    :return: the latest complete checkpoint, or None
+    :return: the checkpoint its ``latest`` pointer names, when that is a complete one (:func:`check_checkpoint`),
+        else None
     """
     pointer = Path(directory) / LATEST
-    if not pointer.is_file():
+    try:
+        name = pointer.read_text(encoding="utf-8").strip() if pointer.is_file() else ""
+    except (OSError, UnicodeDecodeError):
         return None
-    path = Path(directory) / pointer.read_text().strip()
-    return path if (path / "state.json").is_file() else None
+    if checkpoint_step(name) is None:
+        return None
+    path = Path(directory) / name
+    return path if _is_complete(path) else None
 
 
 def read_state(path: "str | os.PathLike[str]") -> dict[str, Any]:
@@ -254,8 +338,12 @@ def save_checkpoint(
         raise
     atomic_write_text(directory / LATEST, name + "\n")
     older = sorted(
-        (path for path in directory.glob("step_*") if path.is_dir() and path != final),
-        key=lambda path: int(path.name.split("_")[1]),
+        (
+            path
+            for path in directory.iterdir()
+            if checkpoint_step(path.name) is not None and path.is_dir() and path != final
+        ),
+        key=lambda path: checkpoint_step(path.name) or 0,
     )
     for path in older[: max(0, len(older) - (keep - 1))]:
         shutil.rmtree(path, ignore_errors=True)
@@ -285,6 +373,67 @@ class RestoreCallback(BaseCallback):
         return True
 
 
+def load_checkpoint_model(
+    path: "str | os.PathLike[str]", algo_class: type[BaseAlgorithm], **load_kwargs: Any
+) -> BaseAlgorithm:
+    """
+    Read a checkpoint's model alone, without its envs (:func:`attach_checkpoint` gives it them): a resume reads it
+    once, before anything in the run folder changes.
+
+    The model is read weights-only for our DDPG (``DDPG.load``'s default; a zip without a manifest is refused with
+    ``NoManifestError``, and ``weights_only=False`` in ``load_kwargs`` unpickles it): its manifest carries all that
+    exact resume needs from it (counters, progress, last observation, episode starts, noise and its generator).
+    SB3's algorithms (TD3...) have only SB3's load, which unpickles.
+
+    :param path: a checkpoint's folder
+    :param algo_class: the algorithm (``sb3_ddpg_ext.DDPG``, SB3's ``TD3``...)
+    :param load_kwargs: more arguments of ``algo_class.load`` (``device``, ``weights_only``)
+    :return: the model, with no env
+    """
+    return algo_class.load(Path(path) / "model.zip", **load_kwargs)
+
+
+def attach_checkpoint(
+    model: BaseAlgorithm,
+    path: "str | os.PathLike[str]",
+    env: VecEnv,
+    eval_env: VecEnv | None = None,
+    state: dict[str, Any] | None = None,
+) -> RestoreCallback:
+    """
+    Put the rest of a checkpoint in place around its model (from :func:`load_checkpoint_model`): the envs' state, the
+    env itself (``set_env``, keeping the saved last observation), the replay buffer.
+
+    :param model: the checkpoint's model
+    :param path: the checkpoint's folder
+    :param env: the training env, built as the run's (its state is replaced by the checkpoint's)
+    :param eval_env: the evaluation env, likewise
+    :param state: the checkpoint's ``state.json`` as :func:`check_checkpoint` returned it (None: checked here)
+    :return: the callback to pass to ``learn`` (first) so that it restores the generators
+    """
+    path = Path(path)
+    if state is None:
+        state = check_checkpoint(path)
+    # The pickles beside the model (envs.pkl, replay_buffer.pkl) are unpickled: resuming trusts the run folder
+    with open(path / "envs.pkl", "rb") as file:
+        envs = pickle.load(file)
+    if envs["train"] is not None:
+        restore_env_state(env, envs["train"])
+    if eval_env is not None and envs.get("eval") is not None:
+        restore_env_state(eval_env, envs["eval"])
+    # force_reset=False: keep the saved last observation, the envs are where the checkpoint left them. set_env (not
+    # load(env=...)) leaves the restored envs' pending seeds alone
+    model.set_env(env, force_reset=envs["train"] is None)
+    if state["replay_buffer"]:
+        model.load_replay_buffer(path / "replay_buffer.pkl")  # type: ignore[attr-defined]
+    rng = th.load(path / "rng.pt", weights_only=False)  # NumPy's state is a tuple with an array: our own file
+    noise_state = None
+    if model.action_noise is not None:
+        # A copy: learn's reset of the noise writes into the noise's own state arrays
+        noise_state = copy.deepcopy(vars(model.action_noise))
+    return RestoreCallback(rng, noise_state)
+
+
 def load_checkpoint(
     path: "str | os.PathLike[str]",
     algo_class: type[BaseAlgorithm],
@@ -293,7 +442,8 @@ def load_checkpoint(
     **load_kwargs: Any,
 ) -> tuple[BaseAlgorithm, RestoreCallback, dict[str, Any]]:
     """
-    Load a checkpoint into envs built as the checkpointed run's were.
+    Load a checkpoint into envs built as the checkpointed run's were: :func:`load_checkpoint_model`, then
+    :func:`attach_checkpoint`.
 
     :param path: the checkpoint folder, or a checkpoint directory (its latest checkpoint is taken)
     :param algo_class: the algorithm (``sb3_ddpg_ext.DDPG``, SB3's ``TD3``...)
@@ -302,35 +452,18 @@ def load_checkpoint(
     :param load_kwargs: more arguments of ``algo_class.load`` (``device``)
     :return: the model, the callback to pass to ``learn`` (first) so that it restores the generators, and the
         checkpoint's ``state.json``
+    :raises FileNotFoundError: when ``path`` is neither a checkpoint nor a folder whose ``latest`` is a complete one
+    :raises ValueError: for an incomplete checkpoint (:func:`check_checkpoint`)
     """
     path = Path(path)
-    if not (path / "state.json").is_file():
+    if checkpoint_step(path.name) is None:
         found = latest_checkpoint(path)
         if found is None:
             raise FileNotFoundError(f"no complete checkpoint in {str(path)!r}")
         path = found
-    state = read_state(path)
-    with open(path / "envs.pkl", "rb") as file:
-        envs = pickle.load(file)
-    if envs["train"] is not None:
-        restore_env_state(env, envs["train"])
-    if eval_env is not None and envs.get("eval") is not None:
-        restore_env_state(eval_env, envs["eval"])
-    # The model itself is read weights-only for our DDPG (DDPG.load's default; a zip without a manifest is refused
-    # with NoManifestError): its manifest carries all that exact resume needs from it (counters, progress, last
-    # observation, episode starts, noise and its generator), and the resume is bit-identical
-    # (tests/test_checkpoint.py). SB3's algorithms (TD3...) have only SB3's load, which unpickles. The pickles beside
-    # it (envs.pkl above, replay_buffer.pkl below) are still unpickled: resuming trusts the run folder.
-    # force_reset=False: keep the saved last observation, the envs are where the checkpoint left them
-    model = algo_class.load(path / "model.zip", env=env, force_reset=envs["train"] is None, **load_kwargs)
-    if state["replay_buffer"]:
-        model.load_replay_buffer(path / "replay_buffer.pkl")  # type: ignore[attr-defined]
-    rng = th.load(path / "rng.pt", weights_only=False)  # NumPy's state is a tuple with an array: our own file
-    noise_state = None
-    if model.action_noise is not None:
-        # A copy: learn's reset of the noise writes into the noise's own state arrays
-        noise_state = copy.deepcopy(vars(model.action_noise))
-    return model, RestoreCallback(rng, noise_state), state
+    state = check_checkpoint(path)
+    model = load_checkpoint_model(path, algo_class, **load_kwargs)
+    return model, attach_checkpoint(model, path, env, eval_env=eval_env, state=state), state
 
 
 class RunCheckpointCallback(BaseCallback):
@@ -404,7 +537,17 @@ def continue_from_checkpoint(
     :param load_kwargs: more arguments of ``load`` (``device``)
     :param learn_kwargs: more arguments of ``learn`` (``log_interval``, ``progress_bar``...)
     :return: the trained model
+
+    Deprecated since 0.2.0 (it warns): use :func:`load_checkpoint`, then ``learn`` (the module's documentation).
+    This call hid that step, and it is not how a run folder resumes (``train --resume`` plans the resume first and
+    checks what this does not, :mod:`sb3_ddpg_ext.run.resume`).
     """
+    warnings.warn(
+        "continue_from_checkpoint is deprecated: load_checkpoint(path, algo_class, env), then "
+        "model.learn(total - model.num_timesteps, callback=[restore, ...], reset_num_timesteps=False)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     model, restore, _ = load_checkpoint(path, algo_class, env, eval_env=eval_env, **(load_kwargs or {}))
     remaining = max(0, total_timesteps - model.num_timesteps)
     return model.learn(remaining, callback=[restore, *(callback or [])], reset_num_timesteps=False, **learn_kwargs)
