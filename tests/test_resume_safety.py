@@ -163,3 +163,46 @@ def test_a_python_tag_in_run_yml_is_refused(run):
     refused(run, "run.yml", "not a safe YAML file")
     assert run.status is None  # (unreadable, as it was)
     assert not (run.path.parent / "pwned").exists()
+
+
+def test_a_resume_is_planned_once_and_its_checkpoint_read_once(run, monkeypatch):
+    """The plan (run.resume) reads the checkpoint's model once; the run consumes it, and the plan's reasons print."""
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.run import resume as resume_module
+    from sb3_ddpg_ext.run import training
+
+    checkpoint = run.checkpoint_dir / "step_200"
+    state = json.loads((checkpoint / "state.json").read_text())
+    state.update(replay_buffer=False, exact=False, not_exact_because=["the train env is reset on resume: a test"])
+    (checkpoint / "state.json").write_text(json.dumps(state))
+    (checkpoint / "replay_buffer.pkl").unlink()
+    plan = resume_module.plan_resume(run.path)
+    assert (plan.checkpoint, plan.step, plan.weights_only) == (checkpoint, 200, True)
+    assert plan.settings["seed"] == 0 and plan.settings["save_freq"] == 100
+    assert plan.not_exact == ["the train env is reset on resume: a test", "the replay buffer was left out"]
+    assert isinstance(plan.model, DDPG) and plan.model.num_timesteps == 200
+
+    loads, plans = [], []
+    original_load, original_plan = DDPG.load.__func__, resume_module.plan_resume
+
+    def counting_load(cls, path, *args, **kwargs):
+        loads.append(Path(path))
+        return original_load(cls, path, *args, **kwargs)
+
+    def counting_plan(*args, **kwargs):
+        plans.append(args)
+        return original_plan(*args, **kwargs)
+
+    monkeypatch.setattr(DDPG, "load", classmethod(counting_load))
+    monkeypatch.setattr(resume_module, "plan_resume", counting_plan)
+    monkeypatch.setattr(training, "plan_resume", counting_plan)
+    monkeypatch.setattr("sb3_ddpg_ext.cli.train.plan_resume", counting_plan)
+    result = resume(run)
+    assert result.returncode == 0, result.stderr
+    assert [path for path in loads if run.checkpoint_dir in path.parents] == [checkpoint / "model.zip"]
+    assert len(plans) == 1
+    assert (
+        "note: the resumed run is not exact (the train env is reset on resume: a test; the replay buffer was left out)"
+        in result.stdout
+    )
+    assert run.read_info()["resumed_not_exact"] == plan.not_exact

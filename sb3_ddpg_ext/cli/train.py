@@ -11,14 +11,11 @@ from pathlib import Path
 from typing import Any
 
 from sb3_ddpg_ext.cli.args import device, non_negative_int, num_threads, positive_int
-from sb3_ddpg_ext.common.validation import check_bool, check_int, check_seed
 from sb3_ddpg_ext.config import DEFAULT_HYPERPARAMS, HyperparamsError
-from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.persistence.manifest import has_manifest
-from sb3_ddpg_ext.presets import PRESETS, list_presets
+from sb3_ddpg_ext.presets import list_presets
 from sb3_ddpg_ext.run.build import probe_env, resolve_config
 from sb3_ddpg_ext.run.folder import RunFolder
-from sb3_ddpg_ext.run.resume import ResumePoint, check_hyperparams_unchanged, find_resume_point
+from sb3_ddpg_ext.run.resume import RUN_OPTIONS, ResumePlan, plan_resume
 from sb3_ddpg_ext.run.training import train_and_save
 
 
@@ -39,91 +36,11 @@ def set_num_threads(n: int | None) -> str:
     return f"PyTorch: {th.get_num_threads()} thread(s) ({reason})"
 
 
-def _resume_settings(args: argparse.Namespace) -> tuple[Any, RunFolder, dict[str, Any], ResumePoint]:
-    """The config, folder and settings of the run ``--resume`` names, read back from its ``run.yml``."""
-    folder = RunFolder(args.resume)
-    if not folder.path.is_dir():
-        raise HyperparamsError("no such run folder", file=args.resume)
-    try:
-        info = folder.read_info()
-    except (FileNotFoundError, ValueError) as error:
-        raise HyperparamsError(str(error), file=args.resume) from None
-    if info.get("status") == "completed":
-        raise HyperparamsError("this run is already completed: nothing to resume", file=args.resume)
-    preset = info.get("preset")
-    algo = PRESETS[preset].algo if isinstance(preset, str) and preset in PRESETS else "ddpg_ext"
-    if not isinstance(info.get("env_id"), str):
-        raise HyperparamsError(f"env_id must be an env id, got {info.get('env_id')!r}", file=folder.run_file)
-    # The run's own resolved entry, read by the same safe reader as any file
-    config = resolve_config(info["env_id"], folder.hyperparams_file, algo=algo)
-    # ...and its settings by the command line's own rules
-    checks = {
-        "seed": lambda value: check_seed("seed", value, allow_none=False),
-        "eval_freq": lambda value: check_int("eval_freq", value),
-        "n_eval_episodes": lambda value: check_int("n_eval_episodes", value, minimum=1),
-        "save_freq": lambda value: check_int("save_freq", value, minimum=0),
-        "checkpoint_replay_buffer": lambda value: check_bool("checkpoint_replay_buffer", value),
-    }
-    settings: dict[str, Any] = {}
-    for key, check in checks.items():
-        if key in info:
-            try:
-                settings[key] = check(info[key])
-            except (TypeError, ValueError) as error:
-                raise HyperparamsError(str(error), file=folder.run_file, key=key) from None
-    _refuse_changed_options(args, info, folder)
-    check_hyperparams_unchanged(folder, info)
-    point = find_resume_point(
-        folder, info, weights_only=issubclass(config.algo_class, DDPG), unsafe_pickle=args.unsafe_pickle
-    )
-    if (
-        point.checkpoint is not None
-        and issubclass(config.algo_class, DDPG)
-        and has_manifest(point.checkpoint / "model.zip")
-    ):
-        try:
-            # Weights-only, with its bounds: a model file that cannot be rebuilt (or asks for more than it holds)
-            # is refused here, before the folder changes (SB3's algorithms' files can only be unpickled)
-            DDPG.load(point.checkpoint / "model.zip", device="cpu")
-        except (OSError, ValueError) as error:
-            raise HyperparamsError(f"the latest checkpoint cannot be read: {error}", file=point.checkpoint) from None
-    return config, folder, settings, point
-
-
-#: The options that define a run: (option, ``run.yml``'s key, the value recorded for a run started without it).
-_RUN_OPTIONS = (
-    ("--env", "env_id", None),
-    ("--seed", "seed", 0),
-    ("--n-timesteps", "n_timesteps", None),
-    ("--preset", "preset", None),
-    ("--eval-freq", "eval_freq", -1),
-    ("--n-eval-episodes", "n_eval_episodes", 10),
-    ("--save-freq", "save_freq", 0),
-)
-
-
-def _refuse_changed_options(args: argparse.Namespace, info: dict[str, Any], folder: RunFolder) -> None:
-    """``--resume`` continues a run as it started: an option that defines the run and differs from ``run.yml`` (or
-    ``--hyperparams``, the run's entry being its own ``hyperparams.yml``) is refused, never silently ignored."""
-    if args.hyperparams is not None:
-        raise HyperparamsError(
-            f"--hyperparams cannot be given with --resume: the run's entry is {folder.hyperparams_file}",
-            file="command line",
-        )
-    for option, key, default in _RUN_OPTIONS:
-        given = getattr(args, option[2:].replace("-", "_"))
-        if given is not None and given != info.get(key, default):
-            raise HyperparamsError(
-                f"{option} {given} differs from the run's {key} {info.get(key, default)!r} ({folder.run_file}): "
-                f"--resume continues the run as it started; leave {option} out",
-                file="command line",
-            )
-    if args.checkpoint_without_buffer and info.get("checkpoint_replay_buffer", True):
-        raise HyperparamsError(
-            f"--checkpoint-without-buffer differs from the run's checkpoint_replay_buffer true ({folder.run_file}): "
-            "leave it out with --resume",
-            file="command line",
-        )
+def _plan_resume(args: argparse.Namespace) -> ResumePlan:
+    """The plan of ``--resume`` (:func:`sb3_ddpg_ext.run.resume.plan_resume`), given the options beside it."""
+    options = [option for option, _, _ in RUN_OPTIONS] + ["--hyperparams", "--checkpoint-without-buffer"]
+    given = {option: getattr(args, option[2:].replace("-", "_")) for option in options}
+    return plan_resume(args.resume, given=given, unsafe_pickle=args.unsafe_pickle, device=args.device)
 
 
 def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace) -> list[Any]:
@@ -146,7 +63,7 @@ def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace
 
 def _train(args: argparse.Namespace) -> int:
     threads_line = set_num_threads(args.num_threads)
-    # Defaults filled here: None in the parser tells a resume which options were given (see _refuse_changed_options)
+    # Defaults filled here: None in the parser tells a resume which options were given (see run.resume)
     settings: dict[str, Any] = {
         "seed": 0 if args.seed is None else args.seed,
         "eval_freq": -1 if args.eval_freq is None else args.eval_freq,
@@ -154,20 +71,12 @@ def _train(args: argparse.Namespace) -> int:
         "save_freq": 0 if args.save_freq is None else args.save_freq,
         "checkpoint_replay_buffer": not args.checkpoint_without_buffer,
     }
+    plan = None
     if args.resume is not None:
-        config, folder, saved, point = _resume_settings(args)
-        settings.update(saved)
-        where = (
-            f"from {point.checkpoint.relative_to(folder.path)} (step {point.step})"
-            if point.checkpoint is not None
-            else "from step 0 (the run wrote no checkpoint)"
-        )
-        print(
-            f"Resuming {folder.path} {where}: {config.algo_class.__name__} on {config.env_id}, "
-            f"{config.n_timesteps} steps"
-        )
-        if point.not_exact:
-            print(f"note: the resumed run is not exact ({'; '.join(point.not_exact)}); run.yml records it")
+        plan = _plan_resume(args)
+        config, folder = plan.config, plan.folder
+        settings.update(plan.settings)
+        print("\n".join(plan.describe()))
     else:
         if args.unsafe_pickle:
             raise HyperparamsError("--unsafe-pickle is for --resume only", file="command line")
@@ -191,9 +100,8 @@ def _train(args: argparse.Namespace) -> int:
             progress_bar=not args.no_progress_bar,
             extra_info={"preset": args.preset, "num_threads": 1 if args.num_threads is None else args.num_threads},
             callbacks=_diagnostics(config, settings, args) if args.diagnostics else (),
-            resume=args.resume is not None,
+            resume=plan or False,
             allow_paths_outside_run=args.allow_paths_outside_run,
-            unsafe_pickle=args.unsafe_pickle,
             **settings,
         )
     except HyperparamsError:

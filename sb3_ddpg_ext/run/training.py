@@ -18,14 +18,12 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
 from sb3_ddpg_ext.config import EntryConfig
-from sb3_ddpg_ext.ddpg import DDPG
-from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, load_checkpoint, read_state
-from sb3_ddpg_ext.persistence.manifest import has_manifest
+from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, attach_checkpoint
 from sb3_ddpg_ext.persistence.resume_logs import KeptLogs
 from sb3_ddpg_ext.run.evaluation import AtomicEvalCallback, evaluate
 from sb3_ddpg_ext.run.folder import RunFolder
 from sb3_ddpg_ext.run.lifecycle import RunLifecycle
-from sb3_ddpg_ext.run.resume import check_hyperparams_unchanged, find_resume_point
+from sb3_ddpg_ext.run.resume import ResumePlan, plan_resume
 
 # evaluate and AtomicEvalCallback: their home is run/evaluation.py (0.2.0 had them here; still importable)
 __all__ = ["AtomicEvalCallback", "TrainResult", "evaluate", "train_and_save"]
@@ -65,7 +63,7 @@ def train_and_save(
     callbacks: Sequence[BaseCallback] = (),
     save_freq: int = 0,
     checkpoint_replay_buffer: bool = True,
-    resume: bool = False,
+    resume: "bool | ResumePlan" = False,
     allow_paths_outside_run: bool = False,
     unsafe_pickle: bool = False,
 ) -> TrainResult:
@@ -89,32 +87,42 @@ def train_and_save(
     :param callbacks: more callbacks for ``learn``
     :param save_freq: env steps between checkpoints (<= 0: none)
     :param checkpoint_replay_buffer: checkpoints hold the replay buffer (False: smaller, resumed runs not exact)
-    :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it never wrote one),
-        checked first by :func:`sb3_ddpg_ext.run.resume.find_resume_point` (a refusal changes nothing); what makes
-        the resumed run inexact is recorded in ``run.yml`` under ``resumed_not_exact``
+    :param resume: continue the run in ``run_dir`` from its latest checkpoint (from the start if it never wrote one):
+        its :class:`~sb3_ddpg_ext.run.resume.ResumePlan` (True: planned here by
+        :func:`~sb3_ddpg_ext.run.resume.plan_resume`; a refusal changes nothing), whose checkpoint's model is the
+        run's and whose settings replace ``seed``, ``eval_freq``, ``n_eval_episodes``, ``save_freq`` and
+        ``checkpoint_replay_buffer``; what makes the resumed run inexact is recorded in ``run.yml`` under
+        ``resumed_not_exact``
     :param allow_paths_outside_run: let the entry's callbacks write outside the run folder
-    :param unsafe_pickle: with ``resume``, allow a checkpoint whose ``model.zip`` would be unpickled (no manifest)
+    :param unsafe_pickle: with ``resume=True``, allow a checkpoint whose ``model.zip`` would be unpickled (no
+        manifest)
     :return: what was written and measured
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
-    checkpoint, not_exact = None, []
-    if resume:
-        # Checked before anything in the folder changes (run.resume): the checkpoint, its paths, the entry
-        info = folder.read_info()
-        check_hyperparams_unchanged(folder, info)
-        point = find_resume_point(
-            folder, info, weights_only=issubclass(config.algo_class, DDPG), unsafe_pickle=unsafe_pickle
-        )
-        checkpoint, not_exact = point.checkpoint, point.not_exact
+    plan: ResumePlan | None = None
+    if isinstance(resume, ResumePlan):
+        plan = resume
+    elif resume:
+        plan = plan_resume(folder, unsafe_pickle=unsafe_pickle, device=device)
+    checkpoint = None
+    if plan is not None:
+        # Everything was checked, and the checkpoint's model read, before anything in the folder changes (run.resume)
+        if plan.folder.path.resolve() != folder.path.resolve():
+            raise ValueError(f"the resume plan is {plan.folder.path}'s, not {folder.path}'s")
+        seed, eval_freq = plan.settings.get("seed", seed), plan.settings.get("eval_freq", eval_freq)
+        n_eval_episodes = plan.settings.get("n_eval_episodes", n_eval_episodes)
+        save_freq = plan.settings.get("save_freq", save_freq)
+        checkpoint_replay_buffer = plan.settings.get("checkpoint_replay_buffer", checkpoint_replay_buffer)
+        checkpoint = plan.checkpoint
         changes: dict[str, Any] = {
             "status": "running",
-            "resumes": int(info.get("resumes", 0)) + 1,
+            "resumes": int(plan.info.get("resumes", 0)) + 1,
             "resumed_from": None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
         }
-        if not_exact:
-            changes["resumed_not_exact"] = not_exact
+        if plan.not_exact:
+            changes["resumed_not_exact"] = plan.not_exact
         folder.update_info(**changes)
     else:
         folder.path.mkdir(parents=True, exist_ok=True)
@@ -129,20 +137,17 @@ def train_and_save(
         )
     with RunLifecycle(folder) as run_life:
         # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
-        kept = KeptLogs.read(folder.path, read_state(checkpoint)["num_timesteps"]) if checkpoint is not None else None
+        kept = KeptLogs.read(folder.path, plan.step) if plan is not None and checkpoint is not None else None
         run = run_life.build(
             config, seed, allow_paths_outside_run=allow_paths_outside_run, verbose=verbose, device=device
         )
         restore: list[BaseCallback] = []
-        if checkpoint is not None:
-            # Weights-only where the checkpoint has a manifest; unpickled only with unsafe_pickle (checked above)
-            unpickle = {"weights_only": False} if unsafe_pickle and issubclass(config.algo_class, DDPG) else {}
-            if unpickle and has_manifest(checkpoint / "model.zip"):
-                unpickle = {}
-            run.model, restore_callback, _ = load_checkpoint(
-                checkpoint, config.algo_class, run.env, eval_env=run.eval_env, device=device, **unpickle
+        if plan is not None and checkpoint is not None:
+            # The plan's model (read once, as the plan decided), given the run's envs and the rest of the checkpoint
+            run.model = plan.model
+            restore.append(
+                attach_checkpoint(plan.model, checkpoint, run.env, eval_env=run.eval_env, state=plan.point.state)
             )
-            restore.append(restore_callback)
         model = run.model
         formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
         model.set_logger(configure(str(folder.path), formats))
