@@ -4,10 +4,13 @@ status 2, one line on stderr naming the problem, nothing written (the working fo
 """
 
 import uuid
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+from test_compare import TINY_OVERRIDES
 from test_reliability import assert_refused, sb3_ddpg_ext
 from test_tuning import PG_URL, TINY_SPACE, postgres  # noqa: F401 (the fixture)
 
@@ -161,3 +164,57 @@ def test_env_kwargs_values_the_env_cannot_run_with(work, monkeypatch, value, fra
     refused_and_nothing_written(
         work, tune("--hyperparams", "entry.yml", "--output", "out"), "key 'env_kwargs'", fragment
     )
+
+
+# ----- issue 28: silent or misleading ---------------------------------------------------------------------------
+def test_a_variant_or_an_override_cannot_change_a_comparisons_budget(work, monkeypatch):
+    """A variant's n_timesteps was recorded in the cell's entry while the run trained --n-timesteps: refused."""
+    monkeypatch.chdir(work)
+    (work / "variants.yml").write_text("short:\n  n_timesteps: 100\nplain:\n  noise_std: 0.2\n")
+    arguments = compare("--variants", "variants.yml")
+    arguments[arguments.index("ddpg-ext")] = "ddpg-ext@short,ddpg-ext@plain"
+    refused_and_nothing_written(work, arguments, "variant 'short' sets n_timesteps", "--n-timesteps")
+    refused_and_nothing_written(work, compare("--override", "n_timesteps=100"), "--override n_timesteps")
+
+
+@pytest.mark.parametrize("save_path", ["/tmp/sb3_ddpg_ext_compare_anywhere", "../../outside", "a/../../../x"])
+def test_compare_refuses_a_callback_outside_the_run_folder_before_anything_runs(work, monkeypatch, save_path):
+    """Refused when the grid is built (exit 2, no study, no run folder), not by the worker mid-grid (exit 1)."""
+    monkeypatch.chdir(work)
+    callback = {"stable_baselines3.common.callbacks.CheckpointCallback": {"save_freq": 100, "save_path": save_path}}
+    (work / "variants.yml").write_text(yaml.safe_dump({"ckpt": {"callback": [callback]}}))
+    arguments = compare("--variants", "variants.yml")
+    arguments[arguments.index("ddpg-ext")] = "ddpg-ext,ddpg-ext@ckpt"
+    refused_and_nothing_written(work, arguments, "CheckpointCallback's save_path", "leads outside the run folder")
+    assert not Path("/tmp/sb3_ddpg_ext_compare_anywhere").exists()
+
+
+def test_compare_runs_a_callback_inside_the_run_folder(work, monkeypatch):
+    monkeypatch.chdir(work)
+    callback = {"stable_baselines3.common.callbacks.CheckpointCallback": {"save_freq": 150, "save_path": "ckpt"}}
+    (work / "variants.yml").write_text(yaml.safe_dump({"ckpt": {"callback": [callback]}}))
+    arguments = compare("--variants", "variants.yml", *TINY_OVERRIDES)
+    arguments[arguments.index("ddpg-ext")] = "ddpg-ext@ckpt"
+    result = sb3_ddpg_ext(*arguments, cwd=work)
+    assert result.returncode == 0, result.stderr
+    assert list((work / "out" / "runs" / "ddpg-ext@ckpt" / "Pendulum-v1_seed0" / "ckpt").glob("*.zip"))
+
+
+TD3_SPACE = TINY_SPACE + "policy_delay: {choices: [2]}\ntarget_policy_noise: {choices: [0.2]}\ntarget_noise_clip: {}\n"
+
+
+def test_a_td3_space_is_probed_with_its_own_values(work, monkeypatch):
+    """target_noise_clip was probed with the default space's target_policy_noise (0.1): "0.1 is not one of the
+    choices [0.2]". The probe takes the given space's values, and the search runs."""
+    monkeypatch.chdir(work)
+    (work / "td3.yml").write_text(TD3_SPACE)
+    arguments = tune("--output", "out", "--seeds-per-trial", "1", "--final-seeds", "0", space="td3.yml")
+    result = sb3_ddpg_ext(*arguments, "--sampler", "random", "--pruner", "none", cwd=work)
+    assert result.returncode == 0, result.stderr
+    best = yaml.safe_load((work / "out" / "best_hyperparams.yml").read_text())
+    (entry,) = [value for key, value in best.items() if isinstance(value, dict)]
+    assert entry["target_policy_noise"] == 0.2 and entry["target_noise_clip"] in (0.3, 0.5, 1.0)
+    # the probe still tries every value: a clip the entry's checks refuse is refused, naming it
+    (work / "bad.yml").write_text(TD3_SPACE.replace("target_noise_clip: {}", "target_noise_clip: {choices: [-1.0]}"))
+    arguments = tune("--output", "out2", space="bad.yml")
+    refused_and_nothing_written(work, arguments, "target_noise_clip must be non-negative")

@@ -5,11 +5,13 @@ on stderr naming the problem, no traceback, and no run folder left behind.
 
 import contextlib
 import io
+import pickle
 import subprocess
 import sys
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch as th
 import yaml
@@ -246,3 +248,44 @@ def test_resume_refuses_an_unreadable_checkpoint(tmp_path):
     (folder.checkpoint_dir / "latest").write_text("step_100\n")
     assert_refused(sb3_ddpg_ext("train", "--resume", str(folder.path), cwd=tmp_path), "checkpoint cannot be read")
     assert folder.status == "running"
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="finds a descriptor's file name through /proc")
+@pytest.mark.parametrize("full", ["model.zip", "vecnormalize"])
+def test_compare_save_models_on_a_full_disk_leaves_no_half_file_and_marks_the_run_failed(tmp_path, monkeypatch, full):
+    """SB3's TD3 ``model.zip`` and ``vecnormalize.pkl`` were written in place: a full disk left a 0-byte
+    ``vecnormalize.pkl`` and ``run.yml`` "running". Each is whole or absent, and the run is marked failed."""
+    from test_security import disk_full_for, leftovers
+
+    values = {"n_timesteps": 200, "policy": "MlpPolicy", "learning_starts": 50, "batch_size": 16, "normalize": True}
+    path = tmp_path / "entry.yml"
+    path.write_text(yaml.safe_dump({"Pendulum-v1": {**values, "policy_kwargs": "dict(net_arch=[8])"}}))
+    disk_full_for(monkeypatch, full)  # the first write to the file gets half of its data on disk, then ENOSPC
+    result = sb3_ddpg_ext(
+        "compare", "--env", "Pendulum-v1", "--presets", "td3", "--hyperparams", str(path), "--seeds", "1",
+        "--n-timesteps", "200", "--eval-freq", "200", "--n-eval-episodes", "1", "--output", str(tmp_path / "out"),
+        "--no-progress", "--save-models", "--override", "buffer_size=1000", cwd=tmp_path,
+    )  # fmt: skip
+    monkeypatch.undo()
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert "did not finish" in lines[-1] and "No space left on device" in result.stderr
+    run = tmp_path / "out" / "runs" / "td3" / "Pendulum-v1_seed0"
+    assert leftovers(run) == []
+    assert not (run / "model.zip").exists()  # written last: a model.zip always has its vecnormalize.pkl
+    if (run / "vecnormalize.pkl").exists():
+        with open(run / "vecnormalize.pkl", "rb") as file:
+            assert isinstance(pickle.load(file).obs_rms.mean, np.ndarray)  # whole
+    info = yaml.safe_load((run / "run.yml").read_text())
+    assert info["status"] == "failed" and "No space left on device" in info["error"]
+    # the disk has room again: the rerun saves both, whole
+    result = sb3_ddpg_ext(*result.args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    assert TD3.load(run / "model.zip", device="cpu").num_timesteps == 200
+    with open(run / "vecnormalize.pkl", "rb") as file:
+        assert isinstance(pickle.load(file), VecNormalize)
+    assert yaml.safe_load((run / "run.yml").read_text())["status"] == "completed"

@@ -17,8 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.vec_env import VecNormalize
-
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import check_int, check_seed
 from sb3_ddpg_ext.config import EntryConfig, HyperparamsError, parse_entry
@@ -238,11 +236,8 @@ def run_cell(
         start = clock["start"] = time.perf_counter()
         run_life.learn(spec.n_timesteps, [*run.callbacks, evaluator], progress_bar=False)
         wall_time = time.perf_counter() - start
-        if save_model:
-            run.model.save(folder.model_file)  # our DDPG writes its manifest into the zip (persistence.manifest)
-            env = run.model.get_env()
-            if isinstance(env, VecNormalize):
-                env.save(str(folder.vecnormalize_file))
+        if save_model:  # whole or absent, for every algorithm; a full disk marks the run failed
+            run_life.save_model()
         eval_time = sum(float(evaluation["time"]) for evaluation in evaluations)
         train_time = max(wall_time - eval_time, 1e-9)
         results = {

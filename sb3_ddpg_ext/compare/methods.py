@@ -30,7 +30,9 @@ key), so that variants of one method run as methods of one study (the noise abla
 ``benchmarks/experiments/noise_ablation.yml``).
 
 Every method then gets the comparison's budget (``n_timesteps``), its variant's keys and the overrides, in that order,
-through the same reader (:meth:`sb3_ddpg_ext.config.ZooConfig.with_overrides`).
+through the same reader (:meth:`sb3_ddpg_ext.config.ZooConfig.with_overrides`). The budget is the command's alone (the
+one each cell trains for): a variant or an override that sets ``n_timesteps`` is refused. A callback path that leads
+outside the run folder is refused when the grid is built.
 """
 
 import importlib.util
@@ -44,7 +46,7 @@ from typing import Any
 from sb3_ddpg_ext.config import HyperparamsError, ZooConfig, ensure_env_registered, parse_entry
 from sb3_ddpg_ext.config.yaml_io import load_hyperparams_file
 from sb3_ddpg_ext.presets import list_presets
-from sb3_ddpg_ext.run.build import resolve_config
+from sb3_ddpg_ext.run.build import check_callback_paths, resolve_config
 
 __all__ = [
     "OWN_METHOD",
@@ -204,14 +206,40 @@ def resolve_method(
     :param overrides: keys replacing the entry's (file form), applied last
     :param variants: the variants a ``METHOD@VARIANT`` name takes its keys from (:func:`load_variants`)
     :return: the config
-    :raises HyperparamsError: for an unknown method, variant or env, or an entry the reader refuses
+    :raises HyperparamsError: for an unknown method, variant or env, an entry the reader refuses, ``n_timesteps`` in
+        a variant or the overrides beside ``n_timesteps`` (the comparison's budget is the one every method trains
+        for), or a callback path outside the run folder (:func:`~sb3_ddpg_ext.run.build.check_callback_paths`)
     """
+    config = _resolve(method, env_id, hyperparams, n_timesteps, overrides, variants)
+    # Refused here, when the grid is built, not by each worker mid-grid (sb3_ddpg_ext.run.build.make_callbacks)
+    check_callback_paths(config, hint="as every cell runs in its own run folder (OUTPUT/runs/<method>/<env>_seed<k>)")
+    return config
+
+
+def _resolve(
+    method: str,
+    env_id: str,
+    hyperparams: "str | os.PathLike[str] | None",
+    n_timesteps: int | None,
+    overrides: Mapping[str, Any] | None,
+    variants: Mapping[str, Mapping[str, Any]] | None,
+) -> ZooConfig:
     method, variant = split_method(method)
     changes = dict(overrides or {})
+    if n_timesteps is not None and "n_timesteps" in changes:
+        raise HyperparamsError(
+            "--override n_timesteps: a comparison trains every method for its --n-timesteps (one per env there)",
+            file="command line",
+        )
     if variant is not None:
         if variants is None or variant not in variants:
             known = ", ".join(sorted(variants or {})) or "none: give --variants FILE"
             raise HyperparamsError(f"unknown variant {variant!r} of method {method!r} (variants: {known})")
+        if n_timesteps is not None and "n_timesteps" in variants[variant]:
+            raise HyperparamsError(
+                f"variant {variant!r} sets n_timesteps: a comparison trains every method for its --n-timesteps "
+                "(one per env there), so a variant cannot change the budget"
+            )
         changes = {**variants[variant], **changes}
     if n_timesteps is not None:
         changes = {"n_timesteps": n_timesteps, **changes}

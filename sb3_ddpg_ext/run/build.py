@@ -29,6 +29,7 @@ from sb3_ddpg_ext.presets import apply_preset
 __all__ = [
     "BuiltRun",
     "build_run",
+    "check_callback_paths",
     "episode_horizon",
     "make_callbacks",
     "make_env",
@@ -264,16 +265,39 @@ def make_callbacks(
                     continue
                 target = (root / value).resolve()
                 if not allow_paths_outside_run and root != target and root not in target.parents:
-                    raise HyperparamsError(
-                        f"{callback_class.__name__}'s {key}={str(value)!r} leads outside the run folder; write a "
-                        "path relative to it, or pass --allow-paths-outside-run",
-                        config.file,
-                        config.entry,
-                        "callback",
-                    )
+                    raise _outside_run(config, callback_class, key, value, "or pass --allow-paths-outside-run")
                 kwargs[key] = str(target)
         callbacks.append(callback_class(**kwargs))
     return callbacks
+
+
+def _outside_run(config: EntryConfig, callback_class: type, key: str, value: Any, hint: str) -> HyperparamsError:
+    return HyperparamsError(
+        f"{callback_class.__name__}'s {key}={str(value)!r} leads outside the run folder; write a path relative to "
+        f"it, {hint}",
+        config.file,
+        config.entry,
+        "callback",
+    )
+
+
+def check_callback_paths(config: EntryConfig, hint: str = "or pass --allow-paths-outside-run") -> None:
+    """
+    Refuse, before any run folder exists, a callback path that :func:`make_callbacks` would refuse in every fresh run
+    folder: an absolute path, or a relative one that climbs out through ``..`` (a fresh folder holds no symbolic
+    link, so the path's text decides). ``compare`` calls it when its grid is built, not in each worker.
+
+    :param config: the entry
+    :param hint: what the message offers besides a relative path
+    :raises HyperparamsError: naming the callback and the argument
+    """
+    for callback_class, kwargs in config.callbacks:
+        for key, value in kwargs.items():
+            if not (_PATH_ARGUMENT.search(key) and isinstance(value, (str, os.PathLike))):
+                continue
+            text = os.fspath(value)
+            if os.path.isabs(text) or os.path.normpath(text).split(os.sep)[0] == os.pardir:
+                raise _outside_run(config, callback_class, key, value, hint)
 
 
 @dataclass

@@ -1,8 +1,9 @@
 """
 One run's lifecycle, the same for ``train``, ``compare`` and ``tune``: **begin** (the run folder's ``run.yml`` says
 ``running``), **build** (:func:`sb3_ddpg_ext.run.build.build_run`), **learn** (then the finite-weights check of any
-algorithm, :func:`sb3_ddpg_ext.common.guard.check_model`), **complete** (``completed`` with the results) or **fail**
-(``failed`` with the error, which is raised again), and **close** the envs whatever happened::
+algorithm, :func:`sb3_ddpg_ext.common.guard.check_model`), **save** (whole or absent: :meth:`RunLifecycle.save_model`),
+**complete** (``completed`` with the results) or **fail** (``failed`` with the error, which is raised again), and
+**close** the envs whatever happened::
 
     folder.begin(config, seed)
     with RunLifecycle(folder) as run_life:
@@ -13,14 +14,18 @@ algorithm, :func:`sb3_ddpg_ext.common.guard.check_model`), **complete** (``compl
 A tuning trial has no folder: ``RunLifecycle()`` then builds, learns and closes, and records nothing.
 """
 
+import io
+import pickle
 from collections.abc import Sequence
 from types import TracebackType
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.common.errors import NonFiniteError
+from sb3_ddpg_ext.common.files import atomic_write_bytes
 from sb3_ddpg_ext.config import EntryConfig
 from sb3_ddpg_ext.persistence.checkpoint import latest_checkpoint
 from sb3_ddpg_ext.run.build import BuiltRun, build_run
@@ -76,6 +81,25 @@ class RunLifecycle:
         """
         self.model.learn(total_timesteps=total_timesteps, callback=list(callbacks) or None, **kwargs)
         guard.check_model(self.model)
+
+    def save_model(self) -> None:
+        """
+        Write the run's final ``model.zip`` (any algorithm: ours, SB3's, sb3-contrib's) and, when its env is
+        normalised, ``vecnormalize.pkl`` into the folder, each whole or absent: serialised in memory, then written to
+        a temporary file in the folder and renamed over the target
+        (:func:`~sb3_ddpg_ext.common.files.atomic_write_bytes`), since SB3's ``save`` and ``VecNormalize.save`` write
+        in place. Call it inside the lifecycle: a full disk then marks the run failed, and the temporary file
+        removed no longer takes the space that ``run.yml``'s ``failed`` needs.
+        """
+        if self.folder is None:
+            raise RuntimeError("a run without a folder saves nothing")
+        buffer = io.BytesIO()
+        self.model.save(buffer)  # our DDPG writes its manifest into the zip (sb3_ddpg_ext.persistence.manifest)
+        env = self.model.get_env()
+        if isinstance(env, VecNormalize):
+            atomic_write_bytes(self.folder.vecnormalize_file, pickle.dumps(env))  # what VecNormalize.save writes
+        # The model last: a model.zip in the folder always has the statistics its observations were normalised by
+        atomic_write_bytes(self.folder.model_file, buffer.getvalue())
 
     def complete(self, **results: Any) -> None:
         """:param results: the run's results, recorded under ``results`` with ``status: completed``"""

@@ -183,15 +183,30 @@ def _probe(space: SearchSpace, config: EntryConfig, where: str | None) -> None:
         _probe_values(space, config, where, {} if alone else first)
 
 
+def _condition_values(space: SearchSpace, when: tuple[str, tuple[Any, ...]]) -> list[Any]:
+    """:return: the values of ``when[0]`` in ``space`` (not the default space's) under which ``when`` holds"""
+    if when[0] not in space:
+        return []
+    parent = space[when[0]]
+    if parent.kind == "categorical":
+        return [choice for choice in parent.choices if choice in when[1]]
+    if parent.kind in ("float", "int"):
+        return [value for value in when[1] if parent.low is not None and parent.low <= value <= (parent.high or 0)]
+    return []
+
+
 def _probe_values(space: SearchSpace, config: EntryConfig, where: str | None, first: dict[str, Any]) -> None:
     for dim in space.dimensions:
         if dim.kind == "same":
             continue
         values = [dim.low, dim.high] if dim.kind in ("float", "int") else list(dim.choices)
+        condition = None if dim.when is None else _condition_values(space, dim.when)
+        if condition == []:  # the space never samples this dimension: nothing to try
+            continue
         for value in values:
             params = {**first, dim.name: value}
-            if dim.when is not None and params.get(dim.when[0]) not in dim.when[1]:
-                params[dim.when[0]] = dim.when[1][0]
+            if dim.when is not None and condition and params.get(dim.when[0]) not in dim.when[1]:
+                params[dim.when[0]] = condition[0]  # a value of this space's own that samples the dimension
             for other in space.dimensions:  # what a trial with this value samples too (noise_beta for colored)
                 if other.when is not None and other.name not in params and params.get(other.when[0]) in other.when[1]:
                     params[other.name] = other.low if other.kind in ("float", "int") else other.choices[0]
