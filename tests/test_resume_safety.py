@@ -206,3 +206,147 @@ def test_a_resume_is_planned_once_and_its_checkpoint_read_once(run, monkeypatch)
         in result.stdout
     )
     assert run.read_info()["resumed_not_exact"] == plan.not_exact
+
+
+# ----- issue 28: the logs cut back whole, one process per run folder, no link followed, a read-only folder
+
+
+class Killed(BaseException):
+    """Stands for a SIGKILL at one point of the resume (nothing after it runs; a BaseException, as a kill is)."""
+
+
+def logs(folder: RunFolder) -> dict[str, str]:
+    return {path.name: path.read_text() for path in sorted(folder.path.glob("*.csv"))}
+
+
+def test_a_kill_before_the_logs_are_cut_back_loses_no_row(run, monkeypatch):
+    """A kill after the resumed run's envs and logger are made and before the kept rows are written again (where
+    0.2.0 had already truncated the Monitor file and progress.csv): every row is still there; then a kill in the
+    cut-back's own write (before its rename) leaves the Monitor file whole too; a resume afterwards keeps the rows."""
+    from sb3_ddpg_ext.persistence import resume_logs
+
+    # SB3 logs a row every 4 episodes: this short run wrote none; rows as a longer run would have them
+    (run.path / "progress.csv").write_text("time/total_timesteps,train/n_updates\n100,50\n200,150\n300,250\n")
+    before = logs(run)
+    monitor_rows = before["0.monitor.csv"].splitlines()[2:]
+    assert monitor_rows
+
+    def killed(*args, **kwargs):
+        raise Killed
+
+    monkeypatch.setattr(resume_logs.KeptLogs, "restore", killed)
+    with pytest.raises(Killed):
+        resume(run)
+    assert logs(run) == before
+    monkeypatch.undo()
+
+    real_write = resume_logs.atomic_write_text
+
+    def killed_in_the_write(path, text):  # the temporary file written, the kill before the rename
+        real_write(Path(path).with_name(".kept.tmp"), text)
+        raise Killed
+
+    monkeypatch.setattr(resume_logs, "atomic_write_text", killed_in_the_write)
+    with pytest.raises(Killed):
+        resume(run)
+    assert logs(run)["0.monitor.csv"] == before["0.monitor.csv"]
+    monkeypatch.undo()
+
+    result = resume(run)
+    assert result.returncode == 0, result.stderr
+    after = logs(run)
+    assert after["0.monitor.csv"].splitlines()[:2] == before["0.monitor.csv"].splitlines()[:2]  # the run's header
+    assert [row.split(",")[:2] for row in after["0.monitor.csv"].splitlines()[2:]][: len(monitor_rows)] == [
+        row.split(",")[:2] for row in monitor_rows
+    ]  # the kept episodes, then the resumed run's
+    assert after["progress.csv"].splitlines()[:3] == ["time/total_timesteps,train/n_updates", "100,50", "200,150"]
+    assert not (run.path / resume_logs.PROGRESS_TMP).exists()
+
+
+HOLD = """
+import sys, time
+from sb3_ddpg_ext.run.folder import RunFolder
+with RunFolder(sys.argv[1]).lock():
+    print("held", flush=True)
+    time.sleep(120)
+"""
+
+
+def test_a_second_process_on_a_run_folder_is_refused_until_the_first_ends(run, tmp_path):
+    """Two processes on one run folder: the second resume (or a run into it) is refused with the holder's pid,
+    nothing changed; the lock dies with its holder (SIGKILL), and the resume then runs."""
+    import signal
+    import subprocess
+    import sys
+
+    from sb3_ddpg_ext.run.build import resolve_config
+    from sb3_ddpg_ext.run.folder import RunFolderError
+    from sb3_ddpg_ext.run.training import train_and_save
+
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(run.path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        before = snapshot(run.path)
+        refused(run, f"the run folder is in use by another process (pid {holder.pid})")
+        assert snapshot(run.path) == before
+        shared = tmp_path / "shared"  # a fresh run folder two runs were given
+        shared.mkdir()
+        other = subprocess.Popen([sys.executable, "-c", HOLD, str(shared)], stdout=subprocess.PIPE, text=True)
+        try:
+            assert other.stdout is not None and other.stdout.readline().strip() == "held"
+            config = resolve_config("Pendulum-v1", run.hyperparams_file)
+            with pytest.raises(RunFolderError, match=f"in use by another process \\(pid {other.pid}\\)"):
+                train_and_save(config, shared, progress_bar=False)
+            assert sorted(path.name for path in shared.iterdir()) == [".lock"]  # the holder's, nothing else
+        finally:
+            other.kill()
+            other.wait()
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    assert (run.path / ".lock").exists()  # left by the killed holder, its lock gone with it
+    result = resume(run)
+    assert result.returncode == 0, result.stderr
+    assert run.status == "completed" and not (run.path / ".lock").exists()
+
+
+@pytest.mark.parametrize("name", ["run.yml", "hyperparams.yml", "0.monitor.csv", "progress.csv"])
+def test_a_file_of_the_run_that_is_a_link_out_of_the_folder_is_refused(run, tmp_path, name):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    target = outside / name
+    shutil.move(run.path / name, target)
+    (run.path / name).symlink_to(target)
+    content = target.read_bytes()
+    refused(run, f"the run's file {run.path / name} is a symbolic link: refused")
+    assert target.read_bytes() == content
+
+
+def test_a_read_only_run_folder_is_refused_before_anything_starts(run, monkeypatch):
+    """Simulated (root passes the permission bits): os.access says the folder cannot be written."""
+    import os
+
+    real_access = os.access
+    monkeypatch.setattr(
+        os, "access", lambda path, mode, **kw: False if Path(path) == run.path else real_access(path, mode, **kw)
+    )
+    refused(run, f"{run.path} is not writable")
+    assert run.status == "running"
+
+
+def test_a_run_folder_on_a_read_only_mount_is_refused(run, tmp_path):
+    """For real: the run folder on a tmpfs remounted read-only (needs root and mount; skipped elsewhere)."""
+    import subprocess
+
+    mount = tmp_path / "mount"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512m", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)")
+    try:
+        shutil.copytree(run.path, mount / "run", symlinks=True)
+        assert subprocess.run(["mount", "-o", "remount,ro", str(mount)], capture_output=True).returncode == 0
+        folder = RunFolder(mount / "run")
+        refused(folder, f"{folder.path} is not writable")
+        assert folder.status == "running"
+    finally:
+        subprocess.run(["umount", str(mount)], capture_output=True)

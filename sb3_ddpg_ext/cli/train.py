@@ -62,6 +62,15 @@ def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace
 
 
 def _train(args: argparse.Namespace) -> int:
+    if args.resume is None or not Path(args.resume).is_dir():
+        return _train_held(args)
+    # The run folder is this command's from before the plan reads it to the end (a second resume of it is refused,
+    # one line, and so is a folder that cannot be written); train_and_save holds the same lock (nested)
+    with RunFolder(args.resume).lock():
+        return _train_held(args)
+
+
+def _train_held(args: argparse.Namespace) -> int:
     threads_line = set_num_threads(args.num_threads)
     # Defaults filled here: None in the parser tells a resume which options were given (see run.resume)
     settings: dict[str, Any] = {

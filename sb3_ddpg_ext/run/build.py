@@ -73,6 +73,7 @@ def make_env(
     seed: int | None = None,
     monitor_dir: str | None = None,
     eval_env: bool = False,
+    monitor_append: bool = False,
 ) -> VecEnv:
     """
     The vectorised env of an entry: ``env_kwargs``, Monitor, wrappers, ``VecNormalize`` and frame stacking.
@@ -82,6 +83,8 @@ def make_env(
     :param seed: seed of the first env (the others get ``seed + i``)
     :param monitor_dir: where Monitor writes its csv files (None: not written)
     :param eval_env: an env for evaluation: ``VecNormalize`` neither updates its statistics nor normalises rewards
+    :param monitor_append: Monitor appends to its files instead of truncating them (a resumed run: the rows up to
+        the checkpoint are cut back atomically by :mod:`sb3_ddpg_ext.persistence.resume_logs`)
     :return: the env
     :raises HyperparamsError: when the env refuses the entry's ``env_kwargs`` (the message names the key)
     """
@@ -103,7 +106,9 @@ def make_env(
             env_kwargs=config.env_kwargs,
             monitor_dir=monitor_dir,
             wrapper_class=wrap if wrappers else None,
-            monitor_kwargs=config.monitor_kwargs or None,
+            monitor_kwargs={**config.monitor_kwargs, "override_existing": False}
+            if monitor_append
+            else config.monitor_kwargs or None,
         )
     except TypeError as error:  # an env_kwargs key the env's constructor does not take
         if not config.env_kwargs:
@@ -334,6 +339,7 @@ def build_run(
     with_eval_env: bool = True,
     extra_callbacks: Sequence[BaseCallback] = (),
     allow_paths_outside_run: bool = False,
+    monitor_append: bool = False,
     **model_kwargs: Any,
 ) -> BuiltRun:
     """
@@ -348,13 +354,19 @@ def build_run(
     :param extra_callbacks: callbacks to run after the entry's
     :param allow_paths_outside_run: let the entry's callbacks write outside the run folder (see
         :func:`make_callbacks`)
+    :param monitor_append: the training envs' Monitors append to their files (a resumed run, see :func:`make_env`)
     :param model_kwargs: further constructor arguments (``verbose``, ``device``, ...)
     :return: the run
     """
     seeds = Seeds(seed)
     # The callbacks first: a path they may not write to is refused before anything is made
     callbacks = [*make_callbacks(config, run_dir, allow_paths_outside_run), *extra_callbacks]
-    env = make_env(config, seed=seeds.train_env, monitor_dir=None if run_dir is None else str(run_dir))
+    env = make_env(
+        config,
+        seed=seeds.train_env,
+        monitor_dir=None if run_dir is None else str(run_dir),
+        monitor_append=monitor_append,
+    )
     try:
         try:
             model = make_model(config, env, seed=seeds.model, **model_kwargs)

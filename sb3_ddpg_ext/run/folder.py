@@ -19,24 +19,39 @@ runs) holds:
 
 Files are written atomically (to a temporary name in the same folder, then renamed), so a run killed at any point
 leaves each file whole or absent, and ``run.yml`` says whether the run finished.
+
+**One process at a time.** A run holds an exclusive lock on its folder for as long as it runs
+(:meth:`RunFolder.lock`: ``fcntl.flock`` on ``.lock``, which says the holder's pid and is removed when the run ends);
+a second ``train --resume`` of the same folder (or a second run into a shared folder) is refused, one line, before it
+reads or writes anything. A killed run's lock dies with its process. Where ``fcntl`` is missing (Windows), nothing
+is locked.
 """
 
+import contextlib
 import datetime
 import glob
 import hashlib
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from sb3_ddpg_ext.common.errors import HyperparamsError
 from sb3_ddpg_ext.common.files import atomic_write_text, to_yaml_safe, versions
 
+try:
+    import fcntl
+except ImportError:  # Windows: no flock (run folders are not locked there)
+    fcntl = None  # type: ignore[assignment]
+
 __all__ = [
+    "LOCK_FILE",
     "RUN_FILE",
     "RunFolder",
+    "RunFolderError",
     "hyperparams_digest",
     "next_run_dir",
 ]
@@ -46,6 +61,14 @@ HYPERPARAMS_FILE = "hyperparams.yml"
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoints"
+LOCK_FILE = ".lock"
+#: the run folders this process holds locked (resolved path -> depth): ``flock`` locks of two opens of one file in one
+#: process exclude each other, so a nested :meth:`RunFolder.lock` (the command's, then ``train_and_save``'s) counts
+_HELD: dict[Path, int] = {}
+
+
+class RunFolderError(HyperparamsError):
+    """A run folder that cannot be used now: in use by another process, or not writable (one line, nothing changed)."""
 
 
 def next_run_dir(folder: "str | os.PathLike[str]", env_id: str) -> Path:
@@ -117,6 +140,77 @@ class RunFolder:
                 continue
             return cls(path)
         raise FileExistsError(f"could not create a new run folder under {str(folder)!r}")
+
+    # ----- one process at a time
+    def check_writable(self) -> None:
+        """
+        :raises RunFolderError: when the folder (or its ``checkpoints/``) cannot be written, before a run changes
+            anything in it (a read-only mount or folder would fail the run half-way, ``run.yml`` left ``running``)
+        """
+        for path in (self.path, self.checkpoint_dir):
+            # os.access says EROFS (a read-only mount) even to root, and the permission bits to everyone else
+            if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+                raise RunFolderError(f"{path} is not writable: the run cannot record anything there", file=self.path)
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """
+        Hold the folder for this process (see the module's documentation), checking first that it can be written.
+
+        :raises RunFolderError: when another process holds it (its pid named), or the folder cannot be written
+        :raises HyperparamsError: when there is no such folder
+        """
+        if not self.path.is_dir():
+            raise HyperparamsError("no such run folder", file=str(self.path))
+        key = self.path.resolve()
+        if key in _HELD:  # already held by this process (a nested call)
+            _HELD[key] += 1
+            try:
+                yield
+            finally:
+                _HELD[key] -= 1
+            return
+        self.check_writable()
+        if fcntl is None:
+            yield
+            return
+        path = self.path / LOCK_FILE
+        while True:
+            try:  # no link followed: a .lock that is a symbolic link is refused (ELOOP)
+                fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+            except OSError as error:
+                raise RunFolderError(
+                    f"cannot lock the run folder ({error.strerror or error})", file=self.path
+                ) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+                os.close(fd)
+                raise RunFolderError(
+                    f"the run folder is in use by another process (pid {pid if pid.isdigit() else 'unknown'}): wait "
+                    "for it to end, or resume after it",
+                    file=self.path,
+                ) from None
+            # The previous holder removes the file as it ends: the lock counts only on the file that is still there
+            try:
+                current = os.stat(path, follow_symlinks=False)
+                opened = os.fstat(fd)
+                if (current.st_dev, current.st_ino) == (opened.st_dev, opened.st_ino):
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+            _HELD[key] = 1
+            yield
+        finally:
+            _HELD.pop(key, None)
+            with contextlib.suppress(OSError):
+                os.unlink(path)  # while still held (see the check above)
+            os.close(fd)
 
     # ----- paths
     @property

@@ -4,7 +4,8 @@ its settings read back from ``run.yml``, the checkpoint and its model, read once
 here, and why the resumed run would not be exact), which :func:`sb3_ddpg_ext.run.training.train_and_save` consumes;
 ``train --resume`` prints it. Everything is checked before the run folder changes: ``run.yml``'s values by the
 command line's own rules, the options given beside ``--resume`` (one that differs from the run's is refused), which
-checkpoint it continues from, that every path it follows stays inside the run folder, that the checkpoint is complete
+checkpoint it continues from, that every path it follows or file it reads (``run.yml``, ``hyperparams.yml``, the logs it
+keeps, the checkpoint's files) stays inside the run folder and is no symbolic link, that the checkpoint is complete
 (:func:`sb3_ddpg_ext.persistence.checkpoint.check_checkpoint`, the one rule), that the model would be read without
 unpickling (else ``--unsafe-pickle``) and can be rebuilt, and that ``hyperparams.yml`` is the one the run started
 with. Each refusal is one line (:class:`ResumeError` or :class:`HyperparamsError`, exit status 2 through the command)
@@ -128,6 +129,16 @@ def _inside(path: Path, root: Path, what: str) -> Path:
     if not resolved.is_relative_to(root):
         raise ResumeError(f"{what} {path} resolves to {resolved}, outside the run folder {root}: refused")
     return resolved
+
+
+def _check_run_files(folder: RunFolder) -> None:
+    """Every file of the run folder that a resume reads (``run.yml``, ``hyperparams.yml``, the logs it keeps) is in
+    it: no symbolic link, checked before any is read (a Monitor file that is a link would also be appended to)."""
+    root = folder.path.resolve()
+    logs = [folder.path / "progress.csv", folder.path / "evaluations.npz", *sorted(folder.path.glob("*.monitor.csv"))]
+    for path in (folder.run_file, folder.hyperparams_file, *logs):
+        if path.exists() or path.is_symlink():
+            _inside(path, root, "the run's file")
 
 
 def _hint(complete: list[Path]) -> str:
@@ -332,6 +343,7 @@ def plan_resume(
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
     if not folder.path.is_dir():
         raise HyperparamsError("no such run folder", file=str(folder.path))
+    _check_run_files(folder)
     try:
         info = folder.read_info()
     except (FileNotFoundError, ValueError) as error:

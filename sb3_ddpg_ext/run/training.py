@@ -97,111 +97,124 @@ def train_and_save(
     :param unsafe_pickle: with ``resume=True``, allow a checkpoint whose ``model.zip`` would be unpickled (no
         manifest)
     :return: what was written and measured
+    :raises RunFolderError: when another process holds the run folder, or it cannot be written (nothing changed)
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
     folder = run_dir if isinstance(run_dir, RunFolder) else RunFolder(run_dir)
-    plan: ResumePlan | None = None
-    if isinstance(resume, ResumePlan):
-        plan = resume
-    elif resume:
-        plan = plan_resume(folder, unsafe_pickle=unsafe_pickle, device=device)
-    checkpoint = None
-    if plan is not None:
-        # Everything was checked, and the checkpoint's model read, before anything in the folder changes (run.resume)
-        if plan.folder.path.resolve() != folder.path.resolve():
-            raise ValueError(f"the resume plan is {plan.folder.path}'s, not {folder.path}'s")
-        seed, eval_freq = plan.settings.get("seed", seed), plan.settings.get("eval_freq", eval_freq)
-        n_eval_episodes = plan.settings.get("n_eval_episodes", n_eval_episodes)
-        save_freq = plan.settings.get("save_freq", save_freq)
-        checkpoint_replay_buffer = plan.settings.get("checkpoint_replay_buffer", checkpoint_replay_buffer)
-        checkpoint = plan.checkpoint
-        changes: dict[str, Any] = {
-            "status": "running",
-            "resumes": int(plan.info.get("resumes", 0)) + 1,
-            "resumed_from": None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
-        }
-        if plan.not_exact:
-            changes["resumed_not_exact"] = plan.not_exact
-        folder.update_info(**changes)
-    else:
+    if not (isinstance(resume, ResumePlan) or resume):
         folder.path.mkdir(parents=True, exist_ok=True)
-        folder.begin(
-            config,
-            seed,
-            eval_freq=eval_freq,
-            n_eval_episodes=n_eval_episodes,
-            save_freq=save_freq,
-            checkpoint_replay_buffer=checkpoint_replay_buffer,
-            **dict(extra_info or {}),
-        )
-    with RunLifecycle(folder) as run_life:
-        # What the run wrote up to the checkpoint: read before the new Monitors and logger truncate the files
-        kept = KeptLogs.read(folder.path, plan.step) if plan is not None and checkpoint is not None else None
-        run = run_life.build(
-            config, seed, allow_paths_outside_run=allow_paths_outside_run, verbose=verbose, device=device
-        )
-        restore: list[BaseCallback] = []
-        if plan is not None and checkpoint is not None:
-            # The plan's model (read once, as the plan decided), given the run's envs and the rest of the checkpoint
-            run.model = plan.model
-            restore.append(
-                attach_checkpoint(plan.model, checkpoint, run.env, eval_env=run.eval_env, state=plan.point.state)
-            )
-        model = run.model
-        formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
-        model.set_logger(configure(str(folder.path), formats))
-        all_callbacks = [*restore, *run.callbacks, *callbacks]
-        if save_freq > 0:
-            all_callbacks.append(
-                RunCheckpointCallback(
-                    save_freq,
-                    folder.checkpoint_dir,
-                    include_replay_buffer=checkpoint_replay_buffer,
-                    eval_env=run.eval_env,
-                    on_save=lambda path: _record_checkpoint(folder, path),
-                )
-            )
-        eval_callback = None
-        if eval_freq > 0:
-            assert run.eval_env is not None
-            eval_callback = AtomicEvalCallback(
-                run.eval_env,
-                eval_freq=max(eval_freq // config.n_envs, 1),
-                n_eval_episodes=n_eval_episodes,
-                log_path=str(folder.path),
-                best_model_save_path=str(folder.path),
-                verbose=verbose,
-            )
-            all_callbacks.append(eval_callback)
-        if kept is not None:
-            kept.restore(model, eval_callback)
-        run_life.learn(
-            max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
-            all_callbacks,
-            progress_bar=progress_bar,
-            reset_num_timesteps=checkpoint is None,
-        )
-        # Inside the lifecycle, and whole or not at all: a full disk leaves no truncated model.zip and marks the
-        # run failed (SB3's algorithms' save writes in place: through a buffer here)
-        buffer = io.BytesIO()
-        model.save(buffer)
-        atomic_write_bytes(folder.model_file, buffer.getvalue())
-        env = model.get_env()
-        if isinstance(env, VecNormalize):
-            atomic_write_bytes(folder.vecnormalize_file, pickle.dumps(env))  # what VecNormalize.save writes
-        mean, std = evaluate(run, n_eval_episodes, fresh=True)
-        if not (math.isfinite(mean) and math.isfinite(std)):
-            raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
-        run_life.complete(
-            final_evaluation={
-                "mean_return": mean,
-                "std_return": std,
-                "n_eval_episodes": n_eval_episodes,
-                "deterministic": True,
-                "eval_seed": run.seeds.eval_env,
+    # The folder is this process's until the run ends: a second run or resume of it is refused (RunFolder.lock), and
+    # one that cannot be written is refused before anything changes
+    with folder.lock():
+        plan: ResumePlan | None = None
+        if isinstance(resume, ResumePlan):
+            plan = resume
+        elif resume:
+            plan = plan_resume(folder, unsafe_pickle=unsafe_pickle, device=device)
+        checkpoint = None
+        if plan is not None:
+            # Everything was checked, and the checkpoint's model read, before anything in the folder changes
+            # (run.resume)
+            if plan.folder.path.resolve() != folder.path.resolve():
+                raise ValueError(f"the resume plan is {plan.folder.path}'s, not {folder.path}'s")
+            seed, eval_freq = plan.settings.get("seed", seed), plan.settings.get("eval_freq", eval_freq)
+            n_eval_episodes = plan.settings.get("n_eval_episodes", n_eval_episodes)
+            save_freq = plan.settings.get("save_freq", save_freq)
+            checkpoint_replay_buffer = plan.settings.get("checkpoint_replay_buffer", checkpoint_replay_buffer)
+            checkpoint = plan.checkpoint
+            changes: dict[str, Any] = {
+                "status": "running",
+                "resumes": int(plan.info.get("resumes", 0)) + 1,
+                "resumed_from": None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
             }
-        )
+            if plan.not_exact:
+                changes["resumed_not_exact"] = plan.not_exact
+            folder.update_info(**changes)
+        else:
+            folder.begin(
+                config,
+                seed,
+                eval_freq=eval_freq,
+                n_eval_episodes=n_eval_episodes,
+                save_freq=save_freq,
+                checkpoint_replay_buffer=checkpoint_replay_buffer,
+                **dict(extra_info or {}),
+            )
+        with RunLifecycle(folder) as run_life:
+            # What the run wrote up to the checkpoint, read first: the resumed Monitors append and the logger's CSV
+            # writes a temporary file, until kept.restore cuts each file back whole (persistence.resume_logs)
+            kept = KeptLogs.read(folder.path, plan.step) if plan is not None and checkpoint is not None else None
+            # A resumed run's Monitors append (nothing is cut back until kept.restore replaces each file whole)
+            run = run_life.build(
+                config,
+                seed,
+                allow_paths_outside_run=allow_paths_outside_run,
+                monitor_append=kept is not None,
+                verbose=verbose,
+                device=device,
+            )
+            restore: list[BaseCallback] = []
+            if plan is not None and checkpoint is not None:
+                # The plan's model (read once, as the plan decided), given the run's envs and the rest of the checkpoint
+                run.model = plan.model
+                restore.append(
+                    attach_checkpoint(plan.model, checkpoint, run.env, eval_env=run.eval_env, state=plan.point.state)
+                )
+            model = run.model
+            formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
+            model.set_logger(configure(str(folder.path), formats) if kept is None else kept.logger(formats))
+            all_callbacks = [*restore, *run.callbacks, *callbacks]
+            if save_freq > 0:
+                all_callbacks.append(
+                    RunCheckpointCallback(
+                        save_freq,
+                        folder.checkpoint_dir,
+                        include_replay_buffer=checkpoint_replay_buffer,
+                        eval_env=run.eval_env,
+                        on_save=lambda path: _record_checkpoint(folder, path),
+                    )
+                )
+            eval_callback = None
+            if eval_freq > 0:
+                assert run.eval_env is not None
+                eval_callback = AtomicEvalCallback(
+                    run.eval_env,
+                    eval_freq=max(eval_freq // config.n_envs, 1),
+                    n_eval_episodes=n_eval_episodes,
+                    log_path=str(folder.path),
+                    best_model_save_path=str(folder.path),
+                    verbose=verbose,
+                )
+                all_callbacks.append(eval_callback)
+            if kept is not None:
+                kept.restore(model, eval_callback)
+            run_life.learn(
+                max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
+                all_callbacks,
+                progress_bar=progress_bar,
+                reset_num_timesteps=checkpoint is None,
+            )
+            # Inside the lifecycle, and whole or not at all: a full disk leaves no truncated model.zip and marks the
+            # run failed (SB3's algorithms' save writes in place: through a buffer here)
+            buffer = io.BytesIO()
+            model.save(buffer)
+            atomic_write_bytes(folder.model_file, buffer.getvalue())
+            env = model.get_env()
+            if isinstance(env, VecNormalize):
+                atomic_write_bytes(folder.vecnormalize_file, pickle.dumps(env))  # what VecNormalize.save writes
+            mean, std = evaluate(run, n_eval_episodes, fresh=True)
+            if not (math.isfinite(mean) and math.isfinite(std)):
+                raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
+            run_life.complete(
+                final_evaluation={
+                    "mean_return": mean,
+                    "std_return": std,
+                    "n_eval_episodes": n_eval_episodes,
+                    "deterministic": True,
+                    "eval_seed": run.seeds.eval_env,
+                }
+            )
     return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
 
 
