@@ -18,7 +18,7 @@ import yaml
 
 from sb3_ddpg_ext.cli import main
 from sb3_ddpg_ext.compare.thresholds import threshold_of, time_to_threshold
-from sb3_ddpg_ext.distributed import open_storage
+from sb3_ddpg_ext.distributed import open_database
 from sb3_ddpg_ext.tuning import TuneSettings, TuningError, default_space, tune
 from sb3_ddpg_ext.tuning.space import fit_to_budget
 
@@ -58,7 +58,7 @@ def _tiny_settings(tmp_path: Path, out: str, **changes) -> TuneSettings:
 def test_trials_aggregate_their_seeds_and_the_entry_records_the_held_out_check(tmp_path):
     settings = _tiny_settings(tmp_path, "out", n_trials=2, seed=3, seeds_per_trial=2)
     result = tune(settings, progress=False)
-    study = optuna.load_study(study_name=settings.name, storage=open_storage(None, settings.output_dir))
+    study = optuna.load_study(study_name=settings.name, storage=open_database(None, settings.output_dir))
     for trial in study.trials:
         assert trial.user_attrs["seeds"] == [3, 4]
         returns = trial.user_attrs["seed_returns"]
@@ -80,7 +80,7 @@ def test_trials_aggregate_their_seeds_and_the_entry_records_the_held_out_check(t
 def test_final_candidates_check_the_runners_up_and_write_the_best_held_out_entry(tmp_path, capsys):
     settings = _tiny_settings(tmp_path, "out", n_trials=3, seeds_per_trial=1, final_candidates=2)
     result = tune(settings, progress=False)
-    study = optuna.load_study(study_name=settings.name, storage=open_storage(None, settings.output_dir))
+    study = optuna.load_study(study_name=settings.name, storage=open_database(None, settings.output_dir))
     ranked = sorted((t for t in study.trials if t.value is not None), key=lambda t: (-t.value, t.number))[:2]
     for trial in ranked:  # both candidates were retrained on both held-out seeds, the third trial was not
         assert all(f"final_check:{trial.number}:{seed}" in study.user_attrs for seed in (1000, 1001))

@@ -173,7 +173,7 @@ def _open_together(index: int, url: str, barrier, results, lock: bool) -> None:
         storage.creation_lock = lambda *args, **kwargs: contextlib.nullcontext()
     try:
         barrier.wait(timeout=120)
-        study = storage.create_or_load_study(storage.open_storage(url, "."), STUDY)
+        study = storage.create_or_load_study(storage.open_database(url, "."), STUDY)
         trial = study.ask()
         study.tell(trial, float(index))
         results.put((index, "ok"))
@@ -241,8 +241,11 @@ def start_together(commands: "list[list[str]]", cwd: Path, pythonpath: "str | os
         for command, log in zip(commands, logs)
     ]
     try:
-        for process in processes:
-            assert process.stdout.readline().strip() == "ready"
+        for process, log in zip(processes, logs):
+            if process.stdout.readline().strip() != "ready":  # it failed before the barrier: show why
+                process.wait(timeout=60)
+                log.seek(0)
+                raise AssertionError(f"a worker did not start (exit {process.returncode}): {log.read()[-1500:]}")
         for process in processes:
             process.stdin.write("go\n")
             process.stdin.flush()

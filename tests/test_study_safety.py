@@ -63,7 +63,7 @@ def test_hostile_stored_cells_remove_and_build_nothing(tmp_path, tiny_file):
     result = sb3_ddpg_ext(*compare_args(tiny_file, output, seeds=1, presets="ddpg-ext"), cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert (victim / "keep.txt").read_text() == "precious" and not (tmp_path / "pwned").exists()
-    # The command's workers take its own grid's cells only: the planted ones are left waiting, untouched
+    # The command's workers run its own grid's cells only: the planted ones are left waiting (put back, each once)
     trials = optuna.load_study(study_name="compare", storage=f"sqlite:///{output / 'study.db'}").get_trials()
     assert sum(t.state == TrialState.WAITING for t in trials) == len(hostile)
     # A worker that takes any waiting cell (work() without a grid: another version, another machine's command)
@@ -176,12 +176,12 @@ def finished_search(tmp_path, space_file, value=-1000.0, seeds=None, output=None
     """
     from test_tuning import tiny, tune_args
 
-    from sb3_ddpg_ext.distributed import open_storage
+    from sb3_ddpg_ext.distributed import open_database
     from sb3_ddpg_ext.tuning import open_study as open_search
 
     settings = tiny(space_file, tmp_path, n_trials=1, **({} if output is None else {"output_dir": str(output)}))
     config, space = settings.resolve()
-    study = open_search(open_storage(None, settings.output_dir), settings, config, space)
+    study = open_search(open_database(None, settings.output_dir), settings, config, space)
     trial = study.ask()
     space.suggest(trial)
     trial.set_user_attr("seeds", settings.trial_seeds if seeds is None else seeds)

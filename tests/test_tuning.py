@@ -22,7 +22,7 @@ import yaml
 
 from sb3_ddpg_ext.cli import main
 from sb3_ddpg_ext.config import HyperparamsError
-from sb3_ddpg_ext.distributed import available_cores, max_jobs, open_storage, plan_workers
+from sb3_ddpg_ext.distributed import available_cores, max_jobs, open_database, plan_workers
 from sb3_ddpg_ext.run.build import resolve_config
 from sb3_ddpg_ext.tuning import TuneSettings, TuningError, counts, default_space, load_space, open_study, tune
 from sb3_ddpg_ext.tuning.objective import Objective
@@ -74,7 +74,7 @@ def tune_args(space_file, output, *extra):
 
 
 def load(settings):
-    storage = open_storage(settings.storage, settings.output_dir)
+    storage = open_database(settings.storage, settings.output_dir)
     return optuna.load_study(study_name=settings.name, storage=storage)
 
 
@@ -255,7 +255,7 @@ def test_a_retry_of_partly_stored_parameters_keeps_them_and_samples_the_rest(tmp
     """
     settings = tiny(space_file, tmp_path, n_trials=1)
     config, space = settings.resolve()
-    study = open_study(open_storage(None, settings.output_dir), settings, config, space)
+    study = open_study(open_database(None, settings.output_dir), settings, config, space)
     partial = {"batch_size": 64}
     distributions = {"batch_size": optuna.distributions.CategoricalDistribution([32, 64])}
     study.add_trial(  # what RetryFailedTrialCallback queues for a trial killed after its first parameter
@@ -281,7 +281,7 @@ def test_a_retry_of_partly_stored_parameters_keeps_them_and_samples_the_rest(tmp
 def planted_study(tmp_path, space_file):
     settings = tiny(space_file, tmp_path)
     config, space = settings.resolve()
-    study = open_study(open_storage(None, settings.output_dir), settings, config, space)
+    study = open_study(open_database(None, settings.output_dir), settings, config, space)
     return settings, config, space, study
 
 
@@ -328,7 +328,7 @@ def test_unreachable_database_is_one_line_with_host_and_port(tmp_path, space_fil
 
 def test_a_study_of_another_direction_or_space_is_refused(tmp_path, space_file, capsys):
     output = tmp_path / "out"
-    storage = open_storage(None, output)
+    storage = open_database(None, output)
     optuna.create_study(study_name="minimising", storage=storage, direction="minimize")
     assert main(tune_args(space_file, output, "--study-name", "minimising")) == 2
     assert "direction minimize" in capsys.readouterr().err

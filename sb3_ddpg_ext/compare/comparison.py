@@ -187,8 +187,8 @@ def run_comparison(
     :param progress: show the progress
     :param reps: bootstrap replications of the report's CIs
     :param bootstrap_seed: their seed
-    :param heartbeat_interval: see :func:`sb3_ddpg_ext.distributed.open_storage`
-    :param grace_period: see :func:`sb3_ddpg_ext.distributed.open_storage`
+    :param heartbeat_interval: see :func:`sb3_ddpg_ext.distributed.open_database`
+    :param grace_period: see :func:`sb3_ddpg_ext.distributed.open_database`
     :param poll_interval: seconds a worker waits between looks when other trials run
     :param run: False: write the report only
     :param save_models: keep each run's final model (``model.zip``) in its run folder

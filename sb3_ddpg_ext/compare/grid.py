@@ -1,5 +1,5 @@
 """
-The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.distributed.open_storage`): one study, one
+The grid on the distributed engine's Optuna storage (:func:`sb3_ddpg_ext.distributed.open_database`): one study, one
 trial per (method, env, seed) cell.
 
 * **Planning** (:func:`plan_grid`): each cell of the grid that has no COMPLETE, WAITING or RUNNING trial is enqueued
@@ -7,22 +7,30 @@ trial per (method, env, seed) cell.
   entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and
   a cell whose run failed is enqueued again. A cell that ran with other settings (another entry, budget or protocol)
   is an error: the study would mix two experiments.
-* **Workers** (:func:`work`): take WAITING trials of their command's grid (atomically: two workers never take the
-  same; a command naming some of a stored grid's envs or methods leaves the others' waiting cells alone), run them
-  with a heartbeat, and tell the study the result (results in the trial's user attributes, each evaluation as an
-  intermediate value). Before each take, :func:`optuna.storages.fail_stale_trials` marks FAILED the RUNNING trials
-  whose worker stopped beating for the grace period (a SIGKILL, a lost machine), and the storage's retry callback
-  queues their cell again. A worker with nothing to take waits while other trials run (one of them may turn out
-  stale and come back), so a rerun right after a crash finishes the grid.
+* **Workers** (:func:`work`) run the cells through the engine's job queue (:func:`sb3_ddpg_ext.distributed.run_trial`:
+  ``study.optimize(objective, n_trials=1)``, Optuna's public API only), which takes the first WAITING trial, records
+  the storage's heartbeat while the cell runs and tells the result (results in the trial's user attributes, each
+  evaluation as an intermediate value). Before each take Optuna fails the RUNNING trials whose worker stopped beating
+  for the grace period (a SIGKILL, a lost machine) and the storage's retry callback queues a copy of their cell (same
+  user attributes, its retry history). A worker takes only while a cell of its command's grid (``only``) waits, and
+  waits while one runs (it may turn out stale and come back), so a rerun right after a crash finishes the grid. On an
+  SQLite file the look and the take are made holding :func:`~sb3_ddpg_ext.distributed.sqlite_lock`, so the workers
+  of one machine do not find the same last cell.
+* **Optuna takes any WAITING trial**, not only the command's: the objective then decides. A trial of another grid (a
+  command naming some of a stored grid's envs or methods, or another command on a shared database) is **put back**:
+  marked ``skipped`` first (so it no longer counts for its cell), a WAITING copy queued if its cell has no other
+  waiting, running or complete trial, and ended FAILED; the others' cells stay waiting, each once. (Chosen over
+  claiming a chosen trial, which Optuna's public API cannot do.) A trial Optuna made because nothing was waiting any
+  more is ended FAILED, ``skipped``, and is no cell.
 * A trial taken for a cell that another trial has completed, or is running with a smaller number, is skipped
-  (FAILED, user attribute ``skipped``): two planners racing on a shared database cannot double a run.
+  (FAILED, user attribute ``skipped``): two planners racing on a shared database cannot double a run. Trials marked
+  ``skipped`` count for no cell.
 """
 
+import contextlib
 import os
 import sys
-import threading
 import time
-import warnings
 from collections.abc import Callable, Collection, Iterable
 from typing import Any
 
@@ -30,7 +38,17 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_ddpg_ext.compare.cell import CellError, CellSpec, run_cell
-from sb3_ddpg_ext.distributed import StorageError, check_study_name, claim_study, open_storage, sqlite_lock
+from sb3_ddpg_ext.distributed import (
+    StorageError,
+    TrialSkipped,
+    check_study_name,
+    claim_study,
+    fail_stale,
+    open_database,
+    run_trial,
+    sqlite_lock,
+)
+from sb3_ddpg_ext.distributed import storage_url as url_of
 
 __all__ = [
     "CELL_STATES",
@@ -74,7 +92,7 @@ def open_study(
         kwargs["heartbeat_interval"] = heartbeat_interval
     if grace_period is not None:
         kwargs["grace_period"] = grace_period
-    storage = open_storage(storage_url, output_dir, **kwargs)
+    storage = open_database(storage_url, output_dir, **kwargs)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(storage=storage, study_name=study_name, direction="maximize", load_if_exists=True)
     reason = claim_study(study, "compare", _not_a_comparison)
@@ -103,11 +121,10 @@ def open_study_readonly(
     import tempfile
 
     from sb3_ddpg_ext.distributed.storage import STUDY_KIND_ATTR
-    from sb3_ddpg_ext.distributed.storage import storage_url as full_storage_url
 
     try:
         check_study_name(study_name)
-        url = full_storage_url(storage_url, output_dir)
+        url = url_of(storage_url, output_dir)
     except StorageError as error:
         raise GridError(str(error)) from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -165,13 +182,6 @@ def _not_a_comparison(study: optuna.Study) -> str | None:
     if others:
         return f"it has trials that are not comparison runs ({len(others)}, the first trial {others[0]})"
     return None
-
-
-def fail_stale(study: optuna.Study) -> None:
-    """Mark FAILED the trials whose worker stopped beating (and queue their retries)."""
-    with _claim_lock(study._storage), warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        optuna.storages.fail_stale_trials(study)
 
 
 def cell_trials(study: optuna.Study) -> dict[str, list[FrozenTrial]]:
@@ -239,72 +249,97 @@ def plan_grid(study: optuna.Study, cells: Iterable[CellSpec]) -> dict[str, list[
     return plan
 
 
-def _claim_lock(storage: Any) -> Any:
-    """
-    Serialise taking trials on an SQLite file: Optuna's WAITING -> RUNNING check is a ``SELECT ... FOR UPDATE``,
-    which SQLite ignores, so two processes could take the same trial (seen here); the engine's lock file beside the
-    database closes the race on one machine (PostgreSQL and MySQL lock the row).
-    """
-    return sqlite_lock(str(getattr(storage, "url", "")))
-
-
 def _ours(trial: FrozenTrial, only: "Collection[str] | None") -> bool:
-    """:return: whether the trial is a cell of this command's grid (``only``: its cell keys; None: any cell)"""
+    """:return: whether the trial is a cell of this command's grid (``only``: its cell keys; None: any trial)"""
     return only is None or trial.user_attrs.get("cell") in only
 
 
-def _take_waiting(study: optuna.Study, only: "Collection[str] | None" = None) -> int | None:
-    """Set a WAITING trial of the grid ``only`` RUNNING, one taker at a time; :return: its id (None: none waiting)"""
-    storage: Any = study._storage  # RDBStorage (open_storage): it has the heartbeat
-    with _claim_lock(storage):
-        for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=(TrialState.WAITING,)):
-            if not _ours(trial, only):
-                continue
-            try:
-                if storage.set_trial_state_values(trial._trial_id, state=TrialState.RUNNING):
-                    storage.record_heartbeat(trial._trial_id)  # beating from the start: if it dies now, it goes stale
-                    return trial._trial_id
-            except optuna.exceptions.UpdateFinishedTrialError:
-                continue
-    return None
-
-
-class _Heartbeat:
-    """Record a trial's heartbeat every interval in a thread (from before the run starts until it ends)."""
-
-    def __init__(self, storage: Any, trial_id: int):
-        self._storage, self._trial_id = storage, trial_id
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._beat, daemon=True)
-
-    def _beat(self) -> None:
-        interval = self._storage.get_heartbeat_interval()
-        while True:
-            try:
-                self._storage.record_heartbeat(self._trial_id)
-            except Exception as error:  # a busy database: try again at the next beat
-                print(f"heartbeat of trial id {self._trial_id} failed: {error}", file=sys.stderr)
-            if self._stop.wait(interval):
-                return
-
-    def __enter__(self) -> "_Heartbeat":
-        self._storage.record_heartbeat(self._trial_id)
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self._stop.set()
-        self._thread.join()
-
-
-def _is_duplicate(study: optuna.Study, trial_id: int, key: str) -> bool:
-    number = study._storage.get_trial_number_from_id(trial_id)
+def _is_duplicate(study: optuna.Study, number: int, key: str) -> bool:
+    """:return: whether another trial of the cell is COMPLETE, or RUNNING with a smaller number than ``number``"""
     for trial in cell_trials(study).get(key, []):
-        if trial._trial_id == trial_id:
+        if trial.number == number:
             continue
         if trial.state == TrialState.COMPLETE or (trial.state == TrialState.RUNNING and trial.number < number):
             return True
     return False
+
+
+class _CellFailed(Exception):
+    """A cell's run failed, or its stored cell was refused (recorded in the trial's ``error`` attribute)."""
+
+
+class _CellObjective:
+    """
+    The objective of one taken trial (:func:`sb3_ddpg_ext.distributed.run_trial`): run its cell, or skip it (see
+    the module's documentation).
+    """
+
+    def __init__(
+        self,
+        study: optuna.Study,
+        output_dir: "str | os.PathLike[str]",
+        say: Callable[[str], None],
+        save_models: bool,
+        only: "Collection[str] | None",
+    ):
+        self.study, self.output_dir, self.say, self.save_models, self.only = study, output_dir, say, save_models, only
+        self.ran = False
+
+    def __call__(self, trial: optuna.trial.Trial) -> float:
+        attrs = trial.user_attrs
+        key = attrs.get("cell")
+        if not isinstance(key, str):  # nothing was waiting when Optuna took (another worker was first): a new trial
+            trial.set_user_attr("skipped", "not a cell: nothing was waiting")
+            raise TrialSkipped
+        if "skipped" in attrs:  # the retry of a trial killed while it was put back
+            self._put_back(trial, attrs, "the retry of a trial put back")
+        if self.only is not None and key not in self.only:
+            self._put_back(trial, attrs, "not this command's grid: put back")
+        try:  # a shared database anyone may write to: the stored cell passes the command line's rules first
+            spec = CellSpec.from_attrs(attrs)
+        except CellError as error:
+            self.say(f"pid {os.getpid()}: trial {trial.number} refused, nothing run or removed: {error}")
+            trial.set_user_attr("error", f"refused: {error}"[:2000])
+            raise _CellFailed from None
+        if _is_duplicate(self.study, trial.number, spec.key):
+            trial.set_user_attr("skipped", "duplicate of another trial of the cell")
+            raise TrialSkipped
+        self.say(f"pid {os.getpid()}: trial {trial.number}: {spec.method} on {spec.env_id}, seed {spec.seed}")
+
+        def report(result: Any) -> None:
+            trial.report(float(result["mean_return"]), int(result["step"]))
+
+        try:
+            results = run_cell(spec, self.output_dir, on_evaluation=report, save_model=self.save_models)
+        except Exception as error:
+            self.say(f"pid {os.getpid()}: trial {trial.number} failed: {type(error).__name__}: {error}")
+            trial.set_user_attr("error", f"{type(error).__name__}: {error}"[:2000])
+            raise _CellFailed from error
+        for name, value in results.items():
+            trial.set_user_attr(f"result_{name}", value)
+        self.ran = True
+        return float(results["final_return"])
+
+    def _put_back(self, trial: optuna.trial.Trial, attrs: dict[str, Any], reason: str) -> None:
+        """
+        Leave a taken cell to the others: the trial is marked skipped first (it no longer counts for its cell, so a
+        worker taking the copy does not skip it as a duplicate), then, if the cell has no other trial that is waiting,
+        running or complete, a WAITING copy with the same user attributes and retry history is queued, and the trial
+        ends FAILED. A kill between the two leaves the marked trial RUNNING: its retry carries the mark and is put
+        back in turn.
+        """
+        trial.set_user_attr("skipped", reason)
+        live = (TrialState.WAITING, TrialState.RUNNING, TrialState.COMPLETE)
+        if not any(t.state in live for t in cell_trials(self.study).get(attrs["cell"], [])):
+            (frozen,) = [t for t in self.study.get_trials(deepcopy=False) if t.number == trial.number]
+            self.study.add_trial(
+                optuna.trial.create_trial(
+                    state=TrialState.WAITING,
+                    user_attrs={name: value for name, value in attrs.items() if name != "skipped"},
+                    system_attrs=dict(frozen.system_attrs),
+                )
+            )
+        raise TrialSkipped
 
 
 def work(
@@ -315,9 +350,10 @@ def work(
     max_runs: int | None = None,
     save_models: bool = False,
     only: "Collection[str] | None" = None,
+    lock_url: str | None = None,
 ) -> int:
     """
-    Run WAITING trials of the study until none is waiting or running.
+    Run WAITING trials of the study until none of the grid is waiting or running (see the module).
 
     :param study: the study
     :param output_dir: the comparison's output folder (run folders go there)
@@ -325,54 +361,31 @@ def work(
     :param poll_interval: seconds between looks when other trials run
     :param max_runs: stop after this many runs (None: no limit)
     :param save_models: keep each run's final model in its folder (:func:`~sb3_ddpg_ext.compare.cell.run_cell`)
+    :param only: the cell keys of this command's grid (None: any cell)
+    :param lock_url: the storage's URL: on an SQLite file, looking for a waiting cell and taking one is done holding
+        :func:`~sb3_ddpg_ext.distributed.sqlite_lock`, so that the workers of one machine never find the same last
+        cell and have Optuna make a new trial for the one that comes second (None: no lock)
     :return: the runs this worker completed
     """
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
-    storage = study._storage
     completed = 0
     while max_runs is None or completed < max_runs:
-        fail_stale(study)
-        trial_id = _take_waiting(study, only)
-        if trial_id is None:
-            running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-            if not any(_ours(trial, only) for trial in running):
-                return completed
-            time.sleep(poll_interval)
-            continue
-        trial = optuna.trial.Trial(study, trial_id)
-        attrs = storage.get_trial(trial_id).user_attrs
-        try:  # a shared database anyone may write to: the stored cell passes the command line's rules first
-            spec = CellSpec.from_attrs(attrs)
-        except CellError as error:
-            say(f"pid {os.getpid()}: trial {trial.number} refused, nothing run or removed: {error}")
-            trial.set_user_attr("error", f"refused: {error}"[:2000])
-            study.tell(trial, state=TrialState.FAIL)
-            continue
-        if _is_duplicate(study, trial_id, spec.key):
-            trial.set_user_attr("skipped", "duplicate of another trial of the cell")
-            study.tell(trial, state=TrialState.FAIL)
-            continue
-        say(f"pid {os.getpid()}: trial {trial.number}: {spec.method} on {spec.env_id}, seed {spec.seed}")
-        try:
-            with _Heartbeat(storage, trial_id):
-
-                def report(result: Any, trial: optuna.trial.Trial = trial) -> None:
-                    trial.report(float(result["mean_return"]), int(result["step"]))
-
-                results = run_cell(spec, output_dir, on_evaluation=report, save_model=save_models)
-        except Exception as error:
-            say(f"pid {os.getpid()}: trial {trial.number} failed: {type(error).__name__}: {error}")
-            trial.set_user_attr("error", f"{type(error).__name__}: {error}"[:2000])
-            study.tell(trial, state=TrialState.FAIL)
-            continue
-        for name, value in results.items():
-            trial.set_user_attr(f"result_{name}", value)
-        try:
-            study.tell(trial, float(results["final_return"]))
-        except optuna.exceptions.UpdateFinishedTrialError:  # marked stale meanwhile: its retry runs the cell
-            say(f"pid {os.getpid()}: trial {trial.number} was failed as stale before it finished")
-            continue
-        completed += 1
+        with contextlib.ExitStack() as held:
+            held.enter_context(sqlite_lock(lock_url or ""))
+            fail_stale(study)
+            trials = study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))
+            if not any(t.state == TrialState.WAITING and _ours(t, only) for t in trials):
+                held.close()
+                if not any(t.state == TrialState.RUNNING and _ours(t, only) for t in trials):
+                    return completed
+                time.sleep(poll_interval)  # a running cell may still turn out stale and come back
+                continue
+            objective = _CellObjective(study, output_dir, say, save_models, only)
+            told = run_trial(study, objective, catch=(_CellFailed,), on_take=held.close)
+        if not told:
+            say(f"pid {os.getpid()}: a trial was failed as stale before it finished: its retry runs the cell")
+        elif objective.ran:
+            completed += 1
     return completed
 
 
@@ -390,4 +403,8 @@ def worker_main(
     """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: open the study and :func:`work` (``only``: see
     there)."""
     study = open_study(storage_url, output_dir, study_name, heartbeat_interval, grace_period)
-    work(study, output_dir, poll_interval=poll_interval, save_models=save_models, only=only)
+    try:
+        lock_url = url_of(storage_url, output_dir)
+    except StorageError as error:  # pragma: no cover - open_study checked the URL
+        raise GridError(str(error)) from None
+    work(study, output_dir, poll_interval=poll_interval, save_models=save_models, only=only, lock_url=lock_url)

@@ -10,7 +10,7 @@ Optuna's storage of tuning and comparison, given as a URL.
 * **First use.** Optuna creates its tables when a storage is first opened, and two clients creating them at the same
   moment collide (optuna/optuna#1092, rl-baselines3-zoo#177: PostgreSQL's ``duplicate key value violates unique
   constraint "pg_type_typname_nsp_index"``, MySQL's ``Table 'studies' already exists``; 10 tries in 10 of four
-  workers started together on a new database, here). :func:`open_storage` therefore creates the storage holding
+  workers started together on a new database, here). :func:`open_database` therefore creates the storage holding
   the database's own lock (:func:`creation_lock`: PostgreSQL's ``pg_advisory_lock``, MySQL's ``GET_LOCK``, a lock
   file for SQLite), so that N workers started together on a fresh database take turns; a client that does not take
   the lock (plain Optuna, another tool) can still race, so the creation errors of that race, and only those, are
@@ -46,7 +46,7 @@ __all__ = [
     "creation_lock",
     "is_creation_race",
     "is_write_failure",
-    "open_storage",
+    "open_database",
     "sqlite_lock",
     "storage_failure",
     "storage_failures",
@@ -214,7 +214,7 @@ def _where(url: str) -> str:
     return f"{parts.hostname or 'localhost'}:{parts.port or 'default port'}"
 
 
-def open_storage(
+def open_database(
     url: str | None,
     output_dir: "str | os.PathLike[str]",
     heartbeat_interval: int = HEARTBEAT_INTERVAL,
@@ -249,7 +249,7 @@ def open_storage(
         # A server that does not answer (a firewalled port) fails within seconds, not at the OS's TCP timeout
         engine_kwargs["pool_pre_ping"] = True
         engine_kwargs["connect_args"] = {"connect_timeout": CONNECT_TIMEOUT}
-    with _storage_errors(full_url, url), warnings.catch_warnings():
+    with _database_errors(full_url, url), warnings.catch_warnings():
         # the heartbeat arguments are "experimental" in Optuna 4 and 5
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback"):  # Optuna >= 4.9
@@ -302,7 +302,7 @@ def create_or_load_study(storage: Any, study_name: str, direction: Literal["mini
     load_if_exists=True)`` turns the unique-name race with a client that does not take the lock into a load; the
     other errors of that race (a deadlock, :func:`is_creation_race`) are retried.
 
-    :param storage: an ``RDBStorage`` (:func:`open_storage`)
+    :param storage: an ``RDBStorage`` (:func:`open_database`)
     :param study_name: the study
     :param direction: of a study that is created
     :return: the ``optuna.Study``
@@ -319,7 +319,7 @@ def create_or_load_study(storage: Any, study_name: str, direction: Literal["mini
             return optuna.create_study(study_name=study_name, storage=storage, direction=direction, load_if_exists=True)
 
     connect_args = getattr(storage, "engine_kwargs", {}).get("connect_args", {})
-    with _storage_errors(url, None), creation_lock(url, connect_args):
+    with _database_errors(url, None), creation_lock(url, connect_args):
         return _retry_creation_race(load_or_create)
 
 
@@ -362,7 +362,7 @@ def _retry_creation_race(create: Callable[[], Any]) -> Any:
 
 
 @contextlib.contextmanager
-def _storage_errors(full_url: str, url: str | None) -> Iterator[None]:
+def _database_errors(full_url: str, url: str | None) -> Iterator[None]:
     """The database's errors as one-line :class:`StorageError` naming where (host and port, or the file)."""
     import optuna
     import sqlalchemy.exc

@@ -128,11 +128,11 @@ def _seed_share(settings: TuneSettings, worker: int, runs: list[tuple[int, int]]
 def _check_seeds(settings: TuneSettings, trial_number: int, seeds: list[int], worker: int = 0) -> None:
     import optuna
 
-    from sb3_ddpg_ext.distributed import open_storage
+    from sb3_ddpg_ext.distributed import open_database
     from sb3_ddpg_ext.tuning.objective import Objective
 
     config, space = settings.resolve()
-    storage = open_storage(settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period)
+    storage = open_database(settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period)
     study = optuna.load_study(study_name=settings.name, storage=storage)
     trial = next(t for t in study.get_trials(deepcopy=False) if t.number == trial_number)
     entry = config.with_overrides(space.to_overrides(trial.params, config.hyperparams))

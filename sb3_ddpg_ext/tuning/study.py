@@ -2,7 +2,7 @@
 The study: create it or resume it (refusing one made for another search), check what it stores, and run workers on
 it until it holds ``n_trials`` counted trials (:func:`sb3_ddpg_ext.tuning.settings.counts`).
 
-Each worker loops: fail the trials whose heartbeat stopped (``optuna.storages.fail_stale_trials``; the storage's
+Each worker loops: fail the trials whose heartbeat stopped (:func:`sb3_ddpg_ext.distributed.fail_stale`; the storage's
 retry callback queues their parameters again), count, and stop once the study has ``n_trials`` counted trials; while
 the counted and running trials make the count it waits (a running trial may still die and need its retry run);
 otherwise it runs one trial (``study.optimize(..., n_trials=1)``, which sends the heartbeats and takes queued trials
@@ -17,7 +17,6 @@ import sys
 import tempfile
 import threading
 import time
-import warnings
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +27,8 @@ from sb3_ddpg_ext.config import HyperparamsError, ZooConfig
 from sb3_ddpg_ext.distributed import (
     claim_study,
     create_or_load_study,
-    open_storage,
+    fail_stale,
+    open_database,
     run_workers,
     storage_failures,
 )
@@ -219,7 +219,7 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     config, space = settings.resolve()
-    storage = open_storage(
+    storage = open_database(
         settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period, settings.max_retry
     )
     study = optuna.load_study(study_name=settings.name, storage=storage)
@@ -229,9 +229,7 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
     poll = max(0.5, min(5.0, settings.heartbeat_interval / 2))
     ran = 0
     while True:
-        with warnings.catch_warnings():  # "experimental" since Optuna 2.9
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            optuna.storages.fail_stale_trials(study)
+        fail_stale(study)
         trials = study.get_trials(deepcopy=False)
         done = sum(1 for t in trials if counts(t))
         if done >= settings.n_trials:
@@ -394,7 +392,7 @@ def tune(
 
 
 def _tune(settings: TuneSettings, config: ZooConfig, space: SearchSpace, progress: bool, export: bool) -> TuneResult:
-    storage = open_storage(
+    storage = open_database(
         settings.storage, settings.output_dir, settings.heartbeat_interval, settings.grace_period, settings.max_retry
     )
     study = open_study(storage, settings, config, space)

@@ -1,0 +1,168 @@
+"""
+The job queue (:mod:`sb3_ddpg_ext.distributed.queue`) and compare's workers on it: Optuna's public API only (no
+private attribute of Optuna anywhere in the package), a cell of another command's grid put back exactly once, a
+trial failed as stale before its tell, a trial Optuna made because nothing was waiting. Fast: no cell is run.
+"""
+
+import ast
+import dataclasses
+import re
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+import sb3_ddpg_ext
+from sb3_ddpg_ext.compare import build_grid
+from sb3_ddpg_ext.compare.grid import _CellObjective, cell_trials, open_study, work
+from sb3_ddpg_ext.distributed import run_trial
+
+PACKAGE = Path(sb3_ddpg_ext.__file__).parent
+#: What the issue's check greps for: Optuna's private attributes of a study, a trial and a storage
+PRIVATE_NAMES = re.compile(r"_storage|_study_id|_trial_id")
+#: Optuna's private attributes and modules the old worker loop used
+PRIVATE_OPTUNA_ATTRS = {"_storage", "_study_id", "_trial_id", "_thread_local", "_pop_waiting_trial_id", "_heartbeat"}
+
+
+def private_optuna_uses(source: str, name: str = "<source>") -> list[str]:
+    """:return: ``file:line name`` of each private attribute of Optuna read, or private Optuna module imported"""
+    found = [
+        f"{name}:{n} {m.group()}" for n, line in enumerate(source.splitlines(), 1) for m in PRIVATE_NAMES.finditer(line)
+    ]
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr in PRIVATE_OPTUNA_ATTRS:
+            found.append(f"{name}:{node.lineno} .{node.attr}")
+        modules = []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            modules = [node.module]
+        elif isinstance(node, ast.Import):
+            modules = [alias.name for alias in node.names]
+        for module in modules:
+            parts = module.split(".")
+            if parts[0] == "optuna" and any(part.startswith("_") for part in parts):
+                found.append(f"{name}:{node.lineno} import {module}")
+    return found
+
+
+def test_the_package_reads_no_private_attribute_of_optuna():
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        found += private_optuna_uses(path.read_text(), str(path.relative_to(PACKAGE)))
+    assert found == []
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "storage = study._storage",
+        "ids = storage.get_all_trials(study._study_id)",
+        "trial_id = trial._trial_id",
+        "from optuna.storages._heartbeat import get_heartbeat_thread",
+        "import optuna.study._optimize",
+    ],
+)
+def test_the_check_finds_what_the_old_worker_loop_did(source):
+    assert private_optuna_uses(source)
+
+
+@pytest.fixture
+def grid(tmp_path):
+    entry = tmp_path / "tiny.yml"
+    entry.write_text("Pendulum-v1:\n  n_timesteps: 1000\n  policy: 'MlpPolicy'\n")
+    cells = build_grid(["Pendulum-v1"], ["ddpg-ext"], 2, 200, 100, 2, hyperparams=entry)
+    return open_study(None, tmp_path / "out"), cells
+
+
+def never_runs(*_args, **_kwargs):
+    raise AssertionError("no cell runs in this test")
+
+
+def test_a_cell_of_another_grid_is_put_back_once_with_its_attributes(grid, tmp_path, monkeypatch):
+    study, (ours, theirs) = grid
+    monkeypatch.setattr("sb3_ddpg_ext.compare.grid.run_cell", never_runs)
+    study.enqueue_trial({}, user_attrs=theirs.to_attrs())  # ahead of nothing of ours: taken first
+    objective = _CellObjective(study, tmp_path / "out", print, False, {ours.key})
+    assert run_trial(study, objective) and not objective.ran
+    (first, copy) = study.get_trials()
+    assert first.state == TrialState.FAIL and "put back" in first.user_attrs["skipped"]
+    assert copy.state == TrialState.WAITING and copy.user_attrs == theirs.to_attrs()
+    assert [t.number for t in cell_trials(study)[theirs.key]] == [copy.number]  # the skipped one does not count
+    # A worker of our grid with nothing of ours waiting takes nothing
+    assert work(study, tmp_path / "out", only={ours.key}, poll_interval=0.01) == 0
+    assert len(study.get_trials()) == 2
+
+
+def test_the_retry_of_a_trial_killed_while_put_back_is_put_back_only_if_its_cell_has_no_other(
+    grid, tmp_path, monkeypatch
+):
+    study, (ours, theirs) = grid
+    monkeypatch.setattr("sb3_ddpg_ext.compare.grid.run_cell", never_runs)
+    marked = {**theirs.to_attrs(), "skipped": "not this command's grid: put back"}
+    study.enqueue_trial({}, user_attrs=marked)  # the retry of a trial killed between its mark and its copy
+    objective = _CellObjective(study, tmp_path / "out", print, False, None)
+    assert run_trial(study, objective)
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.FAIL, TrialState.WAITING]
+    assert trials[1].user_attrs == theirs.to_attrs()
+    study.enqueue_trial({}, user_attrs=marked)  # once more: now the cell has a waiting trial
+    theirs_only = _CellObjective(study, tmp_path / "out", print, False, {ours.key})
+    assert run_trial(study, theirs_only) and run_trial(study, theirs_only)  # the copy put back, then the retry
+    waiting = [t for t in study.get_trials() if t.state == TrialState.WAITING]
+    assert len(waiting) == 1 and waiting[0].user_attrs == theirs.to_attrs()  # one copy, not two
+    assert [t.state for t in study.get_trials()] == [TrialState.FAIL] * 3 + [TrialState.WAITING]
+
+
+def test_a_new_trial_made_because_nothing_waited_is_skipped_not_a_cell(grid, tmp_path):
+    study, _ = grid
+    assert run_trial(study, _CellObjective(study, tmp_path / "out", print, False, None))
+    (trial,) = study.get_trials()
+    assert trial.state == TrialState.FAIL and "nothing was waiting" in trial.user_attrs["skipped"]
+    assert cell_trials(study) == {}
+
+
+def test_a_duplicate_cell_is_skipped_and_not_run(grid, tmp_path, monkeypatch):
+    study, (ours, _) = grid
+    monkeypatch.setattr("sb3_ddpg_ext.compare.grid.run_cell", never_runs)
+    study.add_trial(optuna.trial.create_trial(value=1.0, user_attrs=ours.to_attrs()))
+    study.enqueue_trial({}, user_attrs=ours.to_attrs())  # two planners raced
+    assert work(study, tmp_path / "out", only={ours.key}, poll_interval=0.01) == 0
+    assert study.get_trials()[1].state == TrialState.FAIL
+    assert "duplicate" in study.get_trials()[1].user_attrs["skipped"]
+
+
+def test_a_trial_failed_as_stale_before_its_tell_is_not_told(grid):
+    study, _ = grid
+
+    def objective(trial):
+        study.tell(trial.number, state=TrialState.FAIL)  # what another worker's heartbeat check does
+        return 1.0
+
+    assert run_trial(study, objective) is False
+    assert [t.state for t in study.get_trials()] == [TrialState.FAIL]
+
+
+def test_an_error_of_the_objective_is_raised(grid):
+    study, _ = grid
+
+    def objective(trial):
+        raise ValueError("mine")
+
+    with pytest.raises(ValueError, match="mine"):
+        run_trial(study, objective)
+
+
+def test_cells_carry_the_stored_attributes(grid):
+    _, (ours, _) = grid
+    assert set(ours.to_attrs()) == {"cell", *(f.name for f in dataclasses.fields(ours))}
+
+
+def test_a_trial_failed_as_stale_while_its_objective_writes_is_not_told(grid):
+    study, _ = grid
+
+    def objective(trial):
+        study.tell(trial.number, state=TrialState.FAIL)
+        trial.set_user_attr("result", 1)  # Optuna refuses to write to a finished trial
+        return 1.0
+
+    assert run_trial(study, objective) is False
