@@ -112,9 +112,9 @@ def _seed_worker(
 ) -> None:
     """
     The target of :func:`sb3_ddpg_ext.distributed.run_workers`: this worker's share of the (trial, seed) runs (an
-    error: one line and exit status 2, :func:`~sb3_ddpg_ext.tuning.study.run_as_worker`).
+    error: one line and exit status 2, :func:`~sb3_ddpg_ext.tuning.workers.run_as_worker`).
     """
-    from sb3_ddpg_ext.tuning.study import run_as_worker
+    from sb3_ddpg_ext.tuning.workers import run_as_worker
 
     run_as_worker(_seed_share, worker, settings, n_workers == 1, error_dir, runs=runs, n_workers=n_workers)
 
@@ -168,7 +168,7 @@ def final_check(study: Any, settings: TuneSettings, config: ZooConfig, space: Se
     attrs = study.user_attrs
     missing = [(t.number, s) for t in ranked for s in settings.held_out_seeds if ATTR.format(t.number, s) not in attrs]
     if missing:
-        from sb3_ddpg_ext.tuning.study import worker_error_dir, worker_errors
+        from sb3_ddpg_ext.tuning.workers import worker_error_dir, worker_errors
 
         n_workers = min(settings.n_jobs, len(missing))
         with worker_error_dir() as error_dir:

@@ -14,7 +14,6 @@ and a completed trial is never run again.
 import json
 import os
 import sys
-import tempfile
 import threading
 import time
 import zlib
@@ -35,12 +34,12 @@ from sb3_ddpg_ext.distributed import (
 from sb3_ddpg_ext.tuning.objective import Objective
 from sb3_ddpg_ext.tuning.settings import SETTINGS_ATTR, TuneSettings, TuningError, counts, worker_label
 from sb3_ddpg_ext.tuning.space import SearchSpace
+from sb3_ddpg_ext.tuning.workers import run_as_worker, worker_error_dir, worker_errors
 
 __all__ = ["TuneResult", "make_pruner", "make_sampler", "open_study", "tune"]
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "halving", "hyperband", "none")
-_ERROR_FILE = "worker-{}.error"
 
 
 def make_sampler(name: str, seed: int | None) -> Any:
@@ -247,62 +246,6 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
 def _worker(worker: int, settings: TuneSettings, in_process: bool, error_dir: str) -> None:
     """The target of :func:`sb3_ddpg_ext.distributed.run_workers`: errors become one line and exit status 2."""
     run_as_worker(work, worker, settings, in_process, error_dir)
-
-
-def run_as_worker(
-    target: Callable[..., Any],
-    worker: int,
-    settings: TuneSettings,
-    in_process: bool,
-    error_dir: str,
-    **kwargs: Any,
-) -> None:
-    """
-    Run ``target(settings, worker, **kwargs)`` as a worker: in a worker process, an error of the search (a bad
-    entry, a storage that cannot be used or written, a file) becomes one line in ``error_dir`` (read by
-    :func:`worker_errors`; on stderr if that cannot be written) and exit status 2; in this process it is raised.
-
-    :param error_dir: the folder of :func:`worker_error_dir`
-    """
-    try:
-        with storage_failures():
-            target(settings, worker, **kwargs)
-    except (HyperparamsError, OSError, RuntimeError) as error:
-        if in_process:
-            raise
-        from sb3_ddpg_ext.common.files import atomic_write_text
-
-        message = str(error).splitlines()[0] if str(error) else type(error).__name__
-        try:
-            atomic_write_text(Path(error_dir) / _ERROR_FILE.format(worker), message)
-        except OSError:  # the command's line then says "its error is above"
-            print(f"worker {worker}: error: {message}", file=sys.stderr, flush=True)
-        sys.exit(2)
-
-
-def worker_error_dir() -> "tempfile.TemporaryDirectory[str]":
-    """
-    :return: a temporary folder for the workers' error lines, removed when left: outside the output folder, which may
-        be on the full or read-only disk that is the error
-    """
-    return tempfile.TemporaryDirectory(prefix="sb3-ddpg-ext-workers-", ignore_cleanup_errors=True)
-
-
-def worker_errors(error_dir: str, codes: "list[int]") -> None:
-    """
-    :param error_dir: the workers' :func:`worker_error_dir`
-    :param codes: the workers' exit codes (:func:`sb3_ddpg_ext.distributed.run_workers`)
-    :raises TuningError: with the first worker's error (its line, else its exit status), and how many more
-    """
-    errors = []
-    for worker, code in enumerate(codes):
-        error_file = Path(error_dir) / _ERROR_FILE.format(worker)
-        if error_file.is_file():
-            errors.append(error_file.read_text(encoding="utf-8").strip())
-        elif code != 0:
-            errors.append(f"worker {worker} ended with exit status {code} (its error is above)")
-    if errors:
-        raise TuningError(errors[0] + (f" (and {len(errors) - 1} more worker errors)" if len(errors) > 1 else ""))
 
 
 class _Progress(threading.Thread):
