@@ -261,6 +261,18 @@ def _schedule_partner(m: str) -> str | None:
     return m[: -len("-sched")] + "-const" if m.endswith("-sched") else None
 
 
+def _pink_partners(m: str) -> list[str]:
+    """A pink arm against the white (Gaussian) and the OU arm of the same schedule"""
+    if "pink-" not in m:
+        return []
+    return [m.replace("pink-", "gauss-", 1), m.replace("pink-", "ou-", 1)]
+
+
+def _size_partner(m: str) -> str | None:
+    """OU against Gaussian noise of OU's stationary std (``gauss-match``): only the correlation differs"""
+    return m[: -len("ou-const")] + "gauss-match" if m.endswith("ou-const") else None
+
+
 def _noise_partner(m: str) -> str | None:
     return m.replace("ou-", "gauss-", 1) if "ou-" in m else None
 
@@ -515,6 +527,11 @@ def grid_section(
         ("**Does scheduling the noise help?** (scheduled against constant)",
          findings(family, name, summary, _schedule_partner)),
         ("**Ornstein-Uhlenbeck or Gaussian noise?**", findings(family, name, summary, _noise_partner)),
+        ("**Correlation alone**: OU against Gaussian noise of OU's stationary size:",
+         findings(family, name, summary, _size_partner)),
+        ("**Pink noise against white (Gaussian) and OU noise:**",
+         [verdict_sentence(family, name, env_id, part, a, b) for env_id, part in summary.items()
+          for a in part["methods"] for b in _pink_partners(a) if b in part["methods"]]),
         ("**Our DDPG against the baselines:**", ours),
         ("**The DDPG-to-TD3 ladder**: each of TD3's changes against DDPG with TD3's settings:", ladder),
     ):  # fmt: skip
