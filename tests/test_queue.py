@@ -166,3 +166,26 @@ def test_a_trial_failed_as_stale_while_its_objective_writes_is_not_told(grid):
         return 1.0
 
     assert run_trial(study, objective) is False
+
+
+def test_a_tell_that_the_server_drops_is_told_again(grid, monkeypatch):
+    # With four compare workers starting together on MySQL, a deadlock during Optuna's tell (masked by Optuna's own
+    # post-processing as an UnboundLocalError) ended a worker with exit 1 though its cell had run: it is told again
+    import optuna.study._optimize as optimize_module
+
+    import sb3_ddpg_ext.distributed.queue as queue
+
+    study, _ = grid
+    real, calls = optimize_module._tell_with_warning, []
+
+    def dropped(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("(1213, 'Deadlock found when trying to get lock; try restarting transaction')")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(optimize_module, "_tell_with_warning", dropped)
+    monkeypatch.setattr(queue, "TELL_WAIT", 0.01)
+    assert run_trial(study, lambda trial: 2.5) is True
+    (trial,) = study.get_trials()
+    assert trial.state == TrialState.COMPLETE and trial.value == 2.5

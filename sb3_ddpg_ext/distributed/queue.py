@@ -81,21 +81,28 @@ def run_trial(
 
     taken: list[int] = []
     raised: list[BaseException] = []
+    returned: list[float] = []
 
     def run(trial: Any) -> float:
         taken.append(trial.number)
         if on_take is not None:
             on_take()
         try:
-            return objective(trial)
+            value = objective(trial)
         except BaseException as error:
             raised.append(error)
             raise
+        returned.append(value)
+        return value
 
     with quiet_optuna():
         try:
             study.optimize(run, n_trials=1, catch=(*catch, TrialSkipped), gc_after_trial=False, show_progress_bar=False)
-        except (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError) as error:
+        except Exception as error:
+            if taken and returned and not any(error is other for other in raised):
+                return _tell_again(study, taken[0], returned[0], error)
+            if not isinstance(error, (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError)):
+                raise
             # Optuna refuses to tell (or to write to) a trial that is already finished (a ValueError, which its
             # optimize loop turns into an AssertionError when the objective returned): only the heartbeat check
             # finishes a RUNNING trial that is not its worker's (an error of the objective itself is raised as it is)
@@ -105,3 +112,34 @@ def run_trial(
                     return False
             raise
     return True
+
+
+#: Tries of :func:`_tell_again`, and the first wait between two (doubled each time)
+TELL_TRIES, TELL_WAIT = 6, 0.5
+
+
+def _tell_again(study: Any, number: int, value: float, error: Exception) -> bool:
+    """
+    The objective returned but Optuna's tell did not land: on a busy server a deadlock or a lost connection during
+    the tell (MySQL 1213, seen with four workers starting together; Optuna's own post-processing then masks it as an
+    ``UnboundLocalError``). Read the trial and tell it again, with backoff, through the public ``study.tell``.
+
+    :return: True once the trial is COMPLETE, False when it was failed as stale (its retry runs the cell)
+    :raises Exception: ``error`` when the storage still cannot be written after :data:`TELL_TRIES` tries
+    """
+    import time
+
+    from optuna.trial import TrialState
+
+    for attempt in range(TELL_TRIES):
+        try:
+            (trial,) = [t for t in study.get_trials(deepcopy=False) if t.number == number]
+            if trial.state == TrialState.COMPLETE:
+                return True
+            if trial.state == TrialState.FAIL:
+                return False
+            study.tell(number, value)
+            return True
+        except Exception:  # the server is still busy: wait and look again
+            time.sleep(TELL_WAIT * 2**attempt)
+    raise error
