@@ -426,60 +426,49 @@ def env_verdicts(
         with a threshold that some run reached, the env steps and training seconds to it (a run that never reached
         it counts as its whole budget)
     """
+    # each method's per-run values once, then every pair reads them
+    scores, aucs, rows, steps, seconds, reached_any = {}, {}, {}, {}, {}, {}
+    for method in names:
+        runs = by_method[method]
+        scores[method] = {r.seed: final_score(r.evaluations, last_k, key) for r in runs}
+        aucs[method] = {r.seed: r.auc for r in runs}
+        if success_at is not None:
+            rows[method] = success_row(runs, success_at[0], success_at[1], last_k, key)
+            reached = {r.seed: _reached(r, success_at[0], key) for r in runs}
+            # a run that never reached the threshold counts as its whole budget (a lower bound)
+            budget = {r.seed: (float(r.results.get("n_timesteps") or math.nan), _number(r.results.get("train_time")))
+                      for r in runs}  # fmt: skip
+            steps[method] = {seed: (reached[seed] or budget[seed])[0] for seed in reached}
+            seconds[method] = {seed: (reached[seed] or budget[seed])[1] for seed in reached}
+            reached_any[method] = any(reached.values())
     out: list[dict[str, Any]] = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
-            ra, rb = by_method[a], by_method[b]
             found: list[Verdict] = []
             if success_at is not None:
-                rows = [success_row(r, success_at[0], success_at[1], last_k, key) for r in (ra, rb)]
                 for which, metric in (("final", SOLVED), ("ever", REACHED)):
-                    sa, sb = rows[0][which], rows[1][which]
+                    sa, sb = rows[a][which], rows[b][which]
                     found.append(compare_success(a, b, sa[0], sa[1], sb[0], sb[1], SUCCESS_MARGIN, metric))
-            score = (
-                {r.seed: final_score(r.evaluations, last_k, key) for r in ra},
-                {r.seed: final_score(r.evaluations, last_k, key) for r in rb},
+            found.append(
+                compare_continuous("final score", a, b, scores[a], scores[b], margin=margin, reps=reps, seed=seed)
             )
-            found.append(compare_continuous("final score", a, b, *score, margin=margin, reps=reps, seed=seed))
-            auc = {r.seed: r.auc for r in ra}, {r.seed: r.auc for r in rb}
             if key == "mean_return":
                 found.append(
-                    compare_continuous("area under the curve", a, b, *auc, margin=margin, reps=reps, seed=seed)
+                    compare_continuous(
+                        "area under the curve", a, b, aucs[a], aucs[b], margin=margin, reps=reps, seed=seed
+                    )
                 )
-            if success_at is not None:
-                times = [{r.seed: _reached(r, success_at[0], key) for r in runs} for runs in (ra, rb)]
-                if any(t is not None for side in times for t in side.values()):
-                    steps = [
-                        {
-                            s: (t[0] if t is not None else float(r.results.get("n_timesteps") or math.nan))
-                            for s, t, r in ((r.seed, side[r.seed], r) for r in runs)
-                        }
-                        for side, runs in zip(times, (ra, rb))
-                    ]
-                    found.append(
-                        compare_continuous(
-                            "env steps to the threshold", a, b, steps[0], steps[1], False, reps=reps, seed=seed
-                        )
+            if success_at is not None and (reached_any[a] or reached_any[b]):
+                found.append(
+                    compare_continuous(
+                        "env steps to the threshold", a, b, steps[a], steps[b], False, reps=reps, seed=seed
                     )
-                    seconds = [
-                        {
-                            s: (t[1] if t is not None else _number(r.results.get("train_time")))
-                            for s, t, r in ((r.seed, side[r.seed], r) for r in runs)
-                        }
-                        for side, runs in zip(times, (ra, rb))
-                    ]
-                    found.append(
-                        compare_continuous(
-                            "training seconds to the threshold",
-                            a,
-                            b,
-                            seconds[0],
-                            seconds[1],
-                            False,
-                            reps=reps,
-                            seed=seed,
-                        )
+                )
+                found.append(
+                    compare_continuous(
+                        "training seconds to the threshold", a, b, seconds[a], seconds[b], False, reps=reps, seed=seed
                     )
+                )
             out += [verdict.as_dict() for verdict in found]
     return out
 
