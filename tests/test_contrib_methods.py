@@ -292,7 +292,52 @@ def test_a_goal_env_through_compare_reports_its_success_rates(tmp_path, toy_file
     for trial in study.trials:
         evaluations = trial.user_attrs["result_evaluations"]
         assert trial.user_attrs["result_final_success_rate"] == evaluations[-1]["success_rate"]
-    assert "success rate" in (output / "report.md").read_text()
+    report = (output / "report.md").read_text()
+    assert "success rate" in report
+    # where each method's entry came from, quoted as stored
+    assert f"- tqc: `{toy_file} with preset 'tqc' (entry GoalToy-v0)`" in report
+    # a goal env's runs are scored by their success rate, in runs.csv as in the verdicts
+    with open(output / "runs.csv") as file:
+        (run,) = list(csv.DictReader(file))
+    final = np.mean([e["success_rate"] for e in study.trials[0].user_attrs["result_evaluations"]][-3:])
+    assert float(run["final_score"]) == pytest.approx(final) and run["solved"] == str(int(final >= 0.9))
+
+
+def test_a_goal_envs_learning_curve_is_its_success_rate(tmp_path):
+    from sb3_ddpg_ext.compare.plots import plot_learning_curves
+    from sb3_ddpg_ext.compare.report import RunRecord
+
+    def run(env_id, seed, rated):
+        evaluations = [
+            {"step": step, "mean_return": -50.0 + step, "bias": 0.0, "success_rate": step / 4 if rated else None}
+            for step in (1, 2, 3, 4)
+        ]
+        return RunRecord("m", env_id, seed, seed, {}, evaluations)
+
+    drawn = {}
+
+    def record(axis_label):
+        drawn.setdefault("labels", []).append(axis_label)
+
+    import matplotlib.axes
+
+    original = matplotlib.axes.Axes.set_ylabel
+    matplotlib.axes.Axes.set_ylabel = lambda self, label, *a, **k: (record(label), original(self, label, *a, **k))[1]
+    try:
+        records = [run("Goal-v0", 0, True), run("Goal-v0", 1, True), run("Flat-v0", 0, False)]
+        path = plot_learning_curves(records, tmp_path / "curves.png", reps=20)
+    finally:
+        matplotlib.axes.Axes.set_ylabel = original
+    assert path.stat().st_size > 0
+    assert sorted(drawn["labels"]) == ["evaluation return (IQM)", "success rate of the episodes (IQM)"]
+
+
+def test_stored_entry_text_cannot_break_out_of_the_reports_code_span():
+    from sb3_ddpg_ext.compare.report import entry_lines
+
+    part = {"methods": ["m"], "table": {"m": {"entries": ["a`b <script>\n# title"]}}}
+    (line,) = [line for line in entry_lines(part) if line.startswith("- m")]
+    assert line == "- m: `a'b <script> # title`"
 
 
 # --- bad input -------------------------------------------------------------------------------------------------------
@@ -382,6 +427,9 @@ def test_compare_runs_ddpg_and_zoo_tqc_with_her_on_fetch_reach(tmp_path, capsys)
         assert trial.user_attrs["algo"] == {"ddpg-ext": "ddpg_ext", "zoo-tqc": "tqc"}[trial.user_attrs["method"]]
     report = (output / "report.md").read_text()
     assert "success rate" in report and "| ddpg-ext |" in report and "| zoo-tqc |" in report
+    # the report says which Zoo entry a -v4 id was mapped to
+    (line,) = [line for line in report.splitlines() if line.startswith("- zoo-tqc: ")]
+    assert "'FetchReach-v1'" in line and "ZOO_ENV_IDS" in line
 
 
 @pytest.mark.slow

@@ -627,3 +627,17 @@ def test_the_page_refuses_a_bad_grid_or_folder_with_one_line_and_writes_nothing(
     with pytest.raises(SystemExit) as exit_:
         report.main(["--grid", str(grid), "--out", str(out), "--static", str(tmp_path / ".." / "elsewhere")])
     assert exit_.value.code == 2 and "is not inside the page's folder" in capsys.readouterr().err
+
+
+def test_the_page_names_the_zoo_entry_a_fetch_id_was_mapped_to():
+    from sb3_ddpg_ext.compare.report import summarise
+
+    mapped = "rl_zoo3's tqc.yml (entry FetchReach-v1); the Zoo's id of FetchReach-v4 (ZOO_ENV_IDS) `.. raw:: html`"
+    runs = _records("zoo-tqc", "FetchReach-v4", [-2.0, -3.0]) + _records("ddpg-ext", "FetchReach-v4", [-2.0, -4.0])
+    for run in runs:
+        run.source = mapped if run.method == "zoo-tqc" else "hyperparams/ddpg_ext.yml (entry FetchReach-v4)"
+    part = summarise(runs, ["ddpg-ext", "zoo-tqc"], reps=50)["FetchReach-v4"]
+    lines = _results_report().env_section("FetchReach-v4", part)
+    (line,) = [line for line in lines if line.startswith("* ``zoo-tqc``")]
+    assert "FetchReach-v1" in line and "``.. raw" not in line  # inside one inline literal, its backquotes gone
+    assert not any(line.startswith("* ``ddpg-ext``") for line in lines)  # its own entry: nothing to say

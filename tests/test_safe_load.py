@@ -457,6 +457,10 @@ def test_her_fetch_reach_round_trip(tmp_path):
     obs = {key: value[None] for key, value in env.observation_space.sample().items()}
     assert_acts_alike(model, loaded, obs=obs)
     assert loaded.replay_buffer_class is HerReplayBuffer and loaded.replay_buffer_kwargs == kwargs
+    # Without its env, HER cannot sample goals: SB3's load stops with an assertion, ours says what to pass
+    with pytest.raises(ValueError, match=r"her\.zip: this model replays with HerReplayBuffer.*env=env") as caught:
+        DDPG.load(tmp_path / "her.zip")
+    assert "do not fit" not in str(caught.value)
 
 
 def test_the_zoo_linear_schedule_is_written_as_its_string_form(tmp_path):

@@ -58,3 +58,22 @@ InvertedDoublePendulum-v5:
   critic_learning_rate: 0.001
   critic_weight_decay: 0.0
   policy_kwargs: "dict(net_arch=[400, 300])"
+
+# FetchReach-v4's entry of hyperparams/ddpg_ext.yml before its search (issue 31): HER ('future', 4 sampled goals) and
+# the Zoo's TQC FetchReach setup (gamma 0.95, lr 1e-3, batch 256, normalised observations) for DDPG.
+FetchReach-v4:
+  n_timesteps: 10000
+  policy: 'MultiInputPolicy'
+  buffer_size: 1000000
+  batch_size: 256
+  gamma: 0.95
+  learning_starts: 1000
+  normalize: true
+  noise_type: 'normal'
+  noise_std: 0.1
+  actor_learning_rate: !!float 1e-3
+  critic_learning_rate: !!float 1e-3
+  replay_buffer_class: 'HerReplayBuffer'
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  policy_kwargs: "dict(net_arch=[256, 256])"

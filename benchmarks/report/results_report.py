@@ -347,6 +347,10 @@ def env_section(env_id: str, part: Mapping[str, Any]) -> list[str]:
     if threshold is not None:
         lines += [f"Threshold {threshold['threshold']:g} ({threshold['source']}).", ""]
     lines += _table(header, rows)
+    mapped = [(m, e) for m in names for e in part["table"][m].get("entries", []) if "ZOO_ENV_IDS" in e]
+    if mapped:  # a zoo-* method on an id the Zoo's files do not have (the Fetch -v4 ids): the entry it took
+        lines += ["Entries mapped to another id of the Zoo's files, as each cell recorded it:", ""]
+        lines += [f"* ``{method}``: {_literal(entry)}" for method, entry in mapped] + [""]
     return lines
 
 

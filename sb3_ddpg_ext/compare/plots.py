@@ -1,8 +1,10 @@
 """
 PNG plots of a comparison (matplotlib, Agg backend): learning curves, IQM of the evaluation return across seeds with
-its 95% stratified-bootstrap band, one panel per env; and the critic's overestimation bias (``Q - G`` along
-evaluation episodes, in the return's units), mean across seeds with its band, one panel per env. The normalised bias
-(``/ |mean G|``) is in the CSV, not plotted: it explodes where returns are near 0 (MountainCar, early HalfCheetah).
+its 95% stratified-bootstrap band, one panel per env (on a goal-conditioned env, whose evaluations record the success
+rate of their episodes, the success rate: the score its verdicts use); and the critic's overestimation bias
+(``Q - G`` along evaluation episodes, in the return's units), mean across seeds with its band, one panel per env. The
+normalised bias (``/ |mean G|``) is in the CSV, not plotted: it explodes where returns are near 0 (MountainCar,
+early HalfCheetah).
 """
 
 import io
@@ -50,10 +52,19 @@ def _band(matrix: np.ndarray, func: Callable[[np.ndarray], float], reps: int, se
     return interval_estimate(matrix, per_step, reps, seed)
 
 
+def _rated(runs: Sequence[Any]) -> bool:
+    """:return: whether every evaluation of these runs records a success rate (a goal-conditioned env)"""
+    return bool(runs) and all(
+        isinstance(e.get("success_rate"), (int, float)) and math.isfinite(e["success_rate"])
+        for r in runs
+        for e in r.evaluations
+    )
+
+
 def _panels(
     records: Sequence[Any],
     path: "str | os.PathLike[str]",
-    field: str,
+    field: "str | Callable[[Sequence[Any]], tuple[str, str]]",
     func: Callable[[np.ndarray], float],
     ylabel: str,
     title: str,
@@ -62,6 +73,9 @@ def _panels(
     seed: int,
     zero_line: bool = False,
 ) -> Path:
+    """
+    :param field: the evaluations' field to plot, or a function of an env's runs giving the field and its axis label
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -76,11 +90,13 @@ def _panels(
     figure, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 3.6 * rows), squeeze=False)
     for index, env_id in enumerate(envs):
         axis = axes[index // columns][index % columns]
+        env_runs = [r for r in records if r.env_id == env_id and r.evaluations]
+        name, label = (field, ylabel) if isinstance(field, str) else field(env_runs)
         for method in order:
-            runs = [r for r in records if r.env_id == env_id and r.method == method and r.evaluations]
+            runs = [r for r in env_runs if r.method == method]
             if not runs:
                 continue
-            steps, matrix = curve_matrix(runs, field)
+            steps, matrix = curve_matrix(runs, name)
             if not np.isfinite(matrix).any():
                 continue
             point, low, high = _band(matrix, func, min(reps, PLOT_REPS), seed)
@@ -90,7 +106,7 @@ def _panels(
             axis.axhline(0.0, color="grey", linewidth=0.8, linestyle="--")
         axis.set_title(env_id)
         axis.set_xlabel("env steps")
-        axis.set_ylabel(ylabel)
+        axis.set_ylabel(label)
         axis.grid(alpha=0.3)
         axis.legend(fontsize=7)
     for index in range(len(envs), rows * columns):
@@ -112,16 +128,21 @@ def plot_learning_curves(
     reps: int = PLOT_REPS,
     seed: int = 0,
 ) -> Path:
-    """:return: the PNG of the learning curves (IQM across seeds, 95% CI band)"""
+    """:return: the PNG of the learning curves (IQM across seeds, 95% CI band; the success rate on a goal env)"""
     from rliable import metrics
+
+    def score(runs: Sequence[Any]) -> tuple[str, str]:
+        if _rated(runs):
+            return "success_rate", "success rate of the episodes (IQM)"
+        return "mean_return", "evaluation return (IQM)"
 
     return _panels(
         records,
         path,
-        "mean_return",
+        score,
         lambda column: float(metrics.aggregate_iqm(column)),
         "evaluation return (IQM)",
-        "Evaluation return: IQM across seeds, 95% CI (runs in brackets)",
+        "Evaluation return, or success rate on a goal env: IQM across seeds, 95% CI (runs in brackets)",
         methods,
         reps,
         seed,

@@ -105,6 +105,9 @@ class RunRecord:
     trial: int
     results: dict[str, Any]
     evaluations: list[dict[str, Any]]
+    #: Where the run's entry came from (the cell's ``source``: file and entry, and for a ``zoo-*`` method on a Fetch
+    #: ``-v4`` id the Zoo's ``-v1`` entry it was mapped to)
+    source: str = ""
 
     @property
     def auc(self) -> float:
@@ -165,7 +168,7 @@ def run_record(trial: FrozenTrial) -> RunRecord:
             value = evaluation.get(name)
             if value is not None and not is_number(value):
                 raise ValueError(f"an evaluation's {str(name)[:40]} is not a number: {str(value)[:60]!r}")
-    return RunRecord(cell["method"], cell["env_id"], cell["seed"], trial.number, results, evaluations)
+    return RunRecord(cell["method"], cell["env_id"], cell["seed"], trial.number, results, evaluations, cell["source"])
 
 
 def collect_runs(study: optuna.Study, log: Callable[[str], None] | None = None) -> list[RunRecord]:
@@ -203,16 +206,22 @@ def cell_counts(study: optuna.Study) -> dict[str, dict[str, list[int]]]:
 
 
 def threshold_row(
-    runs: Sequence[RunRecord], threshold: float, source: str, reps: int = DEFAULT_REPS, seed: int = 0
+    runs: Sequence[RunRecord],
+    threshold: float,
+    source: str,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    key: str = "mean_return",
 ) -> dict[str, Any]:
     """
+    :param key: the evaluation's score that must reach the threshold (``success_rate`` on a goal env)
     :return: the time-to-threshold cells of one method on one env: ``threshold``, ``source``, ``reached`` (runs that
         reached it), ``runs``, and ``steps``/``seconds`` as IQM with CI over the runs that reached it (NaN: none did,
         or no wall time was recorded)
     """
     from rliable import metrics
 
-    times = [t for t in (time_to_threshold(r.evaluations, threshold) for r in sorted(runs, key=lambda r: r.seed)) if t]
+    times = [t for t in (_reached(r, threshold, key) for r in sorted(runs, key=lambda r: r.seed)) if t]
     row: dict[str, Any] = {"threshold": threshold, "source": source, "reached": len(times), "runs": len(runs)}
     nan = (float("nan"),) * 3
     steps = np.asarray([t[0] for t in times], dtype=float).reshape(-1, 1)
@@ -301,9 +310,8 @@ def summarise(
                     "iqm": interval(scores, metrics.aggregate_iqm, reps, seed),
                     "mean": interval(scores, metrics.aggregate_mean, reps, seed),
                 }
-            found = threshold_of(env_id, thresholds)
-            if found is not None:
-                row["threshold"] = threshold_row(runs, found[0], found[1], reps, seed)
+            if success_at is not None:  # a goal env's time is to its success rate's threshold
+                row["threshold"] = threshold_row(runs, success_at[0], success_at[1], reps, seed, score_key)
             planned = (counts or {}).get(env_id, {}).get(method)
             row["cells"] = list(planned) if planned is not None else [len(runs), len(runs)]
             biases = [_number(r.results.get("final_bias")) for r in runs]
@@ -323,6 +331,7 @@ def summarise(
             }
             if success_at is not None:
                 row["success"] = success_row(runs, success_at[0], success_at[1], last_k, score_key)
+            row["entries"] = sorted({r.source for r in runs if r.source})
             table[method] = row
         improvement: dict[str, dict[str, tuple[float, float, float]]] = {}
         for x in names:
@@ -473,6 +482,27 @@ def env_verdicts(
     return out
 
 
+def _code(text: str) -> str:
+    """A stored text as a Markdown code span: no backquote or line break can close it (the study may be shared)."""
+    return "`" + " ".join(str(text).replace("`", "'").split())[:MAX_CODE_SPAN] + "`"
+
+
+#: The longest stored text a report line quotes
+MAX_CODE_SPAN = 300
+
+
+def entry_lines(part: Mapping[str, Any]) -> list[str]:
+    """:return: where each method's entry came from, as the cells recorded it (a ``zoo-*`` method on a Fetch ``-v4``
+    id names the Zoo's ``-v1`` entry it was mapped to, :data:`sb3_ddpg_ext.compare.methods.ZOO_ENV_IDS`)"""
+    rows = [(method, part["table"][method].get("entries", [])) for method in part["methods"]]
+    if not any(entries for _, entries in rows):
+        return []
+    lines = ["Entries (each cell's hyperparameters, as stored with it):", ""]
+    for method, entries in rows:
+        lines += [f"- {method}: " + "; ".join(_code(entry) for entry in entries)] if entries else []
+    return [*lines, ""]
+
+
 def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
     """:return: the report's Markdown: one table per env, then its probabilities of improvement"""
     lines = [
@@ -520,6 +550,7 @@ def markdown(summary: Mapping[str, Any], reps: int, seed: int) -> str:
             cells.append(f"{row['cells'][0]}/{row['cells'][1]}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+        lines += entry_lines(part)
         lines += success_lines(part)
         lines += verdict_lines(part)
         names = part["methods"]
@@ -670,9 +701,14 @@ def write_report(
         "final_success_rate",
     )
     run_rows = []
+    score_keys = {
+        env_id: score_key_of([r for runs in by_method.values() for r in runs])
+        for env_id, by_method in _by_env(records).items()
+    }
     for r in records:
-        found = threshold_of(r.env_id, thresholds)
-        reached = None if found is None else time_to_threshold(r.evaluations, found[0])
+        key = score_keys[r.env_id]  # a goal env's runs are scored by their success rate, as in the verdicts
+        found = success_threshold_of(r.env_id, key, thresholds)
+        reached = None if found is None else _reached(r, found[0], key)
         run_rows.append(
             {
                 **r.results,
@@ -683,8 +719,8 @@ def write_report(
                 "auc": r.auc,
                 "steps_to_threshold": "" if reached is None else reached[0],
                 "train_s_to_threshold": "" if reached is None else reached[1],
-                "final_score": final_score(r.evaluations, last_k),
-                "solved": "" if found is None else int(final_score(r.evaluations, last_k) >= found[0]),
+                "final_score": final_score(r.evaluations, last_k, key),
+                "solved": "" if found is None else int(final_score(r.evaluations, last_k, key) >= found[0]),
             }
         )
     _write_csv(files["runs"], run_columns, run_rows)

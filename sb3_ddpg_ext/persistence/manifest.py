@@ -33,6 +33,7 @@ from typing import Any
 
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import check_for_correct_spaces, get_device
@@ -584,6 +585,13 @@ def load_weights_only(
             f"Stored kwargs: {model.policy_kwargs}, specified kwargs: {kwargs['policy_kwargs']}"
         )
     model.__dict__.update(kwargs)
+    buffer_class = model.replay_buffer_class
+    if model.env is None and isinstance(buffer_class, type) and issubclass(buffer_class, HerReplayBuffer):
+        # SB3's load stops at the same point with an assertion; say what to do instead
+        raise ValueError(
+            f"{path}: this model replays with {buffer_class.__name__}, which samples its goals through the env: "
+            "load it with its env, DDPG.load(path, env=env)"
+        )
     try:
         check_bounds(model, params, str(custom.get("policy_class", policy)))
         model._setup_model()

@@ -1,0 +1,21 @@
+# The search space of FetchReach-v4's tuned entry (benchmarks/experiments/tune_suite.sh, issue 31), narrowed from the
+# default space with HER (docs/tuning) to what a dozen trials of three 10k-step seeds search on one core in about an
+# hour and a half (a 10k-step run: about 2 minutes on one AMD EPYC core beside one busy process). The untuned entry
+# reaches a success rate of 1.0 by 4,000 steps, so the search ranks entries by the return (minus the steps spent away
+# from the goal), that is by how soon and how surely each reaches it: the learning rates, tau, gamma, the batch, when
+# learning starts, the HER relabelling ratio, the network and the exploration noise with its schedule. The strategy
+# stays 'future' (the HER paper's best), the buffer holds the whole budget, and there is no weight decay; one gradient
+# step per env step.
+actor_learning_rate: {low: 3.0e-4, high: 3.0e-3}
+critic_learning_rate: {low: 3.0e-4, high: 3.0e-3}
+tau: {low: 5.0e-3, high: 5.0e-2}
+gamma: {choices: [0.95, 0.98]}
+batch_size: {choices: [128, 256, 512]}
+buffer_size: {fixed: true}
+learning_starts: {choices: [500, 1000]}
+train_freq: {choices: [1]}
+net_arch: {choices: [[64, 64], [256, 256]]}
+critic_weight_decay: {fixed: true}
+n_sampled_goal: {choices: [2, 4]}
+goal_selection_strategy: {choices: [future]}
+noise_std: {low: 0.05, high: 0.3}
