@@ -1,7 +1,9 @@
 """
 ``sb3-ddpg-ext train --env Pendulum-v1``: train from the env's entry of ``hyperparams/ddpg_ext.yml`` (read by the
 safe reader, :mod:`sb3_ddpg_ext.config`), with a progress bar, logs to TensorBoard and csv, save the model with its
-resolved hyperparameters into a run folder (:mod:`sb3_ddpg_ext.run.folder`) and print the final evaluation.
+resolved hyperparameters into a run folder (:mod:`sb3_ddpg_ext.run.folder`) and print the final evaluation. The
+command parses and prints: the run is :func:`sb3_ddpg_ext.run.training.train_and_save` (the run protocol), its
+``--diagnostics`` callbacks included.
 """
 
 import argparse
@@ -43,24 +45,6 @@ def _plan_resume(args: argparse.Namespace) -> ResumePlan:
     return plan_resume(args.resume, given=given, unsafe_pickle=args.unsafe_pickle, device=args.device)
 
 
-def _diagnostics(config: Any, settings: dict[str, Any], args: argparse.Namespace) -> list[Any]:
-    """The callbacks of ``--diagnostics``: Q statistics and the overestimation along evaluation episodes."""
-    from sb3_ddpg_ext.common.seeding import Seeds
-    from sb3_ddpg_ext.diagnostics import OverestimationCallback, QStatsCallback
-    from sb3_ddpg_ext.run.build import make_env
-
-    eval_freq = settings["eval_freq"] if settings["eval_freq"] > 0 else max(config.n_timesteps // 10, 1)
-    return [
-        QStatsCallback(log_freq=max(eval_freq // 10, 1)),
-        OverestimationCallback(
-            lambda: make_env(config, n_envs=1, seed=Seeds(settings["seed"]).eval_env, eval_env=True),
-            eval_freq=eval_freq,
-            n_eval_episodes=settings["n_eval_episodes"],
-            verbose=args.verbose,
-        ),
-    ]
-
-
 def _train(args: argparse.Namespace) -> int:
     if args.resume is None or not Path(args.resume).is_dir():
         return _train_held(args)
@@ -72,7 +56,8 @@ def _train(args: argparse.Namespace) -> int:
 
 def _train_held(args: argparse.Namespace) -> int:
     threads_line = set_num_threads(args.num_threads)
-    # Defaults filled here: None in the parser tells a resume which options were given (see run.resume)
+    # Defaults filled here: None in the parser tells a resume which options were given (see run.resume); a resume's
+    # plan replaces them with the run's own (train_and_save)
     settings: dict[str, Any] = {
         "seed": 0 if args.seed is None else args.seed,
         "eval_freq": -1 if args.eval_freq is None else args.eval_freq,
@@ -84,7 +69,6 @@ def _train_held(args: argparse.Namespace) -> int:
     if args.resume is not None:
         plan = _plan_resume(args)
         config, folder = plan.config, plan.folder
-        settings.update(plan.settings)
         print("\n".join(plan.describe()))
     else:
         if args.unsafe_pickle:
@@ -108,7 +92,7 @@ def _train_held(args: argparse.Namespace) -> int:
             device=args.device,
             progress_bar=not args.no_progress_bar,
             extra_info={"preset": args.preset, "num_threads": 1 if args.num_threads is None else args.num_threads},
-            callbacks=_diagnostics(config, settings, args) if args.diagnostics else (),
+            diagnostics=args.diagnostics,
             resume=plan or False,
             allow_paths_outside_run=args.allow_paths_outside_run,
             **settings,

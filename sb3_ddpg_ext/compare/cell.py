@@ -1,6 +1,8 @@
 """
-One run of a comparison: a (method, env, seed) cell built on the build path, trained with a deterministic evaluation
-and the critic's bias every ``eval_freq`` steps, timed, in its run folder ``OUTPUT/runs/<method>/<env>_seed<k>/``.
+One run of a comparison: a (method, env, seed) cell run through the run protocol
+(:func:`sb3_ddpg_ext.run.protocol.run_protocol`) with ``compare``'s evaluation (:class:`CellEvaluation`: a
+deterministic evaluation and the critic's bias every ``eval_freq`` env steps and at the end, timed), in its run folder
+``OUTPUT/runs/<method>/<env>_seed<k>/``.
 
 The run folder (written through :class:`sb3_ddpg_ext.run.folder.RunFolder`) holds ``run.yml`` (status, results),
 ``hyperparams.yml`` (the resolved entry), ``evaluations.json`` (rewritten atomically after each evaluation) and the
@@ -17,16 +19,28 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3.common.callbacks import BaseCallback
+
 from sb3_ddpg_ext.common.files import atomic_write_text
 from sb3_ddpg_ext.common.validation import check_int, check_seed
 from sb3_ddpg_ext.config import EntryConfig, HyperparamsError, parse_entry
 from sb3_ddpg_ext.config.entry import algorithm_class
 from sb3_ddpg_ext.config.yaml_io import MAX_FILE_BYTES, safe_load_yaml
 from sb3_ddpg_ext.diagnostics import EvaluationResult, OverestimationCallback
+from sb3_ddpg_ext.run.build import BuiltRun
 from sb3_ddpg_ext.run.folder import RunFolder
-from sb3_ddpg_ext.run.lifecycle import RunLifecycle
+from sb3_ddpg_ext.run.protocol import Evaluator, run_protocol
 
-__all__ = ["ALGO_KEYS", "CellError", "CellSpec", "algo_key", "check_cell_attrs", "run_cell", "run_folder"]
+__all__ = [
+    "ALGO_KEYS",
+    "CellError",
+    "CellEvaluation",
+    "CellSpec",
+    "algo_key",
+    "check_cell_attrs",
+    "run_cell",
+    "run_folder",
+]
 
 EVALUATIONS_FILE = "evaluations.json"
 
@@ -179,6 +193,74 @@ def _plain(result: EvaluationResult) -> dict[str, Any]:
     return {key: (float(value) if isinstance(value, float) else value) for key, value in result.items()}
 
 
+class CellEvaluation(Evaluator):
+    """
+    ``compare``'s evaluation: every ``eval_freq`` env steps and at the end, deterministic episodes with the critic's
+    bias (:class:`~sb3_ddpg_ext.diagnostics.OverestimationCallback`), each appended to the run folder's
+    ``evaluations.json`` (rewritten atomically) with its ``train_wall_time``; the results are the last evaluation's
+    and the run's times.
+
+    :param eval_freq: env steps between evaluations
+    :param n_eval_episodes: episodes of each evaluation
+    :param on_evaluation: called after each evaluation (the worker reports it to the study)
+    """
+
+    def __init__(
+        self, eval_freq: int, n_eval_episodes: int, on_evaluation: Callable[[EvaluationResult], None] | None = None
+    ):
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.on_evaluation = on_evaluation
+        #: the evaluations, as plain values
+        self.evaluations: list[dict[str, Any]] = []
+        self.folder: RunFolder | None = None
+        self.start = time.perf_counter()
+
+    def callbacks(self, run: BuiltRun, folder: RunFolder | None) -> list[BaseCallback]:
+        assert run.eval_env is not None
+        self.folder = folder
+        return [
+            OverestimationCallback(
+                run.eval_env,
+                eval_freq=self.eval_freq,
+                n_eval_episodes=self.n_eval_episodes,
+                on_evaluation=self.evaluated,
+            )
+        ]
+
+    def started(self) -> None:
+        self.start = time.perf_counter()
+
+    def evaluated(self, result: EvaluationResult) -> None:
+        """:param result: an evaluation, recorded"""
+        plain = _plain(result)
+        # Training wall time up to this evaluation: the time since learn() started, every evaluation's time taken out
+        eval_so_far = sum(float(e["time"]) for e in self.evaluations) + float(plain["time"])
+        plain["train_wall_time"] = max(time.perf_counter() - self.start - eval_so_far, 0.0)
+        self.evaluations.append(plain)
+        if self.folder is not None:
+            atomic_write_text(self.folder.path / EVALUATIONS_FILE, json.dumps(self.evaluations, indent=1))
+        if self.on_evaluation is not None:
+            self.on_evaluation(result)
+
+    def final(self, run: BuiltRun, learn_time: float) -> dict[str, Any]:
+        last = self.evaluations[-1]  # the callback's evaluation at the end of training
+        eval_time = sum(float(evaluation["time"]) for evaluation in self.evaluations)
+        train_time = max(learn_time - eval_time, 1e-9)
+        return {
+            "final_return": last["mean_return"],
+            "final_success_rate": last.get("success_rate"),
+            "final_bias": last["bias"],
+            # the bias of the critics' minimum, the value TD3's target uses (the one critic's bias with one critic)
+            "final_min_critics_bias": last.get("min_critics_bias", last["bias"]),
+            "wall_time": learn_time,
+            "eval_time": eval_time,
+            "train_time": train_time,
+            "steps_per_s": run.model.num_timesteps / train_time,
+            "n_timesteps": int(run.model.num_timesteps),
+        }
+
+
 def run_cell(
     spec: CellSpec,
     output_dir: "str | os.PathLike[str]",
@@ -186,14 +268,14 @@ def run_cell(
     save_model: bool = False,
 ) -> dict[str, Any]:
     """
-    Train and evaluate one cell (a previous attempt's folder is replaced).
+    Train and evaluate one cell through the run protocol (a previous attempt's folder is replaced).
 
     :param spec: the cell
     :param output_dir: the comparison's output folder
     :param on_evaluation: called after each evaluation (the worker reports it to the study)
     :param save_model: keep the final model in the run folder (``model.zip``; our DDPG's holds its manifest, SB3's
         and sb3-contrib's algorithms' are SB3's zip, loaded by unpickling only), with ``vecnormalize.pkl`` when the
-        env is normalised
+        env is normalised, each whole or absent (the protocol's one save; a full disk marks the run failed)
     :return: the results: ``final_return``, ``final_success_rate`` (the last evaluation's ``success_rate``: None
         for an env that reports no ``is_success``), ``wall_time`` (seconds, evaluations included), ``eval_time``,
         ``train_time``, ``steps_per_s`` (env steps per second of training, evaluations excluded), ``n_timesteps``,
@@ -205,52 +287,20 @@ def run_cell(
     folder = run_folder(output_dir, spec.method, spec.env_id, spec.seed)
     if folder.path.exists():  # an attempt killed or failed before
         shutil.rmtree(folder.path)
-    folder.path.mkdir(parents=True)
-    folder.begin(
+    evaluation = CellEvaluation(spec.eval_freq, spec.n_eval_episodes, on_evaluation=on_evaluation)
+    outcome = run_protocol(
         config,
+        evaluation,
         spec.seed,
-        method=spec.method,
+        folder,
+        info={
+            "method": spec.method,
+            "n_timesteps": spec.n_timesteps,
+            "eval_freq": spec.eval_freq,
+            "n_eval_episodes": spec.n_eval_episodes,
+        },
         n_timesteps=spec.n_timesteps,
-        eval_freq=spec.eval_freq,
-        n_eval_episodes=spec.n_eval_episodes,
+        save=save_model,
+        verbose=0,
     )
-    evaluations: list[dict[str, Any]] = []
-    clock = {"start": time.perf_counter()}
-
-    def evaluated(result: EvaluationResult) -> None:
-        plain = _plain(result)
-        # Training wall time up to this evaluation: the time since learn() started, every evaluation's time taken out
-        eval_so_far = sum(float(e["time"]) for e in evaluations) + float(plain["time"])
-        plain["train_wall_time"] = max(time.perf_counter() - clock["start"] - eval_so_far, 0.0)
-        evaluations.append(plain)
-        atomic_write_text(folder.path / EVALUATIONS_FILE, json.dumps(evaluations, indent=1))
-        if on_evaluation is not None:
-            on_evaluation(result)
-
-    with RunLifecycle(folder) as run_life:
-        run = run_life.build(config, spec.seed, verbose=0)
-        assert run.eval_env is not None
-        evaluator = OverestimationCallback(
-            run.eval_env, eval_freq=spec.eval_freq, n_eval_episodes=spec.n_eval_episodes, on_evaluation=evaluated
-        )
-        start = clock["start"] = time.perf_counter()
-        run_life.learn(spec.n_timesteps, [*run.callbacks, evaluator], progress_bar=False)
-        wall_time = time.perf_counter() - start
-        if save_model:  # whole or absent, for every algorithm; a full disk marks the run failed
-            run_life.save_model()
-        eval_time = sum(float(evaluation["time"]) for evaluation in evaluations)
-        train_time = max(wall_time - eval_time, 1e-9)
-        results = {
-            "final_return": evaluations[-1]["mean_return"],
-            "final_success_rate": evaluations[-1].get("success_rate"),
-            "final_bias": evaluations[-1]["bias"],
-            # the bias of the critics' minimum, the value TD3's target uses (the one critic's bias with one critic)
-            "final_min_critics_bias": evaluations[-1].get("min_critics_bias", evaluations[-1]["bias"]),
-            "wall_time": wall_time,
-            "eval_time": eval_time,
-            "train_time": train_time,
-            "steps_per_s": run.model.num_timesteps / train_time,
-            "n_timesteps": int(run.model.num_timesteps),
-        }
-        run_life.complete(**results)
-    return {**results, "evaluations": evaluations}
+    return {**outcome.results, "evaluations": evaluation.evaluations}

@@ -1,7 +1,8 @@
 """
-Diagnostics usable in any training: estimators (Monte-Carlo returns, the critic's bias against them) and callbacks
-(Q statistics of replay batches, overestimation along evaluation episodes). ``sb3-ddpg-ext train --diagnostics``
-turns both callbacks on.
+Diagnostics usable in any training: estimators (Monte-Carlo returns, the critic's bias against them), callbacks
+(Q statistics of replay batches, overestimation along evaluation episodes) and the one schedule of periodic
+evaluations with its "sync, then evaluate" (:mod:`~sb3_ddpg_ext.diagnostics.schedule`, which every evaluator of the
+package follows). ``sb3-ddpg-ext train --diagnostics`` turns both callbacks on.
 """
 
 from sb3_ddpg_ext.diagnostics.callbacks import (
@@ -19,9 +20,11 @@ from sb3_ddpg_ext.diagnostics.estimators import (
     discounted_returns,
     overestimation_bias,
 )
+from sb3_ddpg_ext.diagnostics.schedule import EvaluationSchedule, synced_eval_env
 
 __all__ = [
     "EvaluationResult",
+    "EvaluationSchedule",
     "OverestimationCallback",
     "OverestimationEstimate",
     "QStatsCallback",
@@ -32,4 +35,5 @@ __all__ = [
     "eval_mode",
     "evaluate_with_q",
     "overestimation_bias",
+    "synced_eval_env",
 ]

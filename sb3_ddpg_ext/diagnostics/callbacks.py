@@ -5,7 +5,8 @@ CrossQ.
 * :class:`QStatsCallback`: every ``log_freq`` steps, Q of a batch sampled from the replay buffer: mean, min, max,
   a histogram (TensorBoard), Q of the policy's own action, and with twin critics (TD3, SAC, our DDPG with
   ``n_critics=2``) each critic's mean and the gap between them.
-* :class:`OverestimationCallback`: every ``eval_freq`` steps, deterministic episodes on an evaluation env, with the
+* :class:`OverestimationCallback`: every ``eval_freq`` env steps (the package's one schedule,
+  :mod:`sb3_ddpg_ext.diagnostics.schedule`), deterministic episodes on an evaluation env, with the
   critic's ``Q(s_t, a_t)`` against the discounted return observed from ``s_t``
   (:func:`sb3_ddpg_ext.diagnostics.overestimation_bias`); it is also an evaluation (mean return over the episodes,
   and for a goal-conditioned env the success rate: the fraction of episodes whose last step's info says
@@ -33,10 +34,11 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
+from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_ddpg_ext.diagnostics.estimators import OverestimationEstimate, default_tail, overestimation_bias
+from sb3_ddpg_ext.diagnostics.schedule import EvaluationSchedule, synced_eval_env
 
 __all__ = [
     "EvaluationResult",
@@ -269,11 +271,12 @@ def evaluate_with_q(
 
 class OverestimationCallback(BaseCallback):
     """
-    Every ``eval_freq`` steps (and at the end of training, when the last evaluation was earlier), evaluate the
-    policy deterministically on ``eval_env`` and estimate the critic's bias along those episodes; record
-    ``diagnostics/overestimation_bias``, ``diagnostics/overestimation_bias_normalised``, ``diagnostics/eval_q_mean``,
-    ``diagnostics/eval_discounted_return``, ``eval/mean_reward`` and (goal-conditioned envs) ``eval/success_rate``;
-    with several critics also
+    Every ``eval_freq`` env steps (:class:`~sb3_ddpg_ext.diagnostics.schedule.EvaluationSchedule`: when
+    ``num_timesteps`` crosses a multiple of ``eval_freq``) and at the end of training (when the last evaluation was
+    earlier), evaluate the policy deterministically on ``eval_env`` (its normalisation synced first) and estimate the
+    critic's bias along those episodes; record ``diagnostics/overestimation_bias``,
+    ``diagnostics/overestimation_bias_normalised``, ``diagnostics/eval_q_mean``, ``diagnostics/eval_discounted_return``,
+    ``eval/mean_reward`` and (goal-conditioned envs) ``eval/success_rate``; with several critics also
     ``diagnostics/overestimation_bias_q1``, ``..._q2``... (each critic's), ``diagnostics/eval_q1_mean``...,
     ``diagnostics/overestimation_bias_min_critics`` (of their minimum) and ``diagnostics/eval_q_gap`` (Q1 - Q2).
 
@@ -306,18 +309,19 @@ class OverestimationCallback(BaseCallback):
         self.on_evaluation = on_evaluation
         self.eval_at_end = eval_at_end
         self.evaluations: list[EvaluationResult] = []
-        self._next_eval = eval_freq
+        self.schedule = EvaluationSchedule(eval_freq)
 
     def _init_callback(self) -> None:
         if self.eval_env is None:
             assert callable(self._eval_env_source)
             self.eval_env = self._eval_env_source()
-        self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+
+    def _on_training_start(self) -> None:
+        self.schedule.start(self.num_timesteps)  # the model's step: a resumed run's next multiple, not its first
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next_eval:
+        if self.schedule.due(self.num_timesteps):
             self.evaluate()
-            self._next_eval = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
         return True
 
     def _on_training_end(self) -> None:
@@ -327,10 +331,8 @@ class OverestimationCallback(BaseCallback):
     def evaluate(self) -> EvaluationResult:
         """Evaluate now; :return: the evaluation (also appended to ``evaluations``)"""
         assert self.eval_env is not None, "the callback is not initialised"
-        train_env = self.model.get_env()
-        if isinstance(self.eval_env, VecNormalize) and train_env is not None:
-            sync_envs_normalization(train_env, self.eval_env)
-        result = evaluate_with_q(self.model, self.eval_env, self.n_eval_episodes, tail=self.tail)
+        eval_env = synced_eval_env(self.model, self.eval_env)
+        result = evaluate_with_q(self.model, eval_env, self.n_eval_episodes, tail=self.tail)
         self.evaluations.append(result)
         self.logger.record("eval/mean_reward", result["mean_return"])
         if result["success_rate"] is not None:

@@ -32,6 +32,7 @@ __all__ = [
     "check_callback_paths",
     "episode_horizon",
     "make_callbacks",
+    "make_diagnostics_callbacks",
     "make_env",
     "make_model",
     "probe_env",
@@ -303,6 +304,36 @@ def check_callback_paths(config: EntryConfig, hint: str = "or pass --allow-paths
             text = os.fspath(value)
             if os.path.isabs(text) or os.path.normpath(text).split(os.sep)[0] == os.pardir:
                 raise _outside_run(config, callback_class, key, value, hint)
+
+
+def make_diagnostics_callbacks(
+    config: EntryConfig, seed: int, eval_freq: int, n_eval_episodes: int, verbose: int = 0
+) -> list[BaseCallback]:
+    """
+    The callbacks of ``train --diagnostics`` (:mod:`sb3_ddpg_ext.diagnostics`): Q statistics of replay batches every
+    tenth of ``eval_freq`` calls, and the critic's overestimation along deterministic episodes every ``eval_freq`` env
+    steps (else a tenth of the budget) on an evaluation env of its own, seeded as the run's (``seeds.eval_env``), so
+    that the run's own evaluations are unchanged.
+
+    :param config: the entry
+    :param seed: the run's seed
+    :param eval_freq: the run's ``eval_freq`` (<= 0: none)
+    :param n_eval_episodes: episodes of each evaluation
+    :param verbose: 1: print each evaluation
+    :return: the callbacks
+    """
+    from sb3_ddpg_ext.diagnostics import OverestimationCallback, QStatsCallback
+
+    freq = eval_freq if eval_freq > 0 else max(config.n_timesteps // 10, 1)
+    return [
+        QStatsCallback(log_freq=max(freq // 10, 1)),
+        OverestimationCallback(
+            lambda: make_env(config, n_envs=1, seed=Seeds(seed).eval_env, eval_env=True),
+            eval_freq=freq,
+            n_eval_episodes=n_eval_episodes,
+            verbose=verbose,
+        ),
+    ]
 
 
 @dataclass

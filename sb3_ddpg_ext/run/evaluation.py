@@ -1,7 +1,8 @@
 """
 Evaluating a run's model: :func:`evaluate` (deterministic actions on the evaluation env, its normalisation synced
 from the training env first), which ``train``'s final evaluation and ``tune``'s trials use, and
-:class:`AtomicEvalCallback`, ``train``'s periodic evaluation with its files written whole or not at all.
+:class:`AtomicEvalCallback`, ``train``'s periodic evaluation with its files written whole or not at all. Both follow
+the package's one rule of periodic evaluation and of syncing (:mod:`sb3_ddpg_ext.diagnostics.schedule`).
 """
 
 import io
@@ -12,9 +13,9 @@ from typing import Any, cast
 
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
+from sb3_ddpg_ext.diagnostics.schedule import EvaluationSchedule, synced_eval_env
 from sb3_ddpg_ext.run.build import BuiltRun, make_env
 
 __all__ = ["AtomicEvalCallback", "evaluate"]
@@ -40,13 +41,14 @@ def evaluate(
     eval_env = make_env(run.config, n_envs=1, seed=run.seeds.eval_env, eval_env=True) if fresh else run.eval_env
     assert eval_env is not None
     try:
-        train_env = run.model.get_env()
-        if isinstance(eval_env, VecNormalize) and train_env is not None:
-            sync_envs_normalization(train_env, eval_env)
         mean, std = cast(
             tuple[float, float],
             evaluate_policy(
-                run.model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True, callback=callback
+                run.model,
+                synced_eval_env(run.model, eval_env),
+                n_eval_episodes=n_eval_episodes,
+                deterministic=True,
+                callback=callback,
             ),
         )
     finally:
@@ -57,16 +59,28 @@ def evaluate(
 
 class AtomicEvalCallback(EvalCallback):
     """
-    SB3's ``EvalCallback``, its files written whole or not at all: ``evaluations.npz`` (SB3 writes it in place with
-    ``np.savez``: here under a temporary name, then renamed) and ``best_model.zip`` (through a buffer).
+    SB3's ``EvalCallback`` on the package's schedule, its files written whole or not at all: it evaluates when
+    ``num_timesteps`` crosses a multiple of ``eval_freq``, in env steps whatever the number of training envs
+    (:class:`~sb3_ddpg_ext.diagnostics.schedule.EvaluationSchedule`; SB3's counts calls, ``eval_freq`` of them), and
+    writes ``evaluations.npz`` (SB3 writes it in place with ``np.savez``: here under a temporary name, then renamed)
+    and ``best_model.zip`` (through a buffer). Its arguments are ``EvalCallback``'s.
     """
 
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.schedule = EvaluationSchedule(max(self.eval_freq, 1))
+
+    def _on_training_start(self) -> None:
+        super()._on_training_start()
+        self.schedule.start(self.num_timesteps)  # the model's step: a resumed run's next multiple, not its first
+
     def _on_step(self) -> bool:
-        if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
-            return super()._on_step()
+        if not (self.eval_freq > 0 and self.schedule.due(self.num_timesteps)):
+            return True  # what EvalCallback returns between evaluations
         log_path, best_path, best = self.log_path, self.best_model_save_path, self.best_mean_reward
         tmp = None if log_path is None else os.path.join(os.path.dirname(log_path), f".{Path(log_path).name}.tmp")
         self.log_path, self.best_model_save_path = tmp, None  # type: ignore[assignment]
+        eval_freq, self.eval_freq = self.eval_freq, 1  # SB3's check (n_calls % eval_freq == 0) passes this call
         try:
             result = super()._on_step()
             if tmp is not None and os.path.exists(f"{tmp}.npz"):
@@ -76,6 +90,7 @@ class AtomicEvalCallback(EvalCallback):
                 self.model.save(buffer)
                 atomic_write_bytes(os.path.join(best_path, "best_model.zip"), buffer.getvalue())
         finally:
+            self.eval_freq = eval_freq
             self.log_path, self.best_model_save_path = log_path, best_path  # type: ignore[assignment]
             if tmp is not None and os.path.exists(f"{tmp}.npz"):
                 os.unlink(f"{tmp}.npz")

@@ -1,32 +1,76 @@
 """
-Train one run: build it (:mod:`sb3_ddpg_ext.run.build`), learn, save and evaluate it into its run folder
+Train one run: the run protocol (:mod:`sb3_ddpg_ext.run.protocol`) with ``train``'s evaluation, into its run folder
 (:mod:`sb3_ddpg_ext.run.folder`). ``sb3-ddpg-ext train`` is this function behind an argument parser.
 """
 
-import io
 import math
 import os
-import pickle
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import configure
-from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_ddpg_ext.common.files import atomic_write_bytes
 from sb3_ddpg_ext.config import EntryConfig
-from sb3_ddpg_ext.persistence.checkpoint import RunCheckpointCallback, attach_checkpoint
-from sb3_ddpg_ext.persistence.resume_logs import KeptLogs
+from sb3_ddpg_ext.run.build import BuiltRun, make_diagnostics_callbacks
 from sb3_ddpg_ext.run.evaluation import AtomicEvalCallback, evaluate
 from sb3_ddpg_ext.run.folder import RunFolder
-from sb3_ddpg_ext.run.lifecycle import RunLifecycle
+from sb3_ddpg_ext.run.protocol import Evaluator, run_protocol
 from sb3_ddpg_ext.run.resume import ResumePlan, plan_resume
 
 # evaluate and AtomicEvalCallback: their home is run/evaluation.py (0.2.0 had them here; still importable)
-__all__ = ["AtomicEvalCallback", "TrainResult", "evaluate", "train_and_save"]
+__all__ = ["AtomicEvalCallback", "TrainEvaluation", "TrainResult", "evaluate", "train_and_save"]
+
+
+class TrainEvaluation(Evaluator):
+    """
+    ``train``'s evaluation: every ``eval_freq`` env steps (<= 0: never) SB3's evaluation into the run folder
+    (``evaluations.npz``, ``best_model.zip``: :class:`~sb3_ddpg_ext.run.evaluation.AtomicEvalCallback`), and at the
+    end ``n_eval_episodes`` deterministic episodes on a fresh evaluation env seeded ``seeds.eval_env``, recorded as
+    ``results.final_evaluation``.
+
+    :param eval_freq: env steps between periodic evaluations (<= 0: only the final one)
+    :param n_eval_episodes: episodes of each evaluation, at least 1
+    :param verbose: SB3's verbosity
+    """
+
+    def __init__(self, eval_freq: int, n_eval_episodes: int, verbose: int = 0):
+        if n_eval_episodes < 1:
+            raise ValueError(f"n_eval_episodes must be at least 1, got {n_eval_episodes}")
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.verbose = verbose
+
+    def callbacks(self, run: BuiltRun, folder: RunFolder | None) -> list[BaseCallback]:
+        if self.eval_freq <= 0:
+            return []
+        assert run.eval_env is not None
+        where = None if folder is None else str(folder.path)
+        return [
+            AtomicEvalCallback(
+                run.eval_env,
+                eval_freq=self.eval_freq,
+                n_eval_episodes=self.n_eval_episodes,
+                log_path=where,
+                best_model_save_path=where,
+                verbose=self.verbose,
+            )
+        ]
+
+    def final(self, run: BuiltRun, learn_time: float) -> dict[str, Any]:
+        mean, std = evaluate(run, self.n_eval_episodes, fresh=True)
+        if not (math.isfinite(mean) and math.isfinite(std)):
+            raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
+        return {
+            "final_evaluation": {
+                "mean_return": mean,
+                "std_return": std,
+                "n_eval_episodes": self.n_eval_episodes,
+                "deterministic": True,
+                "eval_seed": run.seeds.eval_env,
+            }
+        }
 
 
 @dataclass
@@ -66,9 +110,12 @@ def train_and_save(
     resume: "bool | ResumePlan" = False,
     allow_paths_outside_run: bool = False,
     unsafe_pickle: bool = False,
+    diagnostics: bool = False,
 ) -> TrainResult:
     """
-    Train from a config, save the model and its hyperparameters, evaluate it, in one run folder.
+    Train from a config, save the model and its hyperparameters, evaluate it, in one run folder: the run protocol
+    (:func:`~sb3_ddpg_ext.run.protocol.run_protocol`) with ``train``'s evaluation (:class:`TrainEvaluation`), the
+    logger's csv and TensorBoard files and checkpoints.
 
     ``run.yml`` says ``status: running`` from the start, and ``completed`` with the final evaluation under
     ``results`` at the end; an error on the way marks it ``failed`` with the error, and is raised again. With
@@ -96,6 +143,9 @@ def train_and_save(
     :param allow_paths_outside_run: let the entry's callbacks write outside the run folder
     :param unsafe_pickle: with ``resume=True``, allow a checkpoint whose ``model.zip`` would be unpickled (no
         manifest)
+    :param diagnostics: also log Q statistics and the critic's overestimation under ``diagnostics/``
+        (:func:`~sb3_ddpg_ext.run.build.make_diagnostics_callbacks`: every ``eval_freq`` env steps, else a tenth of
+        the budget)
     :return: what was written and measured
     :raises RunFolderError: when another process holds the run folder, or it cannot be written (nothing changed)
     """
@@ -112,111 +162,42 @@ def train_and_save(
             plan = resume
         elif resume:
             plan = plan_resume(folder, unsafe_pickle=unsafe_pickle, device=device)
-        checkpoint = None
         if plan is not None:
             # Everything was checked, and the checkpoint's model read, before anything in the folder changes
-            # (run.resume)
+            # (run.resume); the run's own settings replace the arguments
             if plan.folder.path.resolve() != folder.path.resolve():
                 raise ValueError(f"the resume plan is {plan.folder.path}'s, not {folder.path}'s")
             seed, eval_freq = plan.settings.get("seed", seed), plan.settings.get("eval_freq", eval_freq)
             n_eval_episodes = plan.settings.get("n_eval_episodes", n_eval_episodes)
             save_freq = plan.settings.get("save_freq", save_freq)
             checkpoint_replay_buffer = plan.settings.get("checkpoint_replay_buffer", checkpoint_replay_buffer)
-            checkpoint = plan.checkpoint
-            changes: dict[str, Any] = {
-                "status": "running",
-                "resumes": int(plan.info.get("resumes", 0)) + 1,
-                "resumed_from": None if checkpoint is None else str(checkpoint.relative_to(folder.path)),
-            }
-            if plan.not_exact:
-                changes["resumed_not_exact"] = plan.not_exact
-            folder.update_info(**changes)
-        else:
-            folder.begin(
-                config,
-                seed,
-                eval_freq=eval_freq,
-                n_eval_episodes=n_eval_episodes,
-                save_freq=save_freq,
-                checkpoint_replay_buffer=checkpoint_replay_buffer,
+        observers = list(callbacks)
+        if diagnostics:
+            observers += make_diagnostics_callbacks(config, seed, eval_freq, n_eval_episodes, verbose=verbose)
+        outcome = run_protocol(
+            config,
+            TrainEvaluation(eval_freq, n_eval_episodes, verbose=verbose),
+            seed,
+            folder,
+            plan=plan,
+            info={
+                "eval_freq": eval_freq,
+                "n_eval_episodes": n_eval_episodes,
+                "save_freq": save_freq,
+                "checkpoint_replay_buffer": checkpoint_replay_buffer,
                 **dict(extra_info or {}),
-            )
-        with RunLifecycle(folder) as run_life:
-            # What the run wrote up to the checkpoint, read first: the resumed Monitors append and the logger's CSV
-            # writes a temporary file, until kept.restore cuts each file back whole (persistence.resume_logs)
-            kept = KeptLogs.read(folder.path, plan.step) if plan is not None and checkpoint is not None else None
-            # A resumed run's Monitors append (nothing is cut back until kept.restore replaces each file whole)
-            run = run_life.build(
-                config,
-                seed,
-                allow_paths_outside_run=allow_paths_outside_run,
-                monitor_append=kept is not None,
-                verbose=verbose,
-                device=device,
-            )
-            restore: list[BaseCallback] = []
-            if plan is not None and checkpoint is not None:
-                # The plan's model (read once, as the plan decided), given the run's envs and the rest of the checkpoint
-                run.model = plan.model
-                restore.append(
-                    attach_checkpoint(plan.model, checkpoint, run.env, eval_env=run.eval_env, state=plan.point.state)
-                )
-            model = run.model
-            formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
-            model.set_logger(configure(str(folder.path), formats) if kept is None else kept.logger(formats))
-            all_callbacks = [*restore, *run.callbacks, *callbacks]
-            if save_freq > 0:
-                all_callbacks.append(
-                    RunCheckpointCallback(
-                        save_freq,
-                        folder.checkpoint_dir,
-                        include_replay_buffer=checkpoint_replay_buffer,
-                        eval_env=run.eval_env,
-                        on_save=lambda path: _record_checkpoint(folder, path),
-                    )
-                )
-            eval_callback = None
-            if eval_freq > 0:
-                assert run.eval_env is not None
-                eval_callback = AtomicEvalCallback(
-                    run.eval_env,
-                    eval_freq=max(eval_freq // config.n_envs, 1),
-                    n_eval_episodes=n_eval_episodes,
-                    log_path=str(folder.path),
-                    best_model_save_path=str(folder.path),
-                    verbose=verbose,
-                )
-                all_callbacks.append(eval_callback)
-            if kept is not None:
-                kept.restore(model, eval_callback)
-            run_life.learn(
-                max(0, config.n_timesteps - (model.num_timesteps if checkpoint is not None else 0)),
-                all_callbacks,
-                progress_bar=progress_bar,
-                reset_num_timesteps=checkpoint is None,
-            )
-            # Inside the lifecycle, and whole or not at all: a full disk leaves no truncated model.zip and marks the
-            # run failed (SB3's algorithms' save writes in place: through a buffer here)
-            buffer = io.BytesIO()
-            model.save(buffer)
-            atomic_write_bytes(folder.model_file, buffer.getvalue())
-            env = model.get_env()
-            if isinstance(env, VecNormalize):
-                atomic_write_bytes(folder.vecnormalize_file, pickle.dumps(env))  # what VecNormalize.save writes
-            mean, std = evaluate(run, n_eval_episodes, fresh=True)
-            if not (math.isfinite(mean) and math.isfinite(std)):
-                raise FloatingPointError(f"the final evaluation returned {mean} +/- {std}")
-            run_life.complete(
-                final_evaluation={
-                    "mean_return": mean,
-                    "std_return": std,
-                    "n_eval_episodes": n_eval_episodes,
-                    "deterministic": True,
-                    "eval_seed": run.seeds.eval_env,
-                }
-            )
-    return TrainResult(folder.path, folder.model_file, mean, std, n_eval_episodes, run.seeds.eval_env)
-
-
-def _record_checkpoint(folder: RunFolder, path: Path) -> None:
-    folder.update_info(last_checkpoint=str(path.relative_to(folder.path)))
+            },
+            save=True,
+            save_freq=save_freq,
+            checkpoint_replay_buffer=checkpoint_replay_buffer,
+            log_formats=["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"],
+            callbacks=observers,
+            progress_bar=progress_bar,
+            allow_paths_outside_run=allow_paths_outside_run,
+            verbose=verbose,
+            device=device,
+        )
+    final = outcome.results["final_evaluation"]
+    return TrainResult(
+        folder.path, folder.model_file, final["mean_return"], final["std_return"], n_eval_episodes, final["eval_seed"]
+    )

@@ -14,21 +14,24 @@ The order matters:
    reader (``EntryConfig.with_overrides``, the constructor's checks): a value that does not pass **refuses** the trial
    (FAILED, ``fail_reason`` in its user attributes) and stops the worker with the error, before anything is built;
 3. only then the run is built (:func:`sb3_ddpg_ext.run.build.build_run`, seeded by
-   :class:`sb3_ddpg_ext.common.seeding.Seeds`), through the run lifecycle (:mod:`sb3_ddpg_ext.run.lifecycle`).
+   :class:`sb3_ddpg_ext.common.seeding.Seeds`) and run through the run protocol
+   (:func:`sb3_ddpg_ext.run.protocol.run_protocol`, without a folder: nothing is written) with the trial's evaluation
+   (:class:`TrialEvaluator`).
 
-**Seeds.** A trial trains ``seeds_per_trial`` runs, seeds ``seed, seed + 1, ...`` (the same for every trial, recorded
-in the trial's user attributes ``seeds`` and ``seed_returns``), one after the other in the trial's worker; the
-workers run trials in parallel (``--n-jobs``). Each run is evaluated on its separate evaluation env with
-deterministic actions every ``eval_freq`` steps once learning has started (evaluations of a policy that has not
-trained tell the pruner nothing), and at the end. **Pruning follows the first seed's curve only**: its evaluations
-are reported (``trial.report(value, step)``, the step being env steps) and ``trial.should_prune()`` may stop the
-trial (PRUNED) during that run, so every trial's intermediate values are one seed's at one budget and compare with
-each other; the later seeds run to the end. The trial's value is the mean (``--trial-aggregate mean``, the default)
-or the IQM (``iqm``) of the seeds' last evaluations. Non-finite weights, losses or returns, and the
-``FloatingPointError`` of DDPG's guard (in any seed), end the trial FAILED with ``fail_reason`` and ``diverged`` in
-its user attributes; the search goes on. On a goal-conditioned env (the Fetch tasks) each evaluation also records the
-success rate of its episodes (their ``is_success``), and the trial records each seed's last one in the user
-attribute ``seed_success_rates`` beside ``seed_returns``.
+**Seeds.** A trial trains ``seeds_per_trial`` runs, seeds ``seed, seed + 1, ...`` (the same for every trial, recorded in
+the trial's user attributes ``seeds`` and ``seed_returns``), one after the other in the trial's worker; the workers run
+trials in parallel (``--n-jobs``). Each run is evaluated on its separate evaluation env with deterministic actions every
+``eval_freq`` env steps (the package's one schedule, :mod:`sb3_ddpg_ext.diagnostics.schedule`: when ``num_timesteps``
+crosses a multiple of ``eval_freq``) once learning has started (evaluations of a policy that has not trained tell the
+pruner nothing), and at the end. **Pruning follows the first seed's curve only**: its evaluations are reported
+(``trial.report(value, step)``, the step being env steps) and ``trial.should_prune()`` may stop the trial (PRUNED)
+during that run, so every trial's intermediate values are one seed's at one budget and compare with each other; the
+later seeds run to the end. The trial's value is the mean (``--trial-aggregate mean``, the default) or the IQM (``iqm``)
+of the seeds' last evaluations. Non-finite weights, losses or returns, and the ``FloatingPointError`` of DDPG's guard
+(in any seed), end the trial FAILED with ``fail_reason`` and ``diverged`` in its user attributes; the search goes on. On
+a goal-conditioned env (the Fetch tasks) each evaluation also records the success rate of its episodes (their
+``is_success``), and the trial records each seed's last one in the user attribute ``seed_success_rates`` beside
+``seed_returns``.
 """
 
 import math
@@ -41,21 +44,24 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_ddpg_ext.common import guard
 from sb3_ddpg_ext.config import EntryConfig, HyperparamsError
 from sb3_ddpg_ext.config.space import SearchSpace
+from sb3_ddpg_ext.diagnostics.schedule import EvaluationSchedule
 from sb3_ddpg_ext.run.build import BuiltRun
 from sb3_ddpg_ext.run.evaluation import evaluate
-from sb3_ddpg_ext.run.lifecycle import RunLifecycle
+from sb3_ddpg_ext.run.folder import RunFolder
+from sb3_ddpg_ext.run.protocol import Evaluator, run_protocol
 from sb3_ddpg_ext.tuning.settings import TuneSettings, TuningError, aggregate, counts, learning_starts_of
 
-__all__ = ["Objective", "TrialEvaluation"]
+__all__ = ["Objective", "TrialEvaluation", "TrialEvaluator"]
 
 
 class TrialEvaluation(BaseCallback):
     """
-    Evaluate every ``eval_freq`` steps once learning has started, report to the trial, stop when it should be pruned.
+    Evaluate every ``eval_freq`` env steps once learning has started (the package's schedule, the multiples at or
+    before ``learning_starts`` skipped), report to the trial, stop when it should be pruned.
 
     :param trial: the Optuna trial (None: evaluate without reporting, a trial's later seeds)
     :param run: the run (built with an evaluation env)
-    :param eval_freq: steps between evaluations
+    :param eval_freq: env steps between evaluations
     :param n_eval_episodes: episodes of each evaluation
     :param learning_starts: evaluations at or before this step are skipped
     """
@@ -67,19 +73,18 @@ class TrialEvaluation(BaseCallback):
         self.eval_freq = eval_freq
         self.n_eval_episodes = n_eval_episodes
         self.learning_starts = learning_starts
-        self.next_evaluation = eval_freq
+        self.schedule = EvaluationSchedule(eval_freq, skip_until=learning_starts)
         self.last_step: int | None = None
         self.last_value: float | None = None
         #: The last evaluation's success rate (None: the env reports no ``is_success``)
         self.last_success_rate: float | None = None
         self.pruned = False
 
+    def _on_training_start(self) -> None:
+        self.schedule.start(self.num_timesteps)
+
     def _on_step(self) -> bool:
-        if self.num_timesteps < self.next_evaluation:
-            return True
-        while self.next_evaluation <= self.num_timesteps:
-            self.next_evaluation += self.eval_freq
-        if self.num_timesteps <= self.learning_starts:
+        if not self.schedule.due(self.num_timesteps):
             return True
         self.evaluate()
         return not self.pruned
@@ -105,6 +110,39 @@ class TrialEvaluation(BaseCallback):
             if self.trial.should_prune():
                 self.pruned = True
         return mean
+
+
+class TrialEvaluator(Evaluator):
+    """
+    ``tune``'s evaluation of one seed's run: :class:`TrialEvaluation` during training, and at the end one more
+    evaluation unless the last one was at the last step; a pruned run ends with ``optuna.TrialPruned``. The results
+    are the last evaluation's ``mean_return`` and ``success_rate`` (nothing is written: a trial's run has no folder).
+
+    :param trial: the Optuna trial (None: its evaluations are not reported)
+    :param eval_freq: env steps between evaluations
+    :param n_eval_episodes: episodes of each evaluation
+    :param learning_starts: evaluations at or before this step are skipped
+    """
+
+    def __init__(self, trial: Any, eval_freq: int, n_eval_episodes: int, learning_starts: int):
+        self.trial = trial
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.learning_starts = learning_starts
+        self.callback: TrialEvaluation | None = None
+
+    def callbacks(self, run: BuiltRun, folder: RunFolder | None) -> list[BaseCallback]:
+        self.callback = TrialEvaluation(self.trial, run, self.eval_freq, self.n_eval_episodes, self.learning_starts)
+        return [self.callback]
+
+    def final(self, run: BuiltRun, learn_time: float) -> dict[str, Any]:
+        callback = self.callback
+        assert callback is not None
+        if callback.pruned:
+            raise optuna.TrialPruned(f"pruned at step {callback.last_step} (mean return {callback.last_value:.1f})")
+        if callback.last_step != run.model.num_timesteps:
+            callback.evaluate()  # the final evaluation (its pruning decision no longer matters)
+        return {"mean_return": callback.last_value, "success_rate": callback.last_success_rate}
 
 
 class Objective:
@@ -226,14 +264,8 @@ class Objective:
         """
         settings = self.settings
         freq = settings.evaluation_freq if evaluate_every else config.n_timesteps + 1
-        with RunLifecycle() as run_life:
-            run = run_life.build(config, seed, with_eval_env=True, verbose=0, device=settings.device)
-            callback = TrialEvaluation(trial, run, freq, settings.n_eval_episodes, learning_starts_of(config))
-            run_life.learn(config.n_timesteps, [*run.callbacks, callback])
-            if callback.pruned:
-                raise optuna.TrialPruned(f"pruned at step {callback.last_step} (mean return {callback.last_value:.1f})")
-            if callback.last_step != run.model.num_timesteps:
-                callback.evaluate()  # the final evaluation (its pruning decision no longer matters)
-            assert callback.last_value is not None
-            self.last_success_rate = callback.last_success_rate
-            return callback.last_value
+        evaluator = TrialEvaluator(trial, freq, settings.n_eval_episodes, learning_starts_of(config))
+        outcome = run_protocol(config, evaluator, seed, with_eval_env=True, verbose=0, device=settings.device)
+        assert outcome.results["mean_return"] is not None
+        self.last_success_rate = outcome.results["success_rate"]
+        return float(outcome.results["mean_return"])
