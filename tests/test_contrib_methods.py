@@ -491,3 +491,56 @@ def test_tune_records_each_seeds_success_rate_on_a_goal_env(tmp_path, toy_file):
     trial = study.trials[0]
     assert set(trial.user_attrs["seed_success_rates"]) == set(trial.user_attrs["seed_returns"]) == {"0", "1"}
     assert all(0.0 <= rate <= 1.0 for rate in trial.user_attrs["seed_success_rates"].values())
+
+
+# --- SB3's own DDPG with our entry (the robotics row's "same settings, other implementation") -----------------------
+
+
+def _entry_file(tmp_path, **keys):
+    import yaml
+
+    entry = {"n_timesteps": 300, "policy": "MlpPolicy", "learning_starts": 100, "buffer_size": 1000,
+             "noise_type": "normal", "noise_std": 0.1, "policy_kwargs": "dict(net_arch=[16])", **keys}  # fmt: skip
+    path = tmp_path / "entries.yml"
+    path.write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    return path
+
+
+def test_sb3_ddpg_entry_runs_our_entry_on_sb3s_ddpg(tmp_path, capsys):
+    from stable_baselines3 import DDPG as SB3DDPG
+
+    path = _entry_file(tmp_path, actor_learning_rate=5e-4, critic_learning_rate=5e-4, tau=0.01)
+    ours = resolve_method("ddpg-ext", "Pendulum-v1", path)
+    theirs = resolve_method("sb3-ddpg-entry", "Pendulum-v1", path)
+    assert theirs.algo_class is SB3DDPG and theirs.model_kwargs["learning_rate"] == 5e-4
+    shared = {k: v for k, v in ours.model_kwargs.items() if not k.endswith("learning_rate")}
+    assert {k: theirs.model_kwargs[k] for k in shared} == shared and theirs.noise_std == ours.noise_std
+    output = tmp_path / "out"
+    args = ["compare", "--env", "Pendulum-v1", "--presets", "ddpg-ext,sb3-ddpg-entry", "--hyperparams", str(path),
+            "--seeds", "1", "--n-timesteps", "300", "--eval-freq", "150", "--n-eval-episodes", "1", "--n-jobs", "1",
+            "--bootstrap-reps", "50", "--output", str(output), "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    study = optuna.load_study(study_name="compare", storage=f"sqlite:///{output / 'study.db'}")
+    algos = {t.user_attrs["method"]: t.user_attrs["algo"] for t in study.trials if t.state.name == "COMPLETE"}
+    assert algos == {"ddpg-ext": "ddpg_ext", "sb3-ddpg-entry": "sb3-ddpg"}
+
+
+@pytest.mark.parametrize(
+    ("keys", "message"),
+    [
+        ({"actor_learning_rate": 1e-3, "critic_learning_rate": 1e-4}, "one learning_rate for the actor and the critic"),
+        ({"actor_learning_rate": 1e-3}, "key 'actor_learning_rate'"),
+        ({"noise_schedule": "lin_1_0.1"}, "noise_schedule"),
+        ({"critic_weight_decay": 0.01}, "critic_weight_decay"),
+    ],
+)
+def test_sb3_ddpg_entry_refuses_what_sb3s_ddpg_cannot_run_naming_the_key(tmp_path, capsys, keys, message):
+    path = _entry_file(tmp_path, **keys)
+    with pytest.raises(HyperparamsError, match=message):
+        resolve_method("sb3-ddpg-entry", "Pendulum-v1", path)
+    args = ["compare", "--env", "Pendulum-v1", "--presets", "sb3-ddpg-entry", "--hyperparams", str(path),
+            "--seeds", "1", "--n-timesteps", "300", "--eval-freq", "150", "--output", str(tmp_path / "out"),
+            "--no-progress"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and not (tmp_path / "out").exists()

@@ -7,6 +7,11 @@ preset names           :data:`sb3_ddpg_ext.presets.PRESETS` (``ddpg``, ``ddpg-pa
                        ``sb3-ddpg``, ``tqc``, ``crossq``) applied to the env's entry of ``--hyperparams``: the
                        preset's algorithm settings, the entry's env setup (policy, HER, normalisation:
                        :func:`sb3_ddpg_ext.presets.apply_preset`)
+``sb3-ddpg-entry``     SB3's own DDPG (``stable_baselines3.DDPG``) with the same entry as ``ddpg-ext``, so that the
+                       difference is the implementation: equal ``actor_learning_rate`` and ``critic_learning_rate``
+                       become SB3's one ``learning_rate``; a key SB3's DDPG has no option for (``noise_schedule``,
+                       ``critic_weight_decay``, two different learning rates, TD3's options...) is refused, naming
+                       the key; keys the entry leaves out take each class's defaults (the same for both)
 ``zoo-ddpg``,          SB3's DDPG, TD3 or SAC, or sb3-contrib's TQC or CrossQ, with the env's entry of the RL
 ``zoo-td3``,           Zoo's own tuned file (``rl_zoo3/hyperparams/<algo>.yml`` of the installed ``rl_zoo3``):
 ``zoo-sac``,           the entry of the env's Zoo id (:data:`ZOO_ENV_IDS`: the Fetch tasks); else the env's entry;
@@ -50,6 +55,7 @@ from sb3_ddpg_ext.run.build import check_callback_paths, resolve_config
 
 __all__ = [
     "OWN_METHOD",
+    "SB3_ENTRY_METHOD",
     "ZOO_ENV_IDS",
     "ZOO_METHODS",
     "is_method",
@@ -67,6 +73,8 @@ _VARIANT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 #: Our DDPG with the env's entry of the hyperparameter file.
 OWN_METHOD = "ddpg-ext"
+#: SB3's own DDPG with our DDPG's entry (the robotics row: the same settings on the other implementation).
+SB3_ENTRY_METHOD = "sb3-ddpg-entry"
 #: Methods reading the RL Zoo's file: method -> (Zoo file, algorithm key of our reader).
 ZOO_METHODS = {
     "zoo-ddpg": ("ddpg", "sb3-ddpg"),
@@ -88,7 +96,7 @@ ZOO_ENV_IDS: Mapping[str, str] = MappingProxyType(
 
 def list_methods() -> list[str]:
     """:return: every method's name"""
-    return [OWN_METHOD, *list_presets(), *ZOO_METHODS]
+    return [OWN_METHOD, *list_presets(), SB3_ENTRY_METHOD, *ZOO_METHODS]
 
 
 def split_method(name: str) -> tuple[str, str | None]:
@@ -188,6 +196,33 @@ def zoo_entry_note(method: str, env_id: str) -> str | None:
     return f"{method} on {env_id}: rl_zoo3's {zoo_algo}.yml entry {entry!r} ({reason})"
 
 
+def on_sb3_ddpg(config: ZooConfig) -> ZooConfig:
+    """
+    :param config: an entry of our DDPG
+    :return: the same entry for SB3's own DDPG (see the module's documentation), checked by the same reader
+    :raises HyperparamsError: naming a key SB3's DDPG has no option for
+    """
+    raw = dict(config.hyperparams)
+    rates = {key: raw.pop(key) for key in ("actor_learning_rate", "critic_learning_rate") if key in raw}
+    if rates:
+        if len(rates) == 1 or len({str(value) for value in rates.values()}) > 1 or "learning_rate" in raw:
+            raise HyperparamsError(
+                f"{SB3_ENTRY_METHOD} runs the entry on SB3's DDPG, which has one learning_rate for the actor and the "
+                f"critic: the entry gives {', '.join(f'{k} {v!r}' for k, v in rates.items())}"
+                + (" beside learning_rate" if "learning_rate" in raw else ""),
+                file=config.file,
+                entry=config.entry,
+                key=next(iter(rates)),
+            )
+        raw["learning_rate"] = next(iter(rates.values()))
+    try:
+        return parse_entry(raw, config.env_id, algo="sb3-ddpg", file=config.file, entry=config.entry)
+    except HyperparamsError as error:
+        raise HyperparamsError(
+            f"{SB3_ENTRY_METHOD} runs the entry on SB3's DDPG, which refuses it: {error}", file=None
+        ) from None
+
+
 def resolve_method(
     method: str,
     env_id: str,
@@ -247,6 +282,8 @@ def _resolve(
         return resolve_config(env_id, hyperparams, overrides=changes)
     if method in list_presets():
         return resolve_config(env_id, hyperparams, preset=method, overrides=changes)
+    if method == SB3_ENTRY_METHOD:
+        return on_sb3_ddpg(resolve_config(env_id, hyperparams, overrides=changes))
     if method in ZOO_METHODS:
         zoo_algo, algo = ZOO_METHODS[method]
         path = zoo_hyperparams_path(zoo_algo)

@@ -2,12 +2,17 @@
 # default space with HER (docs/tuning) to what a dozen trials of three 10k-step seeds search on one core in about an
 # hour and a half (a 10k-step run: about 2 minutes on one AMD EPYC core beside one busy process). The untuned entry
 # reaches a success rate of 1.0 by 4,000 steps, so the search ranks entries by the return (minus the steps spent away
-# from the goal), that is by how soon and how surely each reaches it: the learning rates, tau, gamma, the batch, when
-# learning starts, the HER relabelling ratio, the network and the exploration noise with its schedule. The strategy
-# stays 'future' (the HER paper's best), the buffer holds the whole budget, and there is no weight decay; one gradient
-# step per env step.
-actor_learning_rate: {low: 3.0e-4, high: 3.0e-3}
-critic_learning_rate: {low: 3.0e-4, high: 3.0e-3}
+# from the goal), that is by how soon and how surely each reaches it: tau, gamma, the batch, when learning starts, the
+# HER relabelling ratio, the network and the exploration noise (Gaussian or Ornstein-Uhlenbeck, and its scale). The
+# suite's robotics row runs the tuned entry on SB3's own DDPG too (method sb3-ddpg-entry), so that the difference is
+# the implementation: the space keeps to what SB3's DDPG can run. One learning rate for the actor and the critic (the
+# entry's 1e-3, the Zoo's and the HER paper's value: SB3's DDPG has one), and constant noise (SB3's DDPG has no
+# schedule). The strategy stays 'future' (the HER paper's best), the buffer holds the whole budget, and there is no
+# weight decay (SB3's DDPG has none); one gradient step per env step.
+actor_learning_rate: {fixed: true}
+critic_learning_rate: {fixed: true}
+noise_type: {choices: [normal, ornstein-uhlenbeck]}
+noise_schedule: {choices: [constant]}
 tau: {low: 5.0e-3, high: 5.0e-2}
 gamma: {choices: [0.95, 0.98]}
 batch_size: {choices: [128, 256, 512]}
