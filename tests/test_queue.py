@@ -189,3 +189,108 @@ def test_a_tell_that_the_server_drops_is_told_again(grid, monkeypatch):
     assert run_trial(study, lambda trial: 2.5) is True
     (trial,) = study.get_trials()
     assert trial.state == TrialState.COMPLETE and trial.value == 2.5
+
+
+def test_a_pruned_trial_whose_tell_the_server_drops_is_told_again(grid, monkeypatch):
+    # tune's trials end PRUNED too: a dropped tell of one is told again, as a value's is
+    import optuna.study._optimize as optimize_module
+
+    import sb3_ddpg_ext.distributed.queue as queue
+
+    study, _ = grid
+    real, calls = optimize_module._tell_with_warning, []
+
+    def dropped(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("(2013, 'Lost connection to MySQL server during query')")
+        return real(*args, **kwargs)
+
+    def pruned(trial):
+        trial.report(1.5, 100)
+        raise optuna.TrialPruned
+
+    monkeypatch.setattr(optimize_module, "_tell_with_warning", dropped)
+    monkeypatch.setattr(queue, "TELL_WAIT", 0.01)
+    assert run_trial(study, pruned) is True
+    (trial,) = study.get_trials()
+    assert trial.state == TrialState.PRUNED and trial.intermediate_values == {100: 1.5}
+
+
+# ----- tune's workers on the same queue ------------------------------------------------------------------------------
+TINY_SPACE = (
+    "net_arch: {choices: [[16], [32]]}\nlearning_starts: {choices: [100]}\nbatch_size: {choices: [32, 64]}\n"
+    "buffer_size: {choices: [10000]}\n"
+)
+
+
+@pytest.fixture
+def search(tmp_path, monkeypatch):
+    """A search of 3 trials on the embedded storage whose objective trains nothing (it samples and returns)."""
+    from sb3_ddpg_ext.distributed import open_database
+    from sb3_ddpg_ext.tuning import TuneSettings, open_study
+
+    (tmp_path / "space.yml").write_text(TINY_SPACE)
+    settings = TuneSettings(
+        "Pendulum-v1", n_trials=3, n_timesteps=400, space=str(tmp_path / "space.yml"), output_dir=str(tmp_path / "out"),
+        sampler="random", pruner="none", eval_freq=200, n_eval_episodes=1, device="cpu", seeds_per_trial=1,
+        final_seeds=0, heartbeat_interval=1, grace_period=2,
+    )  # fmt: skip
+    config, space = settings.resolve(log=lambda _: None)
+    study = open_study(open_database(None, settings.output_dir), settings, config, space)
+    taken: list[int] = []
+
+    class Quick:
+        refused = None
+
+        def __init__(self, settings, config, space, label, log):
+            self.space = space
+
+        def __call__(self, trial):
+            taken.append(trial.number)
+            self.space.suggest(trial)
+            return float(trial.number)
+
+    monkeypatch.setattr("sb3_ddpg_ext.tuning.study.Objective", Quick)
+    return settings, study, taken
+
+
+def test_tune_workers_take_their_trials_through_the_queue(search, monkeypatch):
+    import sb3_ddpg_ext.tuning.study as tuning_study
+
+    settings, study, taken = search
+    real, through = tuning_study.run_trial, []
+
+    def spy(*args, **kwargs):
+        through.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tuning_study, "run_trial", spy)
+    study.enqueue_trial({"batch_size": 64})  # a queued trial is taken first
+    assert tuning_study.work(settings, log=lambda _: None) == 3
+    assert len(through) == 3 and taken == [0, 1, 2]
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 3 and trials[0].params["batch_size"] == 64
+    assert tuning_study.work(settings, log=lambda _: None) == 0  # the count is made: nothing more is taken
+
+
+def test_a_tune_trial_failed_as_stale_before_its_tell_is_left_and_the_count_made(search, monkeypatch):
+    # Another worker's heartbeat check failed the trial while it ran (this worker's beats stopped past the grace
+    # period): it cannot be told, the worker says so and goes on; the trial does not count, so the count is still made
+    import sb3_ddpg_ext.tuning.study as tuning_study
+
+    settings, study, _ = search
+    lines: list[str] = []
+    real_call = tuning_study.Objective.__call__
+
+    def stale_first(self, trial):
+        value = real_call(self, trial)
+        if trial.number == 0:
+            study.tell(trial.number, state=TrialState.FAIL)
+        return value
+
+    monkeypatch.setattr(tuning_study.Objective, "__call__", stale_first)
+    assert tuning_study.work(settings, log=lines.append) == 4
+    states = [t.state for t in study.get_trials()]
+    assert states == [TrialState.FAIL] + [TrialState.COMPLETE] * 3
+    assert [line for line in lines if "failed as stale before its tell" in line]

@@ -14,8 +14,14 @@ The job queue of tuning and comparison: a study's WAITING trials, run through Op
   MySQL lock the row; on SQLite every transaction is ``BEGIN IMMEDIATE``, see
   :mod:`~sb3_ddpg_ext.distributed.storage`).
 * An objective that finds its trial is not to be run (not its command's, a duplicate) raises :class:`TrialSkipped`:
-  the trial ends FAILED with nothing run. A trial the heartbeat check failed while it ran (its worker's heartbeats
-  stopped longer than the grace period) cannot be told: :func:`run_trial` returns False and its retry runs the job.
+  the trial ends FAILED with nothing run; one that raises ``optuna.TrialPruned`` (``tune``'s pruner) ends PRUNED. A
+  trial the heartbeat check failed while it ran (its worker's heartbeats stopped longer than the grace period) cannot
+  be told: :func:`run_trial` returns False and its retry runs the job.
+* **A tell the server dropped is told again** (:func:`_tell_again`), the value returned or the PRUNED state.
+
+``tune``'s workers (:func:`sb3_ddpg_ext.tuning.study.work`) and ``compare``'s (:func:`sb3_ddpg_ext.compare.grid.work`)
+both take their trials here; each decides before a take whether one is due (the count of a search, a waiting cell of
+its grid), and its objective whether the trial taken is to run.
 
 Optuna's own limit stays: a worker killed in the milliseconds between the take and its first heartbeat leaves a
 RUNNING trial that never goes stale (Optuna counts only trials with a heartbeat).
@@ -70,7 +76,8 @@ def run_trial(
 
     :param study: the study, on a storage with a heartbeat (:func:`~sb3_ddpg_ext.distributed.storage.open_database`)
     :param objective: takes the ``optuna.Trial``, returns its value; raises :class:`TrialSkipped` for a trial not to
-        be run, or one of ``catch`` for a run that failed (the trial ends FAILED, the error is not raised)
+        be run, ``optuna.TrialPruned`` for one its pruner stopped (the trial ends PRUNED), or one of ``catch`` for a
+        run that failed (the trial ends FAILED, the error is not raised)
     :param catch: the objective's errors that fail the trial and are not raised
     :param on_take: called once the trial is taken, before the objective (to release a lock held over the take)
     :return: whether the trial was told; False when it was failed as stale before its tell (its retry runs it)
@@ -81,7 +88,8 @@ def run_trial(
 
     taken: list[int] = []
     raised: list[BaseException] = []
-    returned: list[float] = []
+    #: what the objective gave for the tell: its value, or None when it raised TrialPruned (the state PRUNED)
+    outcome: list[float | None] = []
 
     def run(trial: Any) -> float:
         taken.append(trial.number)
@@ -89,18 +97,22 @@ def run_trial(
             on_take()
         try:
             value = objective(trial)
+        except optuna.TrialPruned as error:
+            raised.append(error)
+            outcome.append(None)
+            raise
         except BaseException as error:
             raised.append(error)
             raise
-        returned.append(value)
+        outcome.append(value)
         return value
 
     with quiet_optuna():
         try:
             study.optimize(run, n_trials=1, catch=(*catch, TrialSkipped), gc_after_trial=False, show_progress_bar=False)
         except Exception as error:
-            if taken and returned and not any(error is other for other in raised):
-                return _tell_again(study, taken[0], returned[0], error)
+            if taken and outcome and not any(error is other for other in raised):
+                return _tell_again(study, taken[0], outcome[0], error)
             if not isinstance(error, (ValueError, AssertionError, optuna.exceptions.UpdateFinishedTrialError)):
                 raise
             # Optuna refuses to tell (or to write to) a trial that is already finished (a ValueError, which its
@@ -118,13 +130,15 @@ def run_trial(
 TELL_TRIES, TELL_WAIT = 6, 0.5
 
 
-def _tell_again(study: Any, number: int, value: float, error: Exception) -> bool:
+def _tell_again(study: Any, number: int, value: float | None, error: Exception) -> bool:
     """
-    The objective returned but Optuna's tell did not land: on a busy server a deadlock or a lost connection during
-    the tell (MySQL 1213, seen with four workers starting together; Optuna's own post-processing then masks it as an
-    ``UnboundLocalError``). Read the trial and tell it again, with backoff, through the public ``study.tell``.
+    The objective returned (or was pruned) but Optuna's tell did not land: on a busy server a deadlock or a lost
+    connection during the tell (MySQL 1213, seen with four workers starting together; Optuna's own post-processing
+    then masks it as an ``UnboundLocalError``). Read the trial and tell it again, with backoff, through the public
+    ``study.tell``.
 
-    :return: True once the trial is COMPLETE, False when it was failed as stale (its retry runs the cell)
+    :param value: the objective's value, or None for a pruned trial (told PRUNED)
+    :return: True once the trial is COMPLETE or PRUNED, False when it was failed as stale (its retry runs the job)
     :raises Exception: ``error`` when the storage still cannot be written after :data:`TELL_TRIES` tries
     """
     import time
@@ -134,11 +148,14 @@ def _tell_again(study: Any, number: int, value: float, error: Exception) -> bool
     for attempt in range(TELL_TRIES):
         try:
             (trial,) = [t for t in study.get_trials(deepcopy=False) if t.number == number]
-            if trial.state == TrialState.COMPLETE:
+            if trial.state in (TrialState.COMPLETE, TrialState.PRUNED):
                 return True
             if trial.state == TrialState.FAIL:
                 return False
-            study.tell(number, value)
+            if value is None:
+                study.tell(number, state=TrialState.PRUNED)
+            else:
+                study.tell(number, value)
             return True
         except Exception:  # the server is still busy: wait and look again
             time.sleep(TELL_WAIT * 2**attempt)

@@ -8,7 +8,8 @@ Hyperparameter search for DDPG on Optuna: ``sb3-ddpg-ext tune`` and its Python A
 * :mod:`~sb3_ddpg_ext.tuning.study`: create, resume and check the study; the workers' loop; :func:`tune`;
 * :mod:`~sb3_ddpg_ext.tuning.export`: the best entry, the CSV and the plots.
 
-Storage and workers come from :mod:`sb3_ddpg_ext.distributed`, shared with the comparison. Example::
+Storage, the job queue (:func:`sb3_ddpg_ext.distributed.run_trial`) and workers come from
+:mod:`sb3_ddpg_ext.distributed`, shared with the comparison. Example::
 
     from sb3_ddpg_ext.tuning import TuneSettings, tune
 

@@ -5,10 +5,11 @@ it until it holds ``n_trials`` counted trials (:func:`sb3_ddpg_ext.tuning.settin
 Each worker loops: fail the trials whose heartbeat stopped (:func:`sb3_ddpg_ext.distributed.fail_stale`; the storage's
 retry callback queues their parameters again), count, and stop once the study has ``n_trials`` counted trials; while
 the counted and running trials make the count it waits (a running trial may still die and need its retry run);
-otherwise it runs one trial (``study.optimize(..., n_trials=1)``, which sends the heartbeats and takes queued trials
-first). A trial that finds the count made by the trials ahead of it is not run (see :mod:`.objective`), so workers
-on many machines end with the count exactly. Re-running the same command therefore resumes the study to the count,
-and a completed trial is never run again.
+otherwise it runs one trial through the job queue that ``compare`` uses too (:func:`sb3_ddpg_ext.distributed.run_trial`:
+the heartbeats, queued trials taken first, a trial failed as stale before its tell left to its retry, a tell the
+server dropped told again). A trial that finds the count made by the trials ahead of it is not run (see
+:mod:`.objective`), so workers on many machines end with the count exactly. Re-running the same command therefore
+resumes the study to the count, and a completed trial is never run again.
 """
 
 import json
@@ -28,6 +29,7 @@ from sb3_ddpg_ext.distributed import (
     create_or_load_study,
     fail_stale,
     open_database,
+    run_trial,
     run_workers,
     storage_failures,
 )
@@ -237,8 +239,10 @@ def work(settings: TuneSettings, worker: int = 0, log: Callable[[str], None] | N
         if done + running >= settings.n_trials:
             time.sleep(poll)  # the running trials make the count, unless one dies: wait and see
             continue
-        study.optimize(objective, n_trials=1, gc_after_trial=False, show_progress_bar=False)
+        told = run_trial(study, objective)
         ran += 1
+        if not told:
+            log(f"worker {worker}: a trial was failed as stale before its tell: its retry runs it")
         if objective.refused is not None:
             raise objective.refused
 
