@@ -74,3 +74,46 @@ def test_learn_checks_the_weights_of_any_algorithm(config):
 def test_model_before_build_is_an_error():
     with pytest.raises(RuntimeError, match="build"), RunLifecycle() as run_life:
         _ = run_life.model
+
+
+def test_begin_creates_the_folder_and_a_begin_that_failed_is_not_marked_failed(tmp_path, config, monkeypatch):
+    run_life = RunLifecycle(RunFolder(tmp_path / "new" / "run"))
+    run_life.begin(config, 4, eval_freq=20)
+    info = run_life.folder.read_info()
+    assert info["status"] == "running" and info["seed"] == 4 and info["eval_freq"] == 20
+
+    def full(folder, info):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(RunFolder, "write_info", full)
+    never_begun = RunLifecycle(RunFolder(tmp_path / "full"))
+    with pytest.raises(OSError, match="No space"), never_begun:
+        never_begun.begin(config, 0)
+    assert not never_begun.folder.run_file.exists()  # a run that never began is not recorded as failed
+
+
+def test_resume_refuses_another_folders_plan(tmp_path, config):
+    from sb3_ddpg_ext.run.resume import ResumePlan, ResumePoint
+
+    plan = ResumePlan(RunFolder(tmp_path / "a"), {}, config, {}, ResumePoint(None))
+    with pytest.raises(ValueError, match="resume plan"):
+        RunLifecycle(RunFolder(tmp_path / "b")).resume(plan)
+
+
+def test_the_one_save_writes_vecnormalize_then_the_model_for_any_algorithm(tmp_path, monkeypatch):
+    """train's final save and compare's --save-models are one function: vecnormalize.pkl, then model.zip."""
+    import sb3_ddpg_ext.run.lifecycle as lifecycle
+
+    written: list[str] = []
+    real = lifecycle.atomic_write_bytes
+    monkeypatch.setattr(
+        lifecycle, "atomic_write_bytes", lambda path, data: (written.append(path.name), real(path, data))
+    )
+    td3 = parse_entry({**ENTRY, "normalize": True}, "Pendulum-v1", algo="td3")
+    folder = RunFolder(tmp_path / "run")
+    run_life = RunLifecycle(folder)
+    run_life.begin(td3, 0)
+    with run_life:
+        run_life.build(td3, 0)
+        run_life.save_model()
+    assert written == ["vecnormalize.pkl", "model.zip"]
