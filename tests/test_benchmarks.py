@@ -167,7 +167,7 @@ def test_the_suite_refuses_a_bad_step_before_it_runs_anything():
     env = dict(os.environ, STEP="x", PATH="/usr/bin:/bin")  # no sb3-ddpg-ext on the PATH: nothing can start
     script = ROOT / "benchmarks" / "experiments" / "suite.sh"
     result = subprocess.run(["sh", str(script)], capture_output=True, text=True, env=env, timeout=30)
-    assert result.returncode == 2 and result.stderr == "suite.sh: STEP is 1, 2, 3 or all\n"
+    assert result.returncode == 2 and result.stderr == "suite.sh: STEP is 1, 2, 3, 4, 5 or all\n"
 
 
 #: A path of a script, a config or a page under benchmarks/ (results/ holds data, named with placeholders)

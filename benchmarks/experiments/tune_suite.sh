@@ -1,5 +1,5 @@
 #!/bin/sh
-# Tuned entries for the suite's envs (issue 19): one search per env, 3 seeds per trial (100, 101, 102: not the suite's
+# Tuned entries for the suite's envs (issue 19; FetchReach-v4 with HER, issue 31): one search per env, 3 seeds per trial (100, 101, 102: not the suite's
 # seeds 0..4), then the best entry retrained on 5 held-out seeds (1000..1004) and written with that result as
 # "status: tuned" in benchmarks/results/tune_<ENV>/best_hyperparams.yml (copy it into hyperparams/ddpg_ext.yml and
 # sb3_ddpg_ext/hyperparams/ddpg_ext.yml with its comment; python benchmarks/experiments/check_tuned.py then trains it
@@ -17,10 +17,10 @@
 # Usage: sh benchmarks/experiments/tune_suite.sh [N_JOBS]
 #   (ENVS / STEPS / TRIALS / CANDIDATES override the lists, same order)
 cd "$(dirname "$0")/../.." || exit 2
-ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
-STEPS=${STEPS:-"20000 50000 20000 50000"}
-TRIALS=${TRIALS:-"12 12 12 12"}
-CANDIDATES=${CANDIDATES:-"1 1 1 3"}
+ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5 FetchReach-v4"}
+STEPS=${STEPS:-"20000 50000 20000 50000 10000"}
+TRIALS=${TRIALS:-"12 12 12 12 12"}
+CANDIDATES=${CANDIDATES:-"1 1 1 3 1"}
 set -- "${1:-2}"
 i=1
 for ENV in $ENVS; do
