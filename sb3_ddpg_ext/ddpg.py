@@ -26,15 +26,15 @@ except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import get_schedule_fn as _as_schedule  # type: ignore[assignment]
 
 from sb3_ddpg_ext.common import guard
-from sb3_ddpg_ext.common.arguments import (  # noqa: F401 (UnsupportedActionSpaceError importable from here)
+from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
+from sb3_ddpg_ext.common.validation import check_bool
+from sb3_ddpg_ext.ddpg_arguments import (  # noqa: F401 (UnsupportedActionSpaceError importable from here)
     ForeignPolicyError,
     UnsupportedActionSpaceError,
     check_action_space,
     check_ddpg_arguments,
     foreign_policy_message,
 )
-from sb3_ddpg_ext.common.constants import CRITIC_LOSSES, TRAIN_IMPLS  # noqa: F401 (importable from here, as in release 0.1.0)
-from sb3_ddpg_ext.common.validation import check_bool
 from sb3_ddpg_ext.fast import FastMLPUpdate, UpdateSettings, get_fast_update
 from sb3_ddpg_ext.noise import AdaptiveParamNoise
 from sb3_ddpg_ext.noise.exploration import ExplorationController
@@ -105,10 +105,10 @@ class DDPG(OffPolicyAlgorithm):
     :param critic_loss: ``"mse"`` (SB3, the paper) or ``"huber"`` (smooth L1) for the critic's regression
     :param policy_delay: the actor and the target networks are updated once every ``policy_delay`` gradient steps
         (counted on ``_n_updates``, as SB3's TD3); 1 (DDPG) updates them at every step, TD3 uses 2 (at most 1000,
-        :data:`sb3_ddpg_ext.common.arguments.MAX_POLICY_DELAY`)
+        :data:`sb3_ddpg_ext.ddpg_arguments.MAX_POLICY_DELAY`)
     :param target_policy_noise: std of the Gaussian noise added to the target policy's action in the Bellman target
         (target policy smoothing; TD3: 0.2); 0 (DDPG) adds none and draws no random numbers (at most 10, in units of
-        the actor's tanh output: :data:`sb3_ddpg_ext.common.arguments.MAX_TARGET_NOISE`)
+        the actor's tanh output: :data:`sb3_ddpg_ext.ddpg_arguments.MAX_TARGET_NOISE`)
     :param target_noise_clip: the target policy noise is clipped to ``[-target_noise_clip, target_noise_clip]``
         (TD3: 0.5, at most 10); only used when ``target_policy_noise > 0``
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -180,7 +180,7 @@ class DDPG(OffPolicyAlgorithm):
         train_impl: str = "fast",
         check_finite: bool = True,
     ):
-        # Every argument DDPG constrains, checked (sb3_ddpg_ext.common.arguments); NumPy scalars come back as Python
+        # Every argument DDPG constrains, checked (sb3_ddpg_ext.ddpg_arguments); NumPy scalars come back as Python
         # numbers, which SB3 gets instead (it refuses some NumPy scalars)
         args = self._check_arguments(locals())
         if env is not None and not isinstance(env, str):  # before SB3's own assertions on the space
@@ -230,7 +230,7 @@ class DDPG(OffPolicyAlgorithm):
         if _init_setup_model:
             self._setup_model()
 
-    # The argument checks live in sb3_ddpg_ext.common.arguments (on top of sb3_ddpg_ext.common.validation's rules)
+    # The argument checks live in sb3_ddpg_ext.ddpg_arguments (on top of sb3_ddpg_ext.common.validation's rules)
     _check_arguments = staticmethod(check_ddpg_arguments)
     _check_action_space = staticmethod(check_action_space)
 

@@ -31,7 +31,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("safe literals", ["literals.*"]),
     ("fast update", ["fast.*"]),
     ("model files and checkpoints", ["persistence.*"]),
-    ("algorithm", ["ddpg"]),
+    ("algorithm", ["ddpg", "ddpg_arguments"]),
     ("configuration", ["config.*", "presets"]),
     ("build and run", ["run.*"]),
     ("engine", ["distributed.*"]),
@@ -45,8 +45,9 @@ INDEPENDENT = ("tuning", "compare", "zoo")
 #: re-exports its target's names and sits in its target's layer (not its folder's).
 ALIASES: dict[str, str] = {
     "exploration": "noise.exploration",  # the pickles of models saved by 0.1.x name it (tests/data/ddpg_v011.zip)
-    "common.safe_eval": "literals.safe_eval",  # 0.2.0's CHANGELOG names these two paths
+    "common.safe_eval": "literals.safe_eval",  # 0.2.0's CHANGELOG names these three paths
     "common.safe_names": "literals.safe_names",
+    "common.arguments": "ddpg_arguments",  # DDPG's own checks, beside the algorithm
     "compare.bootstrap": "stats.bootstrap",  # benchmarks and tests import interval_estimate from here
     "tuning.space": "config.space",  # docs/tuning.rst and docs/zoo.rst name tuning.space (0.2.0)
 }
@@ -316,6 +317,11 @@ def real() -> dict[str, str]:
             "common/files.py",
             "from sb3_ddpg_ext import schedules",
             "common.files (what every layer shares) imports schedules (the algorithm's parts)",
+        ),
+        (  # DDPG's own checks sit with the algorithm, above what every layer shares
+            "common/validation.py",
+            "from sb3_ddpg_ext.ddpg_arguments import check_train_freq",
+            "common.validation (what every layer shares) imports ddpg_arguments (algorithm), a layer above",
         ),
         (
             "ddpg.py",

@@ -128,7 +128,7 @@ def _check_env(config: Any, method: str) -> None:
     wrappers), and refuse an action space the algorithms cannot act in (a ``Discrete`` one), HER on an env that is not
     a goal env and a goal env without ``is_success`` (:func:`sb3_ddpg_ext.run.goals.check_goal_task`): refused before
     anything runs, not by every worker."""
-    from sb3_ddpg_ext.common.arguments import UnsupportedActionSpaceError, check_action_space
+    from sb3_ddpg_ext.ddpg_arguments import UnsupportedActionSpaceError, check_action_space
     from sb3_ddpg_ext.run.build import probe_env
     from sb3_ddpg_ext.run.goals import check_goal_task
 
