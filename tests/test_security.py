@@ -326,7 +326,30 @@ def test_a_hyperparameter_file_cannot_ask_for_a_million_critics(tmp_path, capsys
     common = ["--log-folder", str(tmp_path / "logs"), "--no-progress-bar", "--n-eval-episodes", "1"]
     assert cli.main(["train", "--hyperparams", str(entry), *common]) == 2
     assert re.search(match, one_line(capsys.readouterr().err))
-    assert not list((tmp_path / "logs").rglob("*.zip"))
+    assert not (tmp_path / "logs").exists()  # refused when the entry is read: not even an empty logs/ddpg_ext/
+    # tune and compare refuse it the same way, before a study or an output folder exists, with no trial's traceback
+    budget = ["--n-timesteps", "200", "--output", str(tmp_path / "out")]
+    for command in (
+        ["tune", "--env", "Pendulum-v1", "--hyperparams", str(entry), "--n-trials", "1", "--n-jobs", "1", *budget],
+        ["compare", "--env", "Pendulum-v1", "--presets", "ddpg-ext", "--hyperparams", str(entry), "--seeds", "1",
+         "--eval-freq", "100", "--no-progress", *budget],
+    ):  # fmt: skip
+        assert cli.main(command) == 2
+        captured = capsys.readouterr()
+        assert re.search(match, one_line(captured.err)) and "Traceback" not in captured.out + captured.err
+        assert not (tmp_path / "out").exists()
+
+
+def test_a_search_space_cannot_offer_a_million_critics(tmp_path, capsys):
+    """A space file's choice that the constructor refuses: tune exits 2 naming the file and the key, before a study."""
+    space = tmp_path / "space.yml"
+    space.write_text("n_critics: {choices: [1, 1000000]}\nlearning_starts: {choices: [100]}\n")
+    args = ["tune", "--env", "Pendulum-v1", "--space", str(space), "--n-trials", "2", "--n-jobs", "1",
+            "--n-timesteps", "500", "--output", str(tmp_path / "out")]  # fmt: skip
+    assert cli.main(args) == 2
+    err = one_line(capsys.readouterr().err)
+    assert "space.yml, key 'n_critics'" in err and "n_critics must be at most 100, got 1000000" in err
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_buffer_the_file_asks_for_can_be_made_smaller(small_zip, tmp_path):

@@ -231,6 +231,27 @@ def _colored_noise_keys(where: Where, raw: Mapping[str, Any], noise_type: Any) -
     )
 
 
+def _check_constructor_arguments(where: Where, algo_class: type[DDPG], model_kwargs: Mapping[str, Any]) -> None:
+    """
+    The constructor's own checks of every argument DDPG bounds (``n_critics``, ``policy_delay``, the target noise...),
+    run when the entry is read rather than when a model is built: a value a run would refuse is refused before a study,
+    a grid or a run folder is made, by every command alike.
+    """
+    import inspect
+
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(algo_class.__init__).parameters.items()
+        if parameter.default is not inspect.Parameter.empty
+    }
+    try:
+        algo_class._check_arguments({**defaults, **model_kwargs})
+    except (TypeError, ValueError) as error:
+        name = str(error).split(" ", 1)[0]
+        key = "policy_kwargs" if name == "n_critics" else name if name in model_kwargs else None
+        raise where.error(key, f"{algo_class.__name__} refuses it: {error}") from None
+
+
 def parse_entry(
     hyperparams: Mapping[str, Any],
     env_id: str,
@@ -353,6 +374,8 @@ def parse_entry(
             exclude=("buffer_size", "observation_space", "action_space", "device", "n_envs", "env"),
         )
 
+    if issubclass(algo_class, DDPG):
+        _check_constructor_arguments(where, algo_class, model_kwargs)
     return EntryConfig(
         env_id=env_id,
         algo_class=algo_class,
