@@ -164,9 +164,8 @@ def train_and_save(
             plan = plan_resume(folder, unsafe_pickle=unsafe_pickle, device=device)
         if plan is not None:
             # Everything was checked, and the checkpoint's model read, before anything in the folder changes
-            # (run.resume); the run's own settings replace the arguments
-            if plan.folder.path.resolve() != folder.path.resolve():
-                raise ValueError(f"the resume plan is {plan.folder.path}'s, not {folder.path}'s")
+            # (run.resume); the run's own settings replace the arguments (RunLifecycle.resume refuses another
+            # folder's plan)
             seed, eval_freq = plan.settings.get("seed", seed), plan.settings.get("eval_freq", eval_freq)
             n_eval_episodes = plan.settings.get("n_eval_episodes", n_eval_episodes)
             save_freq = plan.settings.get("save_freq", save_freq)
