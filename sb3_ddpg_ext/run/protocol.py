@@ -19,15 +19,16 @@ through the stages of :class:`~sb3_ddpg_ext.run.lifecycle.RunLifecycle`:
 
 The commands differ only in the :class:`Evaluator` they plug in and in what they ask to be recorded:
 
-===========  ===========================================  =====================================================
-command      evaluator                                    recorded
-===========  ===========================================  =====================================================
-``train``    ``TrainEvaluation`` (:mod:`~.run.training`)  a run folder: checkpoints, logs, ``evaluations.npz``,
-                                                          the model; ``results.final_evaluation``
-``compare``  ``CellEvaluation`` (:mod:`~.compare.cell`)   a run folder: ``evaluations.json``, with
-                                                          ``--save-models`` the model; the cell's results
-``tune``     ``TrialEvaluator`` (:mod:`~.tuning.objective`)  nothing on disk (no folder): the trial's reports
-===========  ===========================================  =====================================================
+===========  ============================================================  ==========================================
+command      evaluator                                                     recorded
+===========  ============================================================  ==========================================
+``train``    :class:`~sb3_ddpg_ext.run.training.TrainEvaluation`           a run folder: checkpoints, logs,
+                                                                           ``evaluations.npz``, the model;
+                                                                           ``results.final_evaluation``
+``compare``  :class:`~sb3_ddpg_ext.compare.cell.CellEvaluation`            a run folder: ``evaluations.json``, with
+                                                                           ``--save-models`` the model; the results
+``tune``     :class:`~sb3_ddpg_ext.tuning.objective.TrialEvaluator`        nothing (no folder): the trial's reports
+===========  ============================================================  ==========================================
 
 Every periodic evaluation follows one schedule (when ``num_timesteps`` crosses a multiple of ``eval_freq``, in env
 steps whatever ``n_envs``) and syncs the evaluation env's normalisation first
