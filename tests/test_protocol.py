@@ -202,3 +202,22 @@ def test_a_full_disk_at_the_rename_of_compares_td3_save_leaves_it_whole_or_absen
             assert isinstance(pickle.load(file), VecNormalize)  # whole
     info = yaml.safe_load((run / "run.yml").read_text())
     assert info["status"] == "failed" and "No space left on device" in info["error"]
+
+
+def test_a_resumed_learn_evaluates_at_the_next_multiple_not_at_its_first_step(tmp_path):
+    """Every evaluator starts its schedule from the model's step (SB3's counts its own calls from 0)."""
+    from sb3_ddpg_ext import DDPG
+    from sb3_ddpg_ext.diagnostics import OverestimationCallback
+    from sb3_ddpg_ext.run.evaluation import AtomicEvalCallback
+
+    model = DDPG("MlpPolicy", "Pendulum-v1", learning_starts=50, batch_size=16, policy_kwargs={"net_arch": [8]}, seed=0)
+    model.learn(250)
+    overestimation = OverestimationCallback(make_vec_env("Pendulum-v1", n_envs=1, seed=1), eval_freq=100)
+    overestimation.n_eval_episodes = 1
+    atomic = AtomicEvalCallback(
+        make_vec_env("Pendulum-v1", n_envs=1, seed=2), eval_freq=100, n_eval_episodes=1, log_path=str(tmp_path)
+    )
+    model.learn(150, callback=[overestimation, atomic], reset_num_timesteps=False)
+    assert [evaluation["step"] for evaluation in overestimation.evaluations] == [300, 400]
+    with np.load(tmp_path / "evaluations.npz") as evaluations:
+        assert evaluations["timesteps"].tolist() == [300, 400]
