@@ -33,10 +33,10 @@ from typing import Any
 
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import check_for_correct_spaces, get_device
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes, versions
 from sb3_ddpg_ext.common.validation import check_bool, check_float, check_int, check_seed
