@@ -641,3 +641,25 @@ def test_the_page_names_the_zoo_entry_a_fetch_id_was_mapped_to():
     (line,) = [line for line in lines if line.startswith("* ``zoo-tqc``")]
     assert "FetchReach-v1" in line and "``.. raw" not in line  # inside one inline literal, its backquotes gone
     assert not any(line.startswith("* ``ddpg-ext``") for line in lines)  # its own entry: nothing to say
+
+
+def test_the_page_names_the_best_arm_only_where_the_verdicts_tell_it_from_every_other():
+    from sb3_ddpg_ext.compare.report import summarise
+
+    solved, failed = 93.0, -0.5  # MountainCar's threshold is 90
+    runs = (
+        _records("ddpg-ext@pink", "MountainCarContinuous-v0", [solved + 0.1 * i for i in range(10)])
+        + _records("ddpg-ext@gauss", "MountainCarContinuous-v0", [failed - 0.1 * i for i in range(10)])
+        + _records("ddpg-ext@ou", "MountainCarContinuous-v0", [solved] * 8 + [failed] * 2)
+    )
+    report = _results_report()
+    part = summarise(runs, reps=100)["MountainCarContinuous-v0"]
+    line = report.best_arm(report.Family(), "g", "MountainCarContinuous-v0", part)
+    assert "``ddpg-ext@pink`` did best (solved at the end 10/10)" in line and "No arm is the best yet" in line
+    assert "cannot be told from ``ddpg-ext@ou`` (inconclusive" in line and "better than ``ddpg-ext@gauss``" in line
+    clear = summarise([r for r in runs if r.method != "ddpg-ext@ou"] + _records(
+        "ddpg-ext@ou", "MountainCarContinuous-v0", [failed] * 10), reps=100)["MountainCarContinuous-v0"]  # fmt: skip
+    line = report.best_arm(report.Family(), "g", "MountainCarContinuous-v0", clear)
+    assert line.startswith("* MountainCarContinuous-v0: the best arm is ``ddpg-ext@pink``")
+    two = summarise([r for r in runs if r.method != "ddpg-ext@ou"], reps=100)["MountainCarContinuous-v0"]
+    assert report.best_arm(report.Family(), "g", "MountainCarContinuous-v0", two) is None  # not an ablation

@@ -252,7 +252,9 @@ def findings(
 
 
 #: Our method and the baselines it is read against, in the suite
-OURS, BASELINES = "ddpg-ext", ("zoo-ddpg", "zoo-td3", "zoo-sac", "zoo-tqc", "zoo-crossq", "tqc", "crossq")
+OURS, BASELINES = "ddpg-ext", (
+    "sb3-ddpg-entry", "zoo-ddpg", "zoo-td3", "zoo-sac", "zoo-tqc", "zoo-crossq", "tqc", "crossq"
+)  # fmt: skip
 #: The DDPG-to-TD3 ladder: its first rung (DDPG with TD3's settings) and the rungs that each add one change, or all
 LADDER_BASE, LADDER_RUNGS = "ladder-ddpg", ("ladder-cdq", "ladder-delay", "ladder-smooth", "ladder-td3")
 
@@ -275,6 +277,49 @@ def _size_partner(m: str) -> str | None:
 
 def _noise_partner(m: str) -> str | None:
     return m.replace("ou-", "gauss-", 1) if "ou-" in m else None
+
+
+def best_arm(family: Family, grid: str, env_id: str, part: Mapping[str, Any]) -> str | None:
+    """
+    :return: on an env of an ablation (three or more variants ``METHOD@ARM`` of one method), the arm that did best
+        (the most runs solved at the end, then the higher final score IQM; the final score alone where the env has no
+        threshold) and, against every other arm, whether the verdicts tell them apart: the best arm named as such only
+        where it is better than every other; else the arms it cannot be told from, with the seeds that would tell
+    """
+    arms = [m for m in part["methods"] if "@" in m]
+    if len(arms) < 3:
+        return None
+    metric = "solved at the end" if all("success" in part["table"][m] for m in arms) else "final score"
+
+    def rank(m: str) -> tuple[float, float]:
+        row = part["table"][m]
+        rate = row["success"]["final"][2] if metric == "solved at the end" else 0.0
+        return rate, row["final_score"]["iqm"][0]
+
+    leader = max(arms, key=rank)
+    beaten, level = [], []
+    for other in arms:
+        if other == leader:
+            continue
+        verdict = find_verdict(part, leader, other, metric)
+        if verdict is None:
+            continue
+        mark = _holm_mark(family, grid, env_id, verdict)
+        (beaten if verdict["word"] == "better" else level).append(f"``{other}`` ({_short(verdict)}{mark})")
+    row = part["table"][leader]
+    what = (
+        f"solved at the end {row['success']['final'][0]}/{row['success']['final'][1]}"
+        if metric == "solved at the end"
+        else f"final score IQM {_ci(row['final_score']['iqm'])}"
+    )
+    if not level:
+        return f"* {env_id}: the best arm is ``{leader}`` ({what}): {metric} better than every other arm."
+    return (
+        f"* {env_id}: ``{leader}`` did best ({what}), but on {metric} it cannot be told from "
+        + ", ".join(level)
+        + (f"; it is better than {', '.join(beaten)}" if beaten else "")
+        + ". No arm is the best yet."
+    )
 
 
 # --- the page's parts --------------------------------------------------------------------------------------------
@@ -512,7 +557,11 @@ def grid_section(
         raise ReportError(f"{grid}: {error}") from None
     files = write_report(study, grid, reps=reps, last_k=last_k)
     summary = json.loads(files["summary"].read_text(encoding="utf-8"))
-    scores = {(r.env_id, r.method, r.seed): final_score(r.evaluations, last_k) for r in collect_runs(study)}
+    keys = {env_id: next(iter(part["table"].values()))["final_score"]["key"] for env_id, part in summary.items()}
+    scores = {  # a goal env's final score is its success rate (the summary's key), as in its verdicts
+        (r.env_id, r.method, r.seed): final_score(r.evaluations, last_k, keys.get(r.env_id, "mean_return"))
+        for r in collect_runs(study)
+    }
     name = grid.name
     lines = _title(f"Grid ``{name}``", "-")
     counts = cell_counts(study)
@@ -533,6 +582,8 @@ def grid_section(
         ("**Ornstein-Uhlenbeck or Gaussian noise?**", findings(family, name, summary, _noise_partner)),
         ("**Correlation alone**: OU against Gaussian noise of OU's stationary size:",
          findings(family, name, summary, _size_partner)),
+        ("**Which arm did best?**", [line for env_id, part in summary.items()
+                                     if (line := best_arm(family, name, env_id, part)) is not None]),
         ("**Pink noise against white (Gaussian) and OU noise:**",
          [verdict_sentence(family, name, env_id, part, a, b) for env_id, part in summary.items()
           for a in part["methods"] for b in _pink_partners(a) if b in part["methods"]]),
