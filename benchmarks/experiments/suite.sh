@@ -19,7 +19,7 @@
 # Usage: sh benchmarks/experiments/suite.sh [N_JOBS]   (default 2)
 cd "$(dirname "$0")/../.." || exit 2
 BUDGETS="Pendulum-v1:20000:1000 MountainCarContinuous-v0:50000:2500 InvertedPendulum-v5:20000:1000
-InvertedDoublePendulum-v5:50000:5000 FetchReach-v4:10000:1000"
+InvertedDoublePendulum-v5:50000:5000 FetchReach-v4:3000:250"
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 TUNED=${TUNED:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5"}
 BASELINES=${BASELINES:-"zoo-ddpg,zoo-td3,zoo-sac"}

@@ -18,7 +18,7 @@
 #   (ENVS / STEPS / TRIALS / CANDIDATES override the lists, same order)
 cd "$(dirname "$0")/../.." || exit 2
 ENVS=${ENVS:-"Pendulum-v1 MountainCarContinuous-v0 InvertedPendulum-v5 InvertedDoublePendulum-v5 FetchReach-v4"}
-STEPS=${STEPS:-"20000 50000 20000 50000 10000"}
+STEPS=${STEPS:-"20000 50000 20000 50000 3000"}
 TRIALS=${TRIALS:-"12 12 12 12 12"}
 CANDIDATES=${CANDIDATES:-"1 1 1 3 1"}
 set -- "${1:-2}"

@@ -62,7 +62,7 @@ InvertedDoublePendulum-v5:
 # FetchReach-v4's entry of hyperparams/ddpg_ext.yml before its search (issue 31): HER ('future', 4 sampled goals) and
 # the Zoo's TQC FetchReach setup (gamma 0.95, lr 1e-3, batch 256, normalised observations) for DDPG.
 FetchReach-v4:
-  n_timesteps: 10000
+  n_timesteps: 3000
   policy: 'MultiInputPolicy'
   buffer_size: 1000000
   batch_size: 256
