@@ -43,8 +43,13 @@ RANDOM_RETURNS: dict[str, float] = {
 #: the action cost of a slightly wasteful solved run; on InvertedDoublePendulum 181 is 2% of a score whose ceiling is
 #: about 9,360) and larger than the evaluation noise of one seed's last three evaluations.
 MARGIN_FRACTION = 0.02
-#: Equivalence margins set by hand, by env (none yet: every default comes from the rule above)
-MARGINS: dict[str, float] = {}
+#: Equivalence margins of a return set by hand, by env, where the rule above has no threshold to measure from:
+#: FetchReach-v4's return is minus the steps of its 50 spent away from the goal (the optimum about -1.9 here;
+#: uniformly random actions -49.7 over 20 episodes, env seeds 0..19), so 1.0 is one step. Its ``compare`` verdicts
+#: read the success rate (margin
+#: :data:`SUCCESS_MARGIN`); this margin serves the return-based checks, such as a tuned entry's reproduction
+#: (``benchmarks/experiments/check_tuned.py``).
+MARGINS: dict[str, float] = {"FetchReach-v4": 1.0}
 #: The equivalence margin of a difference of two success rates: 10 percentage points
 SUCCESS_MARGIN = 0.1
 #: The success rate of the evaluation episodes at or above which a goal-conditioned run (an ``is_success`` key, such
