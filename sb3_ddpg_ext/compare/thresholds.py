@@ -44,7 +44,7 @@ RANDOM_RETURNS: dict[str, float] = {
 #: about 9,360) and larger than the evaluation noise of one seed's last three evaluations.
 MARGIN_FRACTION = 0.02
 #: Equivalence margins of a return set by hand, by env, where the rule above has no threshold to measure from:
-#: FetchReach-v4's return is minus the steps of its 50 spent away from the goal (the optimum about -1.9 here;
+#: FetchReach-v4's return is minus the steps of its 50 spent away from the goal (a solved run about -1.4 to -2;
 #: uniformly random actions -49.7 over 20 episodes, env seeds 0..19), so 1.0 is one step. Its ``compare`` verdicts
 #: read the success rate (margin
 #: :data:`SUCCESS_MARGIN`); this margin serves the return-based checks, such as a tuned entry's reproduction
