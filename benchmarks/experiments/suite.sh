@@ -45,11 +45,11 @@ compare() {
     --n-eval-episodes 10 --save-models --n-jobs "$N_JOBS" --output benchmarks/results/suite || exit $?
 }
 
-# fetch_tuned: whether FetchReach-v4's entry of hyperparams/ddpg_ext.yml is tuned (its comment's first line says
-# "status: tuned"); its cells would otherwise store the untuned entry, which the grid then holds to
+# fetch_tuned: whether FetchReach-v4's entry of hyperparams/ddpg_ext.yml is tuned (its comment says "status:
+# tuned"); its cells would otherwise store the untuned entry, which the grid then holds to
 fetch_tuned() {
-  awk '/^#/ { if (!c) first = $0; c = 1; next } /^FetchReach-v4:/ { print first; exit } { c = 0 }' \
-    hyperparams/ddpg_ext.yml | grep -q "status: tuned" && return 0
+  awk '/^#/ { block = block $0 "\n"; next } /^FetchReach-v4:/ { printf "%s", block; exit } { block = "" }' \
+    hyperparams/ddpg_ext.yml | grep -q "^# status: tuned" && return 0
   echo "suite.sh: FetchReach-v4's entry is not tuned yet (tune_suite.sh with ENVS=FetchReach-v4): step 5 waits" >&2
   return 2
 }

@@ -220,24 +220,36 @@ Reacher-v5:
   critic_weight_decay: !!float 1e-4
 
 # === Fetch robotics tasks (gymnasium-robotics) with HER ===
-# status: untuned. HER with the 'future' strategy, 4 sampled goals; the Zoo's TQC FetchReach setup (gamma 0.95,
-# lr 1e-3, batch 256, normalised observations) for DDPG.
+# status: tuned. Held-out check: retrained on seeds 1000..1004, which the search never used, 3000 steps each,
+# final evaluation of 5 deterministic episodes: mean return -1.80 [-2.08, -1.52], IQM -1.80 [-2.20, -1.47]
+# (95% stratified-bootstrap CIs); per seed: 1000: -2.2, 1001: -1.6, 1002: -1.6, 1003: -1.4, 1004: -2.2.
+# Not the search's value (-1.40, the mean over its seeds 100..102 of the best of 6 complete trials of 12).
+# HER ('future', 4 sampled goals) from the Zoo's TQC FetchReach setup; 3,000 steps, the smallest budget at which the
+# untuned entry solved the task (at 10,000 every trial of a search tied). One learning rate and constant noise, so that
+# SB3's own DDPG runs the same entry (compare's sb3-ddpg-entry).
+# Search command (benchmarks/experiments/tune_suite.sh; its study is benchmarks/results/tune_FetchReach-v4/study.db):
+#   sb3-ddpg-ext tune --env FetchReach-v4 --n-trials 12 --n-timesteps 3000 --hyperparams benchmarks/experiments/tune_suite_base.yml --space benchmarks/experiments/tune_spaces/FetchReach-v4.yml --seed 100
+# Check it again: python benchmarks/experiments/check_tuned.py --env FetchReach-v4 --final-check benchmarks/results/tune_FetchReach-v4/final_check.json
+# Against SB3's DDPG with the same entry, the Zoo's TQC and SAC at the same budget: docs/results.rst (grid "suite").
 FetchReach-v4:
-  n_timesteps: 20000
+  n_timesteps: 3000
   policy: 'MultiInputPolicy'
   buffer_size: 1000000
-  batch_size: 256
-  gamma: 0.95
+  batch_size: 512
+  gamma: 0.98
   learning_starts: 1000
   normalize: true
   noise_type: 'normal'
-  noise_std: 0.1
+  noise_std: 0.2102057015783106
   actor_learning_rate: !!float 1e-3
   critic_learning_rate: !!float 1e-3
+  tau: 0.009135545772620312
+  train_freq: 1
+  gradient_steps: 1
   replay_buffer_class: 'HerReplayBuffer'
-  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
   monitor_kwargs: "dict(info_keywords=('is_success',))"
-  policy_kwargs: "dict(net_arch=[256, 256])"
+  policy_kwargs: "dict(net_arch=[64, 64])"
 
 # status: untuned. DDPG + HER as in Andrychowicz et al. 2017 / Plappert et al. 2018 (gamma 0.98, tau 0.05,
 # Gaussian noise 0.2, [256, 256, 256], lr 1e-3, batch 256), on one env instead of their 38 workers.
