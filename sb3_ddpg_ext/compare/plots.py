@@ -52,15 +52,6 @@ def _band(matrix: np.ndarray, func: Callable[[np.ndarray], float], reps: int, se
     return interval_estimate(matrix, per_step, reps, seed)
 
 
-def _rated(runs: Sequence[Any]) -> bool:
-    """:return: whether every evaluation of these runs records a success rate (a goal-conditioned env)"""
-    return bool(runs) and all(
-        isinstance(e.get("success_rate"), (int, float)) and math.isfinite(e["success_rate"])
-        for r in runs
-        for e in r.evaluations
-    )
-
-
 def _panels(
     records: Sequence[Any],
     path: "str | os.PathLike[str]",
@@ -131,8 +122,10 @@ def plot_learning_curves(
     """:return: the PNG of the learning curves (IQM across seeds, 95% CI band; the success rate on a goal env)"""
     from rliable import metrics
 
+    from sb3_ddpg_ext.compare.report import score_key_of  # the verdicts' own rule (report imports plots lazily)
+
     def score(runs: Sequence[Any]) -> tuple[str, str]:
-        if _rated(runs):
+        if score_key_of(runs) == "success_rate":
             return "success_rate", "success rate of the episodes (IQM)"
         return "mean_return", "evaluation return (IQM)"
 
