@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from sb3_ddpg_ext.common.files import atomic_write_bytes
+from sb3_ddpg_ext.compare.verdicts import score_key_of
 from sb3_ddpg_ext.stats import interval_estimate
 
 __all__ = ["curve_matrix", "plot_bias", "plot_learning_curves"]
@@ -121,8 +122,6 @@ def plot_learning_curves(
 ) -> Path:
     """:return: the PNG of the learning curves (IQM across seeds, 95% CI band; the success rate on a goal env)"""
     from rliable import metrics
-
-    from sb3_ddpg_ext.compare.report import score_key_of  # the verdicts' own rule (report imports plots lazily)
 
     def score(runs: Sequence[Any]) -> tuple[str, str]:
         if score_key_of(runs) == "success_rate":

@@ -55,6 +55,7 @@ from sb3_ddpg_ext.compare.verdicts import (
     final_score,
     holm,
     probability_of_improvement_interval,
+    score_key_of,
     wilson,
 )
 from sb3_ddpg_ext.stats import DEFAULT_REPS, interval
@@ -363,15 +364,6 @@ def summarise(
 
 #: The names of the two success questions: the final score at or above the threshold; any evaluation at or above it
 SOLVED, REACHED = "solved at the end", "reached the threshold"
-
-
-def score_key_of(runs: Sequence[RunRecord]) -> str:
-    """:return: ``success_rate`` where every evaluation of every run has one (a goal-conditioned env), else
-    ``mean_return``"""
-    rated = runs and all(
-        e.get("success_rate") is not None and is_number(e.get("success_rate")) for r in runs for e in r.evaluations
-    )
-    return "success_rate" if rated else "mean_return"
 
 
 def success_threshold_of(

@@ -52,6 +52,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_ddpg_ext.common.validation import is_number
+
 __all__ = [
     "ALPHA",
     "DEFAULT_LAST_K",
@@ -64,6 +66,7 @@ __all__ = [
     "newcombe",
     "probability_of_improvement",
     "probability_of_improvement_interval",
+    "score_key_of",
     "seeds_for_means",
     "seeds_for_proportions",
     "wilson",
@@ -435,3 +438,15 @@ def compare_success(
     verdict.word = verdict.unpaired_word = word
     verdict.seeds_needed = seeds_for_proportions(k_a / n_a, k_b / n_b)
     return verdict
+
+
+def score_key_of(runs: Sequence[Any]) -> str:
+    """
+    The score a report judges a set of runs by.
+
+    :param runs: run records (anything with an ``evaluations`` list of dicts)
+    :return: ``success_rate`` where every evaluation of every run has a numeric one (a goal-conditioned env), else
+        ``mean_return``
+    """
+    rated = bool(runs) and all(is_number(e.get("success_rate")) for r in runs for e in r.evaluations)
+    return "success_rate" if rated else "mean_return"
