@@ -351,6 +351,7 @@ def test_stored_entry_text_cannot_break_out_of_the_reports_code_span():
         ("GoalToyMute-v0", "ddpg-ext", [], "'is_success'"),
         ("FetchReach-v9", "ddpg-ext", [], "unknown env id 'FetchReach-v9'"),
         ("FetchReach-v4", "zoo-crossq", [], "zoo-crossq cannot run on FetchReach-v4: no entry for 'FetchReach-v1'"),
+        ("GoalToy-v0", "crossq", [], "CrossQ has no 'MultiInputPolicy': it cannot take Dict observations"),
     ],
 )
 def test_bad_goal_inputs_exit_2_with_one_line_and_nothing_written(tmp_path, toy_file, capsys, env, presets, extra,
