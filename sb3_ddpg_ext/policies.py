@@ -112,9 +112,12 @@ class Actor(BasePolicy):
 
         action_dim = get_action_dim(self.action_space)
         last_dim = net_arch[-1] if len(net_arch) > 0 else features_dim
+        # The hidden layers first, then the output layer: the order in which SB3's create_mlp draws the initial
+        # weights, so that a seed gives SB3's DDPG's initial actor
+        hidden = hidden_layers(features_dim, net_arch, activation_fn, layer_norm)
         output = nn.Linear(last_dim, action_dim)
         init_output_layer(output, output_layer_init)
-        self.mu = nn.Sequential(*hidden_layers(features_dim, net_arch, activation_fn, layer_norm), output, nn.Tanh())
+        self.mu = nn.Sequential(*hidden, output, nn.Tanh())
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -207,10 +210,12 @@ class Critic(BaseModel):
         joint_dim = (before[-1] if before else features_dim) + action_dim
         self.q_networks: list[tuple[nn.Sequential, nn.Sequential]] = []
         for idx in range(self.n_critics):
+            # Layers in input-to-output order, the order of SB3's create_mlp (a seed gives SB3's initial critic)
             obs_net = nn.Sequential(*hidden_layers(features_dim, before, activation_fn, layer_norm))
+            hidden = hidden_layers(joint_dim, after, activation_fn, layer_norm)
             output = nn.Linear(after[-1] if after else joint_dim, 1)
             init_output_layer(output, output_layer_init)
-            q_net = nn.Sequential(*hidden_layers(joint_dim, after, activation_fn, layer_norm), output)
+            q_net = nn.Sequential(*hidden, output)
             suffix = "" if idx == 0 else f"_{idx}"
             self.add_module(f"obs_net{suffix}", obs_net)
             self.add_module(f"q_net{suffix}", q_net)

@@ -218,3 +218,96 @@ def test_sb3s_own_ddpg_tests_run_with_our_class_and_leave_sb3s_in_place():
     assert files == {
         f"test_{name}.py" for name in ("save_load", "her", "dict_env", "spaces", "run", "callbacks", "identity")
     }
+
+
+# --- the same seed, the same run ------------------------------------------------------------------------------------
+
+
+def _weights(model) -> th.Tensor:
+    return th.cat([p.detach().flatten() for p in model.policy.parameters()])
+
+
+def _goal_env():
+    from stable_baselines3.common.envs import BitFlippingEnv
+
+    return BitFlippingEnv(n_bits=4, continuous=True, max_steps=4)
+
+
+SAME_SEED_CASES = {
+    "ddpg": (stable_baselines3.DDPG, lambda: "Pendulum-v1", {}, {}),
+    "ou-noise-two-envs": (
+        stable_baselines3.DDPG,
+        lambda: make_vec_env("Pendulum-v1", n_envs=2, seed=0),
+        {"action_noise": lambda: OrnsteinUhlenbeckActionNoise(np.zeros(1), 0.2 * np.ones(1))},
+        {},
+    ),
+    "her-dict-obs": (
+        stable_baselines3.DDPG,
+        _goal_env,
+        {
+            "policy": "MultiInputPolicy",
+            "replay_buffer_class": stable_baselines3.HerReplayBuffer,
+            "replay_buffer_kwargs": {"n_sampled_goal": 2},
+            "action_noise": lambda: NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)),
+        },
+        {},
+    ),
+    # TD3's three changes as our options against SB3's TD3 itself
+    "td3": (
+        stable_baselines3.TD3,
+        lambda: "Pendulum-v1",
+        {"action_noise": lambda: NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))},
+        {"policy_delay": 2, "target_policy_noise": 0.2, "target_noise_clip": 0.5, "n_critics": 2},
+    ),
+}
+
+
+def _same_seed_run(algo, env_fn, shared, ours_only, steps=200, **extra):
+    kwargs = {"policy": "MlpPolicy", "learning_starts": 100, "batch_size": 32, "seed": 0, **extra}
+    kwargs.update({k: (v() if callable(v) and k == "action_noise" else v) for k, v in shared.items()})
+    net_arch = {"net_arch": [32, 32]}
+    if algo is sb3_ddpg_ext.DDPG:
+        n_critics = ours_only.get("n_critics")
+        kwargs.update({k: v for k, v in ours_only.items() if k != "n_critics"})
+        if n_critics is not None:
+            net_arch["n_critics"] = n_critics
+    model = algo(env=env_fn(), policy_kwargs=net_arch, **kwargs)
+    initial = _weights(model)
+    model.learn(steps)
+    return initial, _weights(model), model.replay_buffer
+
+
+@pytest.mark.parametrize("case", list(SAME_SEED_CASES))
+def test_a_seed_gives_sb3s_run_bit_for_bit_with_the_reference_update(case):
+    # Our DDPG draws its initial weights in SB3's order and, with train_impl="reference", updates as SB3 does:
+    # the same seed gives the same initial weights, the same transitions and the same trained weights, exactly
+    theirs_class, env_fn, shared, ours_only = SAME_SEED_CASES[case]
+    ours = _same_seed_run(sb3_ddpg_ext.DDPG, env_fn, shared, ours_only, train_impl="reference")
+    theirs = _same_seed_run(theirs_class, env_fn, shared, ours_only)
+    assert th.equal(ours[0], theirs[0]), "initial weights differ"
+    buffers = ours[2], theirs[2]
+    if isinstance(buffers[0].observations, dict):
+        for key in buffers[0].observations:
+            np.testing.assert_array_equal(buffers[0].observations[key], buffers[1].observations[key])
+    else:
+        np.testing.assert_array_equal(buffers[0].observations, buffers[1].observations)
+    np.testing.assert_array_equal(buffers[0].actions, buffers[1].actions)
+    assert th.equal(ours[1], theirs[1]), "trained weights differ"
+
+
+@pytest.mark.parametrize("net_arch", [None, [32, 32]])
+def test_a_seed_gives_sb3s_initial_weights_and_the_fast_update_its_steps_to_float_tolerance(net_arch):
+    # The fast update (the default) computes the same numbers to float rounding: a few updates stay within 1e-5
+    # (over hundreds of updates the rounding grows, as between any two BLAS builds, and the runs part)
+    runs = []
+    for algo in BOTH:
+        kwargs = {} if net_arch is None else {"policy_kwargs": {"net_arch": net_arch}}
+        model = algo("MlpPolicy", "Pendulum-v1", learning_starts=100, batch_size=32, seed=0, **kwargs)
+        initial = _weights(model)
+        model.learn(110)
+        runs.append((initial, _weights(model), model))
+    (ours_initial, ours_trained, ours), (sb3_initial, sb3_trained, _) = runs[1], runs[0]
+    assert ours.fast_path_fallback is None and ours._fast_update is not None  # the fast path ran
+    assert th.equal(ours_initial, sb3_initial)
+    assert not th.equal(ours_trained, ours_initial)
+    th.testing.assert_close(ours_trained, sb3_trained, rtol=0, atol=1e-5)

@@ -56,8 +56,8 @@ PARAM_TOL = dict(rtol=1e-5, atol=1e-5)
 LOG_RTOL = 2e-5
 
 
-def assert_same_model(a: DDPG, b: DDPG, atol: float = PARAM_TOL["atol"]) -> None:
-    """Same parameters and Adam moments to float tolerance, same step counts."""
+def assert_same_model(a: DDPG, b: DDPG, atol: float = PARAM_TOL["atol"], moment_atol: float = 1e-6) -> None:
+    """Same parameters and Adam moments to float tolerance (``atol``, ``moment_atol``), same step counts."""
     state_a, state_b = a.policy.state_dict(), b.policy.state_dict()
     assert state_a.keys() == state_b.keys()
     for name in state_a:
@@ -67,7 +67,9 @@ def assert_same_model(a: DDPG, b: DDPG, atol: float = PARAM_TOL["atol"]) -> None
         assert opt_state_a.keys() == opt_state_b.keys()
         for key in opt_state_a:
             assert float(opt_state_a[key]["step"]) == float(opt_state_b[key]["step"])
-            th.testing.assert_close(opt_state_a[key]["exp_avg"], opt_state_b[key]["exp_avg"], rtol=1e-4, atol=1e-6)
+            th.testing.assert_close(
+                opt_state_a[key]["exp_avg"], opt_state_b[key]["exp_avg"], rtol=1e-4, atol=moment_atol
+            )
             th.testing.assert_close(
                 opt_state_a[key]["exp_avg_sq"], opt_state_b[key]["exp_avg_sq"], rtol=1e-4, atol=1e-9
             )
@@ -239,9 +241,11 @@ def test_whole_learn_is_the_same():
     """learn() end to end (fast action sampling, 2 envs, 402 updates): the same actions and final weights."""
     fast, reference = learned("fast"), learned("reference")
     assert fast._fast_update is not None and fast._n_updates == reference._n_updates == 402
-    # Measured: actions within 1.1e-5, parameters within 2.2e-6
+    # Measured (initial weights drawn in SB3's order): actions within 1.6e-5, parameters within 6.0e-6, Adam's first
+    # moments within 2.0e-6 where they are small (2.7e-5 on the largest); the rounding grows over the 402 updates,
+    # hence wider tolerances than PARAM_TOL's
     np.testing.assert_allclose(fast.replay_buffer.actions, reference.replay_buffer.actions, atol=1e-3)
-    assert_same_model(fast, reference, atol=1e-4)
+    assert_same_model(fast, reference, atol=1e-4, moment_atol=2e-5)
 
 
 def test_fast_path_is_the_default():

@@ -157,7 +157,9 @@ def test_compare_runs_through_the_protocol(tmp_path, entry, stages):
 
 def test_tune_runs_through_the_protocol(tmp_path, entry, stages):
     space = tmp_path / "space.yml"
-    space.write_text("net_arch: {choices: [[8]]}\nlearning_starts: {choices: [150]}\n")
+    # train_freq 1: a sampled train_freq of k steps with 3 envs runs past 300 to the next multiple of 3k (SB3's
+    # learn), which would add a final evaluation there (the unseeded random sampler drew it 2 times in 10)
+    space.write_text("net_arch: {choices: [[8]]}\nlearning_starts: {choices: [150]}\ntrain_freq: {choices: [1]}\n")
     status, err = command(
         "tune", "--env", "Pendulum-v1", "--hyperparams", str(entry), "--n-trials", "1", "--n-timesteps", "300",
         "--space", str(space), "--eval-freq", "100", "--n-eval-episodes", "1", "--sampler", "random", "--pruner",

@@ -265,7 +265,7 @@ def resolve_policy_class(where: Where, algo_class: type[BaseAlgorithm], value: A
         return aliases[value]
     if isinstance(value, str) and "." in value:
         return _import_class(where, "policy", value, BasePolicy, "a policy class")
-    if value == "MultiInputPolicy":  # a Dict observation space (a goal env's) asks for it; sb3-contrib's CrossQ lacks it
+    if value == "MultiInputPolicy":  # Dict observations (a goal env) ask for it; sb3-contrib's CrossQ lacks it
         raise where.error(
             "policy",
             f"{algo_class.__name__} has no 'MultiInputPolicy': it cannot take Dict observations (a goal env's); "
