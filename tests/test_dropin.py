@@ -311,3 +311,15 @@ def test_a_seed_gives_sb3s_initial_weights_and_the_fast_update_its_steps_to_floa
     assert th.equal(ours_initial, sb3_initial)
     assert not th.equal(ours_trained, ours_initial)
     th.testing.assert_close(ours_trained, sb3_trained, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_a_seed_gives_sb3s_initial_cnn_policy(share):
+    from stable_baselines3.common.envs import FakeImageEnv
+
+    weights = []
+    for algo in BOTH:
+        env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=False)
+        kwargs = {"share_features_extractor": share, "net_arch": [8]}
+        weights.append(_weights(algo("CnnPolicy", env, buffer_size=100, batch_size=16, seed=0, policy_kwargs=kwargs)))
+    assert weights[0].shape == weights[1].shape and th.equal(weights[0], weights[1])
