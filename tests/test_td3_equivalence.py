@@ -17,11 +17,10 @@ SMALL_SB3 = dict(policy_kwargs=dict(net_arch=[32, 32]))
 
 def _models(steps: int, ours_kwargs: dict, theirs_kwargs: dict | None = None) -> tuple[DDPG, TD3]:
     """
-    Our DDPG and SB3's TD3 from the same seed, trained ``steps`` env steps, ours starting from TD3's initial weights.
+    Our DDPG and SB3's TD3 from the same seed, trained ``steps`` env steps.
 
-    Both draw the same random numbers to build their networks (the same layers), but ours create each network's
-    output layer first (release 0.1.0's order, kept so that a seeded DDPG builds the weights it always did), so the
-    weights are copied; the generators are then in the same state.
+    Both draw the same random numbers, in the same order, to build their networks: the same seed gives the same
+    initial weights (asserted), and the generators are then in the same state.
     """
     # SB3 TD3's defaults throughout (lr 1e-3, batch 256, tau 0.005, gamma 0.99, [400, 300], learning starts at 100),
     # the TD3 paper's exploration noise
@@ -34,9 +33,7 @@ def _models(steps: int, ours_kwargs: dict, theirs_kwargs: dict | None = None) ->
     assert th.equal(th.get_rng_state(), generators[0])  # the same number of draws to build the networks
     ours_params, theirs_params = list(ours.policy.parameters()), list(theirs.policy.parameters())
     assert [p.shape for p in ours_params] == [p.shape for p in theirs_params]
-    with th.no_grad():
-        for a, b in zip(ours_params, theirs_params):
-            a.copy_(b)
+    assert all(th.equal(a, b) for a, b in zip(ours_params, theirs_params))  # no copy needed
     ours.learn(steps)
     th.set_rng_state(generators[0])
     np.random.set_state(generators[1])
