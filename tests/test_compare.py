@@ -254,10 +254,10 @@ def test_methods_resolve_sb3_ddpg_and_the_zoos_settings():
     cells = build_grid(["Pendulum-v1"], ["td3", "sac"], [3, 4], 100, 50)
     assert [c.key for c in cells] == [
         "td3|Pendulum-v1|3",
-        "td3|Pendulum-v1|4",
         "sac|Pendulum-v1|3",
+        "td3|Pendulum-v1|4",
         "sac|Pendulum-v1|4",
-    ]
+    ]  # seed by seed: a grid stopped part way holds the same seeds for every method
     assert re.search(r"n_timesteps: 100", cells[0].hyperparams_yaml)
 
 

@@ -15,7 +15,7 @@ from optuna.trial import TrialState
 
 import sb3_ddpg_ext
 from sb3_ddpg_ext.compare import build_grid
-from sb3_ddpg_ext.compare.grid import _CellObjective, cell_trials, open_study, work
+from sb3_ddpg_ext.compare.grid import _CellObjective, cell_trials, open_study, plan_grid, work
 from sb3_ddpg_ext.distributed import run_trial
 
 PACKAGE = Path(sb3_ddpg_ext.__file__).parent
@@ -294,3 +294,21 @@ def test_a_tune_trial_failed_as_stale_before_its_tell_is_left_and_the_count_made
     states = [t.state for t in study.get_trials()]
     assert states == [TrialState.FAIL] + [TrialState.COMPLETE] * 3
     assert [line for line in lines if "failed as stale before its tell" in line]
+
+
+def test_a_worker_runs_the_grid_seed_by_seed(tmp_path, monkeypatch):
+    """The cells run in the order they were enqueued, and that order is seed by seed: a grid stopped part way holds
+    the same seeds for every method (benchmarks/experiments/*.sh relied on rounds of seeds before)."""
+    ran = []
+
+    def record(spec, *_args, **_kwargs):
+        ran.append((spec.seed, spec.method))
+        return {"final_return": 0.0}
+
+    monkeypatch.setattr("sb3_ddpg_ext.compare.grid.run_cell", record)
+    study = open_study(None, tmp_path / "out")
+    plan_grid(study, build_grid(["Pendulum-v1"], ["td3", "sac", "ddpg"], [4, 1, 2], 200, 100, 2))
+    assert work(study, tmp_path / "out", poll_interval=0.01, max_runs=4) == 4
+    assert ran == [(4, "td3"), (4, "sac"), (4, "ddpg"), (1, "td3")]
+    assert work(study, tmp_path / "out", poll_interval=0.01) == 5
+    assert [seed for seed, _ in ran] == [4, 4, 4, 1, 1, 1, 2, 2, 2]

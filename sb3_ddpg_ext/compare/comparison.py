@@ -63,7 +63,7 @@ def build_grid(
     :param overrides: keys replacing every method's entry's (file form)
     :param variants: the variants file of ``METHOD@VARIANT`` methods
         (:func:`~sb3_ddpg_ext.compare.methods.load_variants`)
-    :return: the cells, by env, method, seed
+    :return: the cells, seed by seed (in the order of ``seeds``), then by env and method
     :raises GridError: for a bad grid (unknown method, eval_freq above the budget...)
     :raises HyperparamsError: for an unknown env or a refused entry
     """
@@ -120,7 +120,12 @@ def build_grid(
                         n_eval_episodes=n_eval_episodes,
                     )
                 )
-    return cells
+    # Seed by seed: a grid's cells run in the order they are enqueued (Optuna gives a worker the lowest-numbered
+    # WAITING trial), so a grid stopped part way holds the same seeds for every env and method (a paired design, at
+    # most a seed's cells apart), not every seed of the first method and none of the last. The sort is stable: within
+    # a seed, the envs and methods keep the command's order.
+    position = {int(seed): index for index, seed in enumerate(seed_list)}
+    return sorted(cells, key=lambda cell: position[cell.seed])
 
 
 def _check_env(config: Any, method: str) -> None:

@@ -4,9 +4,11 @@ trial per (method, env, seed) cell.
 
 * **Planning** (:func:`plan_grid`): each cell of the grid that has no COMPLETE, WAITING or RUNNING trial is enqueued
   as a WAITING trial whose user attributes are the cell (:class:`~sb3_ddpg_ext.compare.cell.CellSpec`: the resolved
-  entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and
-  a cell whose run failed is enqueued again. A cell that ran with other settings (another entry, budget or protocol)
-  is an error: the study would mix two experiments.
+  entry, budget and protocol). Rerunning with more seeds, methods or envs therefore enqueues only the new cells, and a
+  cell whose run failed is enqueued again. The cells are enqueued in the grid's order, seed by seed
+  (:func:`~sb3_ddpg_ext.compare.comparison.build_grid`), and Optuna's workers take the lowest-numbered WAITING trial,
+  so a grid stopped part way holds the same seeds for every method. A cell that ran with other settings (another
+  entry, budget or protocol) is an error: the study would mix two experiments.
 * **Workers** (:func:`work`) run the cells through the engine's job queue (:func:`sb3_ddpg_ext.distributed.run_trial`:
   ``study.optimize(objective, n_trials=1)``, Optuna's public API only), which takes the first WAITING trial, records
   the storage's heartbeat while the cell runs and tells the result (results in the trial's user attributes, each
