@@ -84,6 +84,34 @@ def test_evaluation_with_a_fixed_critic_gives_the_hand_computed_bias(algo, monke
     assert result["normalised_bias"] == pytest.approx((3.0 - np.mean(g)) / np.mean(g))
 
 
+def test_an_evaluation_enters_eval_mode_once_and_gives_each_module_its_mode_back(monkeypatch):
+    """Eval mode (a walk over every module) is entered for the evaluation, not at each of its steps (per step it was
+    most of an evaluation's time); every prediction and Q-value is read in it; the modes are given back after."""
+    from sb3_contrib import CrossQ
+
+    import sb3_ddpg_ext.diagnostics.callbacks as callbacks
+
+    model = CrossQ("MlpPolicy", make_vec_env(ConstantRewardEnv, n_envs=1, seed=0), seed=0, **tiny())
+    model.policy.set_training_mode(True)
+    entered, modes_seen = [], []
+    real_eval_mode, real_predict = callbacks.eval_mode, model.predict
+
+    def counting(module):
+        entered.append(type(module).__name__)
+        return real_eval_mode(module)
+
+    def predict(*args, **kwargs):
+        modes_seen.append(any(m.training for m in model.policy.modules()))
+        return real_predict(*args, **kwargs)
+
+    monkeypatch.setattr(callbacks, "eval_mode", counting)
+    monkeypatch.setattr(model, "predict", predict)
+    result = evaluate_with_q(model, make_vec_env(ConstantRewardEnv, n_envs=1, seed=1), n_episodes=3)
+    assert sum(result["lengths"]) == 15 and len(modes_seen) == 15 and not any(modes_seen)
+    assert len(entered) == 2  # the policy and its critic, once each for the 15 steps
+    assert model.policy.training and all(m.training for m in model.critic.modules())
+
+
 def test_q_histograms_and_twin_critic_gap_reach_tensorboard(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

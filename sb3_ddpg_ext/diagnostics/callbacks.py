@@ -88,7 +88,12 @@ def critic_q_values(model: BaseAlgorithm, observations: Any, actions: th.Tensor)
     """
     critic = _critic(model)
     with th.no_grad(), eval_mode(critic):
-        values = critic(observations, actions)
+        return _q_values(critic, observations, actions)
+
+
+def _q_values(critic: Any, observations: Any, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+    """:func:`critic_q_values` in the mode the critic is in (the caller holds ``no_grad`` and :func:`eval_mode`)"""
+    values = critic(observations, actions)
     if isinstance(values, th.Tensor):  # TQC's critic: one tensor (batch, n_critics, n_quantiles)
         return tuple(values.mean(dim=2).unbind(dim=1))
     return tuple(value.reshape(-1) for value in values)
@@ -111,10 +116,15 @@ def critic_value(model: BaseAlgorithm, observations: Any, actions: th.Tensor) ->
         where the critic has one; TQC's mean over quantiles and critics), shape (batch,), in eval mode
     """
     critic = _critic(model)
+    with th.no_grad(), eval_mode(critic):
+        return _critic_value(model, critic, observations, actions)
+
+
+def _critic_value(model: BaseAlgorithm, critic: Any, observations: Any, actions: th.Tensor) -> th.Tensor:
+    """:func:`critic_value` in the mode the critic is in (the caller holds ``no_grad`` and :func:`eval_mode`)"""
     if hasattr(critic, "q1_forward"):  # DDPG, TD3, SAC: their first Q-network alone
-        with th.no_grad(), eval_mode(critic):
-            return critic.q1_forward(observations, actions).reshape(-1)  # type: ignore[no-any-return]
-    return _value(model, critic_q_values(model, observations, actions))
+        return critic.q1_forward(observations, actions).reshape(-1)  # type: ignore[no-any-return]
+    return _value(model, _q_values(critic, observations, actions))
 
 
 class QStatsCallback(BaseCallback):
@@ -206,7 +216,8 @@ def evaluate_with_q(
         raise ValueError(f"the evaluation env must have one env, got {env.num_envs}")
     gamma = float(getattr(model, "gamma", 0.99) if gamma is None else gamma)
     tail = default_tail(gamma) if tail is None else tail
-    n_critics = int(getattr(_critic(model), "n_critics", 1))
+    critic = _critic(model)
+    n_critics = int(getattr(critic, "n_critics", 1))
     per_critic_q: list[list[float]] = [[] for _ in range(n_critics)] if n_critics > 1 else []
     start = time.perf_counter()
     q_values: list[float] = []
@@ -218,30 +229,31 @@ def evaluate_with_q(
     successes: list[bool | None] = []
     obs = env.reset()
     episode_return, episode_length = 0.0, 0
-    while len(returns) < n_episodes:
-        with eval_mode(model.policy):
+    # Eval mode is entered once for the whole evaluation: entered at every step (it walks every module of the policy
+    # to save and set its mode) it took more than half of an evaluation's time; the env's step does not touch it.
+    with th.no_grad(), eval_mode(model.policy), eval_mode(critic):
+        while len(returns) < n_episodes:
             action, _ = model.predict(obs, deterministic=True)  # type: ignore[arg-type]
             scaled = model.policy.scale_action(action) if hasattr(model.policy, "scale_action") else action
-            with th.no_grad():
-                obs_tensor, _ = model.policy.obs_to_tensor(obs)  # type: ignore[arg-type]
-                action_tensor = th.as_tensor(np.asarray(scaled), dtype=th.float32, device=model.device)
-                q_values.append(float(critic_value(model, obs_tensor, action_tensor)[0]))
-                if per_critic_q:
-                    for kept, q in zip(per_critic_q, critic_q_values(model, obs_tensor, action_tensor)):
-                        kept.append(float(q[0]))
-        obs, reward, done, infos = env.step(action)
-        rewards.append(float(reward[0]))
-        episode_return += float(reward[0])
-        episode_length += 1
-        ends.append(bool(done[0]))
-        truncated.append(bool(done[0]) and bool(infos[0].get("TimeLimit.truncated", False)))
-        if done[0]:
-            monitor = infos[0].get("episode")
-            returns.append(float(monitor["r"]) if monitor is not None else episode_return)
-            lengths.append(int(monitor["l"]) if monitor is not None else episode_length)
-            success = infos[0].get("is_success")
-            successes.append(None if success is None else bool(success))
-            episode_return, episode_length = 0.0, 0
+            obs_tensor, _ = model.policy.obs_to_tensor(obs)  # type: ignore[arg-type]
+            action_tensor = th.as_tensor(np.asarray(scaled), dtype=th.float32, device=model.device)
+            q_values.append(float(_critic_value(model, critic, obs_tensor, action_tensor)[0]))
+            if per_critic_q:
+                for kept, q in zip(per_critic_q, _q_values(critic, obs_tensor, action_tensor)):
+                    kept.append(float(q[0]))
+            obs, reward, done, infos = env.step(action)
+            rewards.append(float(reward[0]))
+            episode_return += float(reward[0])
+            episode_length += 1
+            ends.append(bool(done[0]))
+            truncated.append(bool(done[0]) and bool(infos[0].get("TimeLimit.truncated", False)))
+            if done[0]:
+                monitor = infos[0].get("episode")
+                returns.append(float(monitor["r"]) if monitor is not None else episode_return)
+                lengths.append(int(monitor["l"]) if monitor is not None else episode_length)
+                success = infos[0].get("is_success")
+                successes.append(None if success is None else bool(success))
+                episode_return, episode_length = 0.0, 0
     estimate: OverestimationEstimate = overestimation_bias(q_values, rewards, gamma, ends, truncated, tail=tail)
     twin: dict[str, Any] = {}
     if per_critic_q:
