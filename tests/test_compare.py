@@ -261,6 +261,17 @@ def test_methods_resolve_sb3_ddpg_and_the_zoos_settings():
     assert re.search(r"n_timesteps: 100", cells[0].hyperparams_yaml)
 
 
+def test_variants_given_as_a_path_are_refused_not_read_as_letters(tmp_path):
+    variants = tmp_path / "variants.yml"
+    variants.write_text("quiet:\n  noise_std: 0.05\n")
+    with pytest.raises(TypeError, match=r"load_variants\(path\)\), got str"):
+        resolve_method("ddpg-ext@quiet", "Pendulum-v1", variants=str(variants))  # type: ignore[arg-type]
+    from sb3_ddpg_ext.compare.methods import load_variants
+
+    config = resolve_method("ddpg-ext@quiet", "Pendulum-v1", variants=load_variants(variants))
+    assert "noise_std: 0.05" in config.to_yaml()
+
+
 def test_a_cell_is_what_it_runs_not_where_its_entry_was_read_from(tmp_path):
     """The same grid planned from another checkout (another path to the same entry) finds its cells; another budget
     is refused."""

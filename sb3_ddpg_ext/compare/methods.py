@@ -259,6 +259,8 @@ def _resolve(
     overrides: Mapping[str, Any] | None,
     variants: Mapping[str, Mapping[str, Any]] | None,
 ) -> ZooConfig:
+    if variants is not None and not isinstance(variants, Mapping):  # a path here would be read as its letters
+        raise TypeError(f"variants: the loaded variants (load_variants(path)), got {type(variants).__name__}")
     method, variant = split_method(method)
     changes = dict(overrides or {})
     if n_timesteps is not None and "n_timesteps" in changes:
